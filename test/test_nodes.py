@@ -24,6 +24,7 @@ import yaml
 from conftest import allocate_domain_id
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from rclpy.experimental import EventsExecutor
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
@@ -36,6 +37,15 @@ from rcac_friction_ros.core.scenario import load_scenario, resolve_scenario
 from rcac_friction_ros.nodes import common
 
 START_TIMEOUT_S = 40.0  # three interpreters importing numba and rclpy on two cores
+# The in-test recorder keeps every message even when this process is scheduled late: a lockstep
+# run is not paced by its recorders (over 3,000 steps/s here), and with the nodes' depth of
+# 1000 a reader whose process stalls for 0.3 s would lose the oldest unread samples.
+COLLECT_QOS = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE,
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10_000,
+    durability=DurabilityPolicy.VOLATILE,
+)
 
 
 def _domain_id() -> int:
@@ -117,9 +127,7 @@ class Graph:
             common.ADAPTATION_TOPIC: Float64MultiArray,
             common.TIMING_TOPIC: Float64MultiArray,
         }[topic]
-        self.node.create_subscription(
-            message_type, topic, received.append, common.DATA_QOS, raw=True
-        )
+        self.node.create_subscription(message_type, topic, received.append, COLLECT_QOS, raw=True)
         return received
 
     def spin_until(self, condition: Callable[[], bool], timeout_s: float, what: str) -> None:

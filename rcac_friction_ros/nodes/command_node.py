@@ -21,7 +21,8 @@ from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from . import common
+from ..core.commands import command_sample
+from . import common, wire
 
 NODE_NAME = 'command_generator'
 WAITING_NOTICE_S = 5.0
@@ -55,8 +56,9 @@ class CommandNode(Node):
         params = common.declare_node_parameters(self, PARAMETERS)
         self._params = params
         scenario = common.declare_scenario(self, params['duration_s'])
-        self._command = scenario.command
-        self._command.at_sample(0, 1.0)  # load the compiled kernel before the run
+        # CommandConfig.at_sample's arithmetic, with its coefficient vector built once
+        self._coefficients = scenario.command.coefficients()
+        command_sample(self._coefficients, 0, 1.0)  # load the compiled kernel before the run
         self._h = scenario.plant.sample_period_s
         self._period_ns = common.sample_period_ns(self._h)
         self._n = scenario.n_samples
@@ -65,9 +67,14 @@ class CommandNode(Node):
         self._publisher = self.create_publisher(
             PointStamped, params['reference_topic'], common.DATA_QOS
         )
+        self._set_sim_time = None
         if self._lockstep:
-            self.create_subscription(Clock, common.CLOCK_TOPIC, self._on_clock, common.CLOCK_QOS)
-        self._msg = PointStamped()
+            self.create_subscription(
+                Clock, common.CLOCK_TOPIC, self._on_clock, common.CLOCK_QOS, raw=True
+            )
+            # this subscription also drives the node clock (common.own_sim_clock)
+            self._set_sim_time = common.own_sim_clock(self)
+        self._reference_wire = wire.PointStampedEncoder()  # see wire.py
         self._next_k = 0  # the next sample to publish
         self._horizon = self._lead - 1  # lockstep: publish up to this sample
         self._ready = False
@@ -81,10 +88,12 @@ class CommandNode(Node):
 
     def run(self) -> int:
         """Spin until SIGINT / SIGTERM; exit code 0."""
-        common.spin_until_shutdown(self, tick=self._tick)
+        common.spin_until_shutdown(self, tick=self.tick)
         return common.EXIT_OK
 
-    def _tick(self) -> float:
+    def tick(self) -> float:
+        """Wait for the subscribers, then (realtime) publish what is due; the time to the next
+        tick (s)."""
         if not self._ready:
             if not self._subscribers_ready():
                 return 0.01
@@ -107,8 +116,12 @@ class CommandNode(Node):
             )
         return self._ready
 
-    def _on_clock(self, msg: Clock) -> None:
-        k = common.sample_of(msg.clock, self._period_ns)
+    def _on_clock(self, data: bytes) -> None:
+        """A rosgraph_msgs/Clock as CDR bytes (raw subscription)."""
+        sec, nanosec = wire.read_clock(data)
+        if self._set_sim_time is not None:
+            self._set_sim_time(sec, nanosec)
+        k = wire.sample_of_parts(sec, nanosec, self._period_ns)
         self._horizon = max(self._horizon, k + self._lead)
         if self._ready:
             self._publish_until(self._horizon)
@@ -122,11 +135,11 @@ class CommandNode(Node):
 
     def _publish_until(self, last_k: int) -> None:
         """Publish r(next_k) .. r(last_k), never beyond the last sample of the run."""
-        msg = self._msg
+        encode, publish = self._reference_wire.encode, self._publisher.publish
+        coefficients, h, period_ns = self._coefficients, self._h, self._period_ns
         for k in range(self._next_k, min(last_k, self._n - 1) + 1):
-            msg.header.stamp = common.stamp_at(k, self._period_ns)
-            msg.point.x = self._command.at_sample(k, self._h)
-            self._publisher.publish(msg)
+            sec, nanosec = wire.stamp_parts(k, period_ns)
+            publish(encode(sec, nanosec, command_sample(coefficients, k, h)))
             self._next_k = k + 1
 
 

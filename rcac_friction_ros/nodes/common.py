@@ -8,8 +8,10 @@ exact integer nanoseconds ``k * round(h * 1e9)``, so offline and recorded times 
 
 from __future__ import annotations
 
+import ctypes
 import math
 import re
+import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -18,6 +20,7 @@ import rclpy
 import rclpy.logging
 from builtin_interfaces.msg import Time
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+from rclpy.clock_type import ClockType
 from rclpy.exceptions import (
     InvalidParameterTypeException,
     InvalidParameterValueException,
@@ -28,6 +31,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.time import Time as RosTime
 
 from ..core.engine import Scenario
 from ..core.scenario import (
@@ -92,6 +96,33 @@ def stamp_ns(stamp: Time) -> int:
 def sample_of(stamp: Time, period_ns: int) -> int:
     """The sample index k a stamp k * period_ns stands for (nearest sample)."""
     return (stamp_ns(stamp) + period_ns // 2) // period_ns
+
+
+def own_sim_clock(node: Node) -> Callable[[int, int], None] | None:
+    """Under ``use_sim_time``, drop rclpy's /clock subscription; return the clock's setter.
+
+    rclpy's TimeSource gives every node with ``use_sim_time`` a /clock subscription of its own.
+    In lockstep that is one more delivery per sample per node, about 100 us of CPU each on a
+    2-core VM (test: bench/bench_ros.py), more than the node's own work. A node that knows the
+    sim time anyway (the plant publishes it, the command reads /clock itself, the controller
+    receives it as the measurement stamp k h) detaches that subscription and calls the returned
+    ``set_sim_time(sec, nanosec)`` instead, so ``get_clock()`` still follows sim time.
+
+    Returns None, and changes nothing, when ``use_sim_time`` is off or rclpy has no
+    ``Node._time_source`` (a private attribute: rclpy offers no public way to do this).
+    """
+    time_source = getattr(node, '_time_source', None)
+    if not node.get_parameter('use_sim_time').value or not hasattr(time_source, 'detach_node'):
+        return None
+    time_source.detach_node()  # its /clock subscription; the clock stays on ROS (sim) time
+    clock = node.get_clock()
+
+    def set_sim_time(sec: int, nanosec: int) -> None:
+        clock.set_ros_time_override(
+            RosTime(seconds=sec, nanoseconds=nanosec, clock_type=ClockType.ROS_TIME)
+        )
+
+    return set_sim_time
 
 
 # ------------------------------------------------------------------------------ parameters
@@ -308,35 +339,104 @@ def positive_parameter(name: str, default: float, description: str) -> NodeParam
 # ------------------------------------------------------------------------------- spinning
 
 
+def spin_nodes_until(
+    nodes: Sequence[Node],
+    until: Callable[[], bool] | None = None,
+    ticks: Sequence[Callable[[], float]] = (),
+    timeout_sec: float = 0.1,
+) -> None:
+    """Spin ``nodes`` (one context) on ONE EventsExecutor until ``until()`` or shutdown.
+
+    ``EventsExecutor.spin()`` never returns and ignores signals, so this is a loop of
+    ``spin_once``. The nodes' own deadlines (discovery, force timeout, realtime samples) live in
+    their ticks: every tick runs before the first ``spin_once`` and returns how long (s) its
+    node can go without it; it runs again once that time has passed, and no spin waits beyond
+    it (``timeout_sec`` without ticks). Callbacks never make a tick due earlier, so a tick's
+    timeout must hold whatever arrives meanwhile; ticks do not run after every message, which
+    keeps several nodes composed in one process (:meth:`tick` of each) cheap. ``until()`` is
+    checked after every ``spin_once``. SIGINT / SIGTERM shut the context down: the loop then
+    ends, or ``spin_once`` raises ExternalShutdownException, which :func:`run_node` treats as
+    a clean exit.
+
+    Raises
+    ------
+    ValueError
+        When ``nodes`` is empty or the nodes are on different contexts.
+    """
+    if not nodes:
+        raise ValueError('spin_nodes_until: no nodes')
+    context = nodes[0].context
+    if any(node.context is not context for node in nodes):
+        raise ValueError('spin_nodes_until: the nodes must share one context')
+    executor = EventsExecutor(context=context)
+    for node in nodes:
+        executor.add_node(node)
+    ticks = tuple(ticks)
+    due_s = [-math.inf] * len(ticks)  # monotonic time at which each tick runs next
+    next_due_s = -math.inf if ticks else math.inf
+    # Context.ok() takes a lock and calls into C: ask once, then let shutdown set a flag
+    shut_down = [not context.ok()]
+    context.on_shutdown(lambda: shut_down.__setitem__(0, True))
+    monotonic = time.monotonic
+    try:
+        while not shut_down[0] and not (until is not None and until()):
+            now = monotonic()
+            if now >= next_due_s:
+                for index, tick in enumerate(ticks):
+                    if now >= due_s[index]:
+                        due_s[index] = now + max(0.0, tick())
+                next_due_s = min(due_s, default=math.inf)
+            wait_s = timeout_sec if not ticks else next_due_s - now
+            executor.spin_once(timeout_sec=max(0.0, wait_s))
+    finally:
+        for node in nodes:
+            executor.remove_node(node)
+        executor.shutdown()
+
+
 def spin_until_shutdown(
     node: Node,
     until: Callable[[], bool] | None = None,
     tick: Callable[[], float] | None = None,
     timeout_sec: float = 0.1,
 ) -> None:
-    """Spin ``node`` on an EventsExecutor until ``until()`` holds or the context shuts down.
+    """Spin one ``node`` until ``until()`` holds or the context shuts down.
 
-    ``EventsExecutor.spin()`` never returns and ignores signals, so this is a loop of
-    ``spin_once``. ``tick()``, when given, runs before every ``spin_once`` and returns the
-    timeout for it (s): the nodes' own deadlines (discovery, force timeout, realtime samples)
-    live there. SIGINT / SIGTERM shut the context down: the loop then ends, or ``spin_once``
-    raises ExternalShutdownException, which :func:`run_node` treats as a clean exit.
+    ``tick()``, when given, runs first and then whenever the timeout it returned (s) has passed;
+    see :func:`spin_nodes_until`.
     """
-    executor = EventsExecutor(context=node.context)
-    executor.add_node(node)
+    spin_nodes_until([node], until, () if tick is None else (tick,), timeout_sec)
+
+
+_PR_SET_TIMERSLACK = 29  # prctl option (linux/prctl.h)
+FINE_TIMER_SLACK_NS = 1_000
+
+
+def request_fine_timer_slack(slack_ns: int = FINE_TIMER_SLACK_NS) -> bool:
+    """Linux: let this thread's timed waits end within ``slack_ns`` of their deadline.
+
+    The kernel may end a timed wait up to the thread's timer slack late, 50 us by default,
+    to batch wake-ups; the realtime plant waits for each sample's deadline in ``spin_once``.
+    Returns False (nothing changed) where prctl is unavailable.
+    """
+    if not sys.platform.startswith('linux'):
+        return False
     try:
-        while node.context.ok() and not (until is not None and until()):
-            timeout = tick() if tick is not None else timeout_sec
-            executor.spin_once(timeout_sec=max(0.0, timeout))
-    finally:
-        executor.remove_node(node)
-        executor.shutdown()
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(_PR_SET_TIMERSLACK, ctypes.c_ulong(slack_ns), 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
 
 
 class Deadline:
     """A wall-clock (monotonic) deadline for waits that must not follow sim time."""
 
     def __init__(self, duration_s: float):
+        self.start_s = time.monotonic()
+        self.duration_s = duration_s
+
+    def restart(self, duration_s: float) -> None:
+        """From now, ``duration_s`` long (a new wait without a new object)."""
         self.start_s = time.monotonic()
         self.duration_s = duration_s
 
@@ -354,7 +454,8 @@ def run_node(name: str, create: Callable[[], Node], args: Sequence[str] | None =
     """The standard main(): init, build the node, ``node.run()``, clean up; the exit code.
 
     A bad parameter (NodeParameterError, ScenarioError) is logged as one fatal line naming
-    the parameter and what is allowed, and returns 1; SIGINT / SIGTERM return 0.
+    the parameter and what is allowed, and returns 1; SIGINT / SIGTERM return 0, also when the
+    signal shuts the context down in the middle of a callback (whose next publish then fails).
     """
     rclpy.init(args=args)
     node = None
@@ -366,6 +467,10 @@ def run_node(name: str, create: Callable[[], Node], args: Sequence[str] | None =
         return EXIT_FAILURE
     except (KeyboardInterrupt, ExternalShutdownException):
         return EXIT_OK
+    except Exception:
+        if node is not None and not node.context.ok():
+            return EXIT_OK  # e.g. RCLError 'publisher's context is invalid' after a signal
+        raise
     finally:
         if node is not None:
             node.destroy_node()

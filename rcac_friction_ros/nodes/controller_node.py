@@ -32,7 +32,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from ..core.engine import build_controller
 from ..core.rcac import RcacNumericalError
-from . import common
+from . import common, wire
 
 NODE_NAME = 'rcac_controller'
 WAITING_NOTICE_S = 5.0  # log once if the expected subscribers are still missing by then
@@ -104,22 +104,31 @@ class ControllerNode(Node):
         self._adaptation_pub = self.create_publisher(
             Float64MultiArray, params['adaptation_topic'], qos
         )
+        # measurement and reference read raw, the force written from a byte template (see
+        # wire.py: the same bytes on the wire, without a Python message object per sample)
         self.create_subscription(
-            JointState, params['measurement_topic'], self._on_measurement, qos
+            JointState, params['measurement_topic'], self._on_measurement, qos, raw=True
         )
-        self.create_subscription(PointStamped, params['reference_topic'], self._on_reference, qos)
+        self.create_subscription(
+            PointStamped, params['reference_topic'], self._on_reference, qos, raw=True
+        )
+        # lockstep: the clock follows the measurement stamps, k h = the /clock the plant sent
+        # just before, instead of a /clock subscription of its own (common.own_sim_clock)
+        self._set_sim_time = common.own_sim_clock(self) if self._lockstep else None
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(SetBool, '~/set_adaptation', self._on_set_adaptation)
 
-        self._pending = deque()  # (k, measurement msg) not answered yet
+        self._pending = deque()  # (k, sec, nanosec, positions) not answered yet
         self._references = {}  # lockstep: k -> r(k)
+        self._references_in_order = True  # keys inserted increasing: the first is the least
+        self._last_reference_k = None  # the key inserted last
         self._latest_reference = None  # realtime: the latest r
         self._force_n = 0.0  # the last finite force (unsigned), held between updates
         self._ready = not self._lockstep
         self._waiting = common.Deadline(WAITING_NOTICE_S)
         self._noticed_waiting = False
         self._errors = 0
-        self._force = WrenchStamped()
+        self._force_wire = wire.WrenchStampedEncoder()
         n_theta = scenario.controller.n_theta
         self._adaptation = Float64MultiArray()
         self._adaptation.layout.dim = [
@@ -134,29 +143,43 @@ class ControllerNode(Node):
 
     def run(self) -> int:
         """Spin until SIGINT / SIGTERM; exit code 0."""
-        common.spin_until_shutdown(self, tick=self._tick)
+        common.spin_until_shutdown(self, tick=self.tick)
         return common.EXIT_OK
 
-    def _tick(self) -> float:
-        """Re-check the subscribers while measurements wait for them; the next spin timeout."""
-        if self._pending and not self._ready:
-            self._answer()
+    def tick(self) -> float:
+        """Until the subscribers are there, re-check them every 10 ms for the measurements
+        that wait for them (one may arrive at any time); the time until the next tick (s)."""
+        if not self._ready:
+            if self._pending:
+                self._answer()
             return 0.01
         return 0.1
 
     # ------------------------------------------------------------------------- callbacks
 
-    def _on_measurement(self, msg: JointState) -> None:
-        self._pending.append((common.sample_of(msg.header.stamp, self._period_ns), msg))
+    def _on_measurement(self, data: bytes) -> None:
+        """A sensor_msgs/JointState as CDR bytes (raw subscription)."""
+        sec, nanosec, positions = wire.read_joint_positions(data)
+        k = wire.sample_of_parts(sec, nanosec, self._period_ns)
+        self._pending.append((k, sec, nanosec, positions))
         self._answer()
+        if self._set_sim_time is not None:  # after the answer: off the plant's critical path
+            self._set_sim_time(sec, nanosec)
 
-    def _on_reference(self, msg: PointStamped) -> None:
+    def _on_reference(self, data: bytes) -> None:
+        """A geometry_msgs/PointStamped as CDR bytes (raw subscription)."""
+        sec, nanosec, reference = wire.read_point_x(data)
         if self._lockstep:
-            self._references[common.sample_of(msg.header.stamp, self._period_ns)] = msg.point.x
+            k = wire.sample_of_parts(sec, nanosec, self._period_ns)
+            last = self._last_reference_k
+            if last is not None and k <= last:
+                self._references_in_order = False
+            self._last_reference_k = k
+            self._references[k] = reference
             if self._pending:
                 self._answer()
         else:
-            self._latest_reference = msg.point.x
+            self._latest_reference = reference
 
     def _subscribers_ready(self) -> bool:
         """Lockstep: wait until the force and adaptation topics have their subscribers."""
@@ -182,7 +205,7 @@ class ControllerNode(Node):
     def _answer(self) -> None:
         """Answer the pending measurements, in order, whose inputs are all there."""
         while self._pending:
-            k, msg = self._pending[0]
+            k, sec, nanosec, positions = self._pending[0]
             updates = k % self._decimation == 0
             reference = None
             if updates:
@@ -198,11 +221,26 @@ class ControllerNode(Node):
                 return
             self._pending.popleft()
             if updates:
-                self._update(k, msg.position, reference)
-            self._publish(k, msg)
+                self._update(k, positions, reference)
+            self._publish(k, sec, nanosec)
             if self._lockstep:
-                for old in [j for j in self._references if j <= k]:
-                    del self._references[old]
+                self._drop_references_up_to(k)
+
+    def _drop_references_up_to(self, k: int) -> None:
+        """Forget r(j) for every j <= k (answered, or older than an answered sample)."""
+        references = self._references
+        if self._references_in_order:  # insertion order is key order: drop from the front
+            while references:
+                first = next(iter(references))
+                if first > k:
+                    return
+                del references[first]
+            return
+        for old in [j for j in references if j <= k]:
+            del references[old]
+        keys = list(references)
+        self._references_in_order = all(a < b for a, b in zip(keys, keys[1:], strict=False))
+        self._last_reference_k = keys[-1] if keys else None
 
     # ------------------------------------------------------------------------ the update
 
@@ -230,14 +268,14 @@ class ControllerNode(Node):
             return
         self._force_n = force_n
 
-    def _publish(self, k: int, measurement: JointState) -> None:
-        force = self._force
-        force.header.stamp = measurement.header.stamp
-        force.wrench.force.x = self._force_sign * self._force_n
-        self._force_pub.publish(force)
+    def _publish(self, k: int, sec: int, nanosec: int) -> None:
+        """The force for sample k, stamped like its measurement; the adaptation state."""
+        force_n = self._force_sign * self._force_n
+        self._force_pub.publish(self._force_wire.encode(sec, nanosec, force_n))
         if k % self._adaptation_every == 0 or k == self._n - 1:
             controller = self._controller
-            self._adaptation.data = [float(k), controller.covariance_trace(), *controller.theta]
+            theta = controller.theta.tolist()
+            self._adaptation.data = [float(k), controller.covariance_trace(), *theta]
             self._adaptation_pub.publish(self._adaptation)
 
     # ------------------------------------------------------------------------- services

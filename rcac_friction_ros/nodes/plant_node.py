@@ -32,7 +32,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from ..core.plant import Plant
-from . import common
+from . import common, wire
 
 NODE_NAME = 'plant_simulator'
 ACK_TIMEOUT_S = 2.0  # at the end: wait this long in all for the last samples to be acked
@@ -104,9 +104,12 @@ class PlantNode(Node):
 
         n_masses = self._scenario.plant.n_masses
         names = [f'mass_{i + 1}' for i in range(n_masses)]
-        self._measurement = JointState(name=names)
-        self._ground_truth = JointState(name=names)
-        self._clock_msg = Clock()
+        # per-sample messages as byte templates, the force read raw (see wire.py: the same
+        # bytes on the wire, without a Python message object per sample)
+        self._measurement_wire = wire.JointStateEncoder(names, n_masses)
+        self._ground_truth_wire = wire.JointStateEncoder(names, n_masses, n_masses, n_masses)
+        self._clock_wire = wire.ClockEncoder()
+        self._clock_bytes = self._clock_wire.encode(0, 0)
         qos = common.DATA_QOS
         self._measurement_pub = self.create_publisher(JointState, params['measurement_topic'], qos)
         self._ground_truth_pub = self.create_publisher(
@@ -121,8 +124,13 @@ class PlantNode(Node):
                 Float64MultiArray, params['timing_topic'], qos
             )
         self._force_sub = self.create_subscription(
-            WrenchStamped, params['force_topic'], self._on_force, qos
+            WrenchStamped, params['force_topic'], self._on_force, qos, raw=True
         )
+        # lockstep: the plant is the clock; its own clock is set when it publishes /clock
+        # rather than through a subscription to itself (common.own_sim_clock)
+        self._set_sim_time = common.own_sim_clock(self) if self._mode == common.LOCKSTEP else None
+        if self._mode == common.REALTIME:
+            common.request_fine_timer_slack()  # deadlines to the microsecond, not 50 us late
 
         self._started = False
         self._finished = False
@@ -131,7 +139,7 @@ class PlantNode(Node):
         self._last_valid_force = 0.0
         self._rejected = 0
         # lockstep
-        self._force_wait = None
+        self._force_wait = common.Deadline(0.0)
         self._last_clock_s = 0.0
         self._timeouts = 0
         self._stale = 0
@@ -156,7 +164,15 @@ class PlantNode(Node):
 
     def run(self) -> int:
         """Spin until the last sample or a signal (exit code 0) or a discovery timeout (1)."""
-        common.spin_until_shutdown(self, until=self._done, tick=self._tick)
+        common.spin_until_shutdown(self, until=self.done, tick=self.tick)
+        return self.finish()
+
+    def finish(self) -> int:
+        """After the spin: wait for the last acks, log the summary; the exit code.
+
+        For a process that composes this node with others on one executor
+        (:func:`~rcac_friction_ros.nodes.common.spin_nodes_until` until :meth:`done`).
+        """
         if not self._finished:
             if not self._started and self._discovery.expired():
                 self.get_logger().error(
@@ -175,11 +191,12 @@ class PlantNode(Node):
         self.get_logger().info(self._summary())
         return common.EXIT_OK
 
-    def _done(self) -> bool:
+    def done(self) -> bool:
+        """The last sample is published and stepped, or discovery timed out."""
         return self._finished or (not self._started and self._discovery.expired())
 
-    def _tick(self) -> float:
-        """Discovery, then lockstep timeouts or realtime deadlines; the next spin timeout."""
+    def tick(self) -> float:
+        """Discovery, then lockstep timeouts or realtime deadlines; the time to the next (s)."""
         if not self._started:
             return self._wait_for_discovery()
         if self._mode == common.LOCKSTEP:
@@ -218,27 +235,29 @@ class PlantNode(Node):
 
     def _publish_sample(self, k: int) -> None:
         """Publish /clock (lockstep), measurement(k) and ground truth(k)."""
-        stamp = common.stamp_at(k, self._period_ns)
+        sec, nanosec = wire.stamp_parts(k, self._period_ns)
         self._k = k
         if self._clock_pub is not None:
-            self._clock_msg.clock = stamp
-            self._clock_pub.publish(self._clock_msg)
+            self._clock_bytes = self._clock_wire.encode(sec, nanosec)
+            self._clock_pub.publish(self._clock_bytes)
             self._last_clock_s = time.monotonic()
             # the first answer also waits for the rest of the graph (the controller and the
             # command wait for their own subscribers): allow the discovery timeout for it
             timeout_s = self._params['discovery_timeout_s' if k == 0 else 'force_timeout_s']
-            self._force_wait = common.Deadline(timeout_s)
+            self._force_wait.restart(timeout_s)
         plant = self._plant
-        measurement = self._measurement
-        measurement.header.stamp = stamp
-        measurement.position = plant.positions_m.tolist()
-        self._measurement_pub.publish(measurement)
-        truth = self._ground_truth
-        truth.header.stamp = stamp
-        truth.position = measurement.position
-        truth.velocity = plant.velocities_mps.tolist()
-        truth.effort = plant.friction_forces_n.tolist()
+        positions = plant.positions_m.tolist()
+        self._measurement_pub.publish(self._measurement_wire.encode(sec, nanosec, positions))
+        truth = self._ground_truth_wire.encode(
+            sec,
+            nanosec,
+            positions,
+            plant.velocities_mps.tolist(),
+            plant.friction_forces_n.tolist(),
+        )
         self._ground_truth_pub.publish(truth)
+        if self._set_sim_time is not None:  # the plant's own clock: k h from now on
+            self._set_sim_time(sec, nanosec)
 
     def _advance(self, force_n: float) -> None:
         """Apply ``force_n`` over sample k, then publish k + 1 (or finish after the last)."""
@@ -253,9 +272,10 @@ class PlantNode(Node):
             self._publish_s[self._k + 1] = time.monotonic()
         self._publish_sample(self._k + 1)
 
-    def _on_force(self, msg: WrenchStamped) -> None:
-        force_n = msg.wrench.force.x
-        k = common.sample_of(msg.header.stamp, self._period_ns)
+    def _on_force(self, data: bytes) -> None:
+        """A geometry_msgs/WrenchStamped as CDR bytes (raw subscription)."""
+        sec, nanosec, force_n = wire.read_force_x(data)
+        k = wire.sample_of_parts(sec, nanosec, self._period_ns)
         if not math.isfinite(force_n):
             self._rejected += 1
             self.get_logger().warning(
@@ -301,9 +321,9 @@ class PlantNode(Node):
         now = time.monotonic()
         if now - self._last_clock_s >= CLOCK_REPUBLISH_S:
             # a late /clock subscriber (the command node) may have missed it
-            self._clock_pub.publish(self._clock_msg)
+            self._clock_pub.publish(self._clock_bytes)
             self._last_clock_s = now
-        return min(CLOCK_REPUBLISH_S, wait.remaining_s())
+        return min(self._last_clock_s + CLOCK_REPUBLISH_S - now, wait.remaining_s())
 
     # -------------------------------------------------------------------------- realtime
 

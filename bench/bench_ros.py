@@ -1,0 +1,1035 @@
+"""Speed and timing of the ROS 2 nodes (Example 5.1: 1-DOF, Dahl friction, h = 1 ms, n_c = 20).
+
+Prints, for this machine and its load:
+
+(a) lockstep steps/s with plant, controller and command as three processes plus a recorder
+    process (the real ``mcap_recorder`` when it starts and finishes its file, else a stand-in
+    that subscribes raw to the same topics); target >= 2,000 steps/s;
+(b) the same nodes composed in ONE process on ONE EventsExecutor
+    (:func:`rcac_friction_ros.nodes.common.spin_nodes_until` calling every node's ``tick``),
+    with an in-process raw-subscriber stand-in for the recorder; target >= 10,000 steps/s;
+(c) realtime on the wall clock: achieved rate, plant period jitter p99 (p99 of the period
+    minus h; target <= 0.2 ms), plant deadline misses and missing control forces (the force
+    answering sample k not there when k + 1 is due; target <= 1 % each) and recorder drops
+    (target 0), from the plant's ``/plant/timing`` topic and its summary line;
+(d) the controller's compute per sample at n_c = 20, in-process, fed the offline run's own
+    signals: ``RcacController.step`` alone, and the node's measurement path (decoding the CDR
+    bytes, the callback: z and w, the step, the force message) with the publishers stubbed
+    (target p99 <= 100 us) and with real publishing (no subscribers).
+
+The lockstep rate is the plant's own (its summary: samples after the first force over the time
+since it, so start-up and discovery are left out). Each run has a ROS domain of its own
+(``--domain-id``, else the first unused one found), ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``
+and ``ROS_LOG_DIR`` in a temporary directory; every child process is stopped at the end
+(SIGINT, then SIGKILL after 10 s). Progress goes to stderr, the table to stdout.
+
+Usage: ``python bench/bench_ros.py [--quick] [--json FILE] [--only abcd]
+[--recorder auto|mcap|standin] [--keep-logs]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import math
+import os
+import platform
+import re
+import resource
+import shutil
+import signal
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+SCENARIO = 'example_5_1'
+TARGET_LOCKSTEP_PROCESSES = 2_000.0  # steps/s
+TARGET_LOCKSTEP_COMPOSED = 10_000.0  # steps/s
+TARGET_JITTER_P99_MS = 0.2
+TARGET_MISS_FRACTION = 0.01
+TARGET_COMPUTE_P99_US = 100.0
+START_TIMEOUT_S = 60.0  # five interpreters importing numba and rclpy on two cores
+STOP_TIMEOUT_S = 10.0
+PROGRESS_EVERY_S = 5.0
+WARM_UP_SAMPLES = 2_000  # (d): calls before the timed ones
+
+RUN_TOPICS = (  # (topic, one message per sample)
+    ('/clock', False),  # re-sent while a force is late: more than one per sample
+    ('/plant/measurement', True),
+    ('/plant/ground_truth', True),
+    ('/command/reference', True),
+    ('/controller/force', True),
+    ('/controller/adaptation', False),
+    ('/plant/timing', False),
+)
+
+_SUMMARY = re.compile(
+    r'(?P<mode>lockstep|realtime) run of \S+ done: (?P<samples>\d+) samples in '
+    r'(?P<wall_s>[\d.]+) s \(first step after (?P<first_step_s>[\d.]+) s, then '
+    r'(?P<steps_per_s>\d+) steps/s\), rejected forces (?P<rejected>\d+)'
+)
+_LOCKSTEP_TAIL = re.compile(r'force timeouts (?P<timeouts>\d+), stray forces (?P<stray>\d+)')
+_REALTIME_TAIL = re.compile(
+    r'period p50 (?P<p50_ms>[\d.]+) ms p99 (?P<p99_ms>[\d.]+) ms max (?P<max_ms>[\d.]+) ms, '
+    r'deadline misses (?P<misses>\d+), late forces (?P<late>\d+), '
+    r'missing forces (?P<missing>\d+)'
+)
+_RECORDER_TOPIC = re.compile(
+    r'\]: (?P<topic>/\S+): (?P<messages>\d+) messages, (?P<missing>\d+) missing, '
+    r'(?P<duplicates>\d+) duplicates'
+)
+_RECORDER_TOTAL = re.compile(
+    r'wrote (?P<messages>\d+) messages to (?P<path>\S+): (?P<missing>\d+) missing, '
+    r'(?P<duplicates>\d+) duplicate'
+)
+
+
+def _sample_period_s(params_file: Path) -> float:
+    from rcac_friction_ros.core.scenario import load_scenario
+
+    return load_scenario(params_file).plant.sample_period_s
+
+
+def _progress(text: str) -> None:
+    print(f'[bench_ros] {text}', file=sys.stderr, flush=True)
+
+
+# ------------------------------------------------------------------------ child processes
+
+
+class Children:
+    """Child processes with their logs; :meth:`stop_all` (also on exit) ends every one."""
+
+    def __init__(self, log_dir: Path, env: dict[str, str]):
+        self.log_dir = log_dir
+        self.env = env
+        self._children: dict[str, tuple[subprocess.Popen, Path, Path]] = {}
+        self.killed = False
+
+    def start(self, name: str, command: list[str]) -> subprocess.Popen:
+        """Start ``command``; stderr (the ROS log) to NAME.log, stdout to NAME.out."""
+        log, out = self.log_dir / f'{name}.log', self.log_dir / f'{name}.out'
+        with log.open('wb') as err_file, out.open('wb') as out_file:
+            process = subprocess.Popen(command, env=self.env, stdout=out_file, stderr=err_file)
+        self._children[name] = (process, log, out)
+        return process
+
+    def log(self, name: str) -> str:
+        return self._children[name][1].read_text(encoding='utf-8', errors='replace')
+
+    def out(self, name: str) -> str:
+        return self._children[name][2].read_text(encoding='utf-8', errors='replace')
+
+    def tail(self, name: str, lines: int = 8) -> str:
+        text = (self.log(name) + self.out(name)).strip().splitlines()
+        return '\n'.join(f'    {line}' for line in text[-lines:])
+
+    def returncode(self, name: str) -> int | None:
+        return self._children[name][0].poll()
+
+    def stop(self, names: list[str] | None = None) -> None:
+        """SIGINT to the running ones, wait up to STOP_TIMEOUT_S each, then SIGKILL."""
+        chosen = [self._children[name][0] for name in (names or list(self._children))]
+        for process in chosen:
+            if process.poll() is None:
+                process.send_signal(signal.SIGINT)
+        for process in chosen:
+            try:
+                process.wait(timeout=STOP_TIMEOUT_S)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
+                self.killed = True
+
+    def stop_all(self) -> None:
+        self.stop()
+        if self.killed:  # SIGKILLed participants leave Fast DDS segments behind
+            fastdds = Path(sys.executable).with_name('fastdds')
+            if fastdds.exists():
+                subprocess.run([str(fastdds), 'shm', 'clean'], env=self.env, check=False)
+
+    def __enter__(self) -> Children:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop_all()
+
+
+def _node_command(module: str, params_file: Path, *overrides: str) -> list[str]:
+    command = [sys.executable, '-m', f'rcac_friction_ros.nodes.{module}', '--ros-args']
+    command += ['--params-file', str(params_file)]
+    for override in overrides:
+        command += ['-p', override]
+    return command
+
+
+def _worker_command(worker: str, params_file: Path, *extra: str) -> list[str]:
+    script = str(Path(__file__).resolve())
+    return [sys.executable, script, '--worker', worker, '--params-file', str(params_file), *extra]
+
+
+def _wait_for(children: Children, name: str, timeout_s: float, label: str, report=None) -> int:
+    """Wait for child ``name`` to exit, printing progress every PROGRESS_EVERY_S; its exit code."""
+    start = time.monotonic()
+    next_note = start + PROGRESS_EVERY_S
+    while True:
+        code = children.returncode(name)
+        if code is not None:
+            return code
+        now = time.monotonic()
+        if now - start > timeout_s:
+            raise RuntimeError(
+                f'{label}: {name} still running after {timeout_s:.0f} s\n{children.tail(name)}'
+            )
+        if now >= next_note:
+            note = report() if report is not None else ''
+            _progress(f'{label}: {now - start:.0f} s{note}')
+            next_note = now + PROGRESS_EVERY_S
+        time.sleep(0.05)
+
+
+def _parse_plant(text: str) -> dict:
+    match = _SUMMARY.search(text)
+    if match is None:
+        raise RuntimeError('no summary line in the plant log:\n' + text[-2000:])
+    result = {key: float(value) for key, value in match.groupdict().items() if key != 'mode'}
+    result['mode'] = match.group('mode')
+    tail = _LOCKSTEP_TAIL if result['mode'] == 'lockstep' else _REALTIME_TAIL
+    extra = tail.search(text)
+    if extra:
+        result.update({key: float(value) for key, value in extra.groupdict().items()})
+    return result
+
+
+def _recorder_command(kind: str, params_file: Path, output: Path, *overrides: str) -> list[str]:
+    if kind == 'mcap':
+        script = Path(sys.executable).with_name('mcap_recorder')
+        command = [str(script), '--ros-args', '--params-file', str(params_file)]
+        for override in (f'output:={output}', *overrides):
+            command += ['-p', override]
+        return command
+    return _worker_command('standin', params_file, *(f'-p{o}' for o in overrides))
+
+
+def _recorder_result(children: Children, kind: str, samples: int) -> dict:
+    """The recorder's missing samples of the data topics (mcap: its log; stand-in: its stamps).
+
+    /clock is left out of ``missing``: realtime runs have none, and in lockstep it is re-sent
+    while a force is late (its own count is in ``topics``).
+    """
+    if kind == 'mcap':
+        text = children.log('recorder')
+        match = _RECORDER_TOTAL.search(text)
+        if match is None:
+            return {'kind': kind, 'ok': False, 'error': text.strip().splitlines()[-3:]}
+        topics = {
+            topic.group('topic'): {
+                key: int(value) for key, value in topic.groupdict().items() if key != 'topic'
+            }
+            for topic in _RECORDER_TOPIC.finditer(text)
+        }
+        return {
+            'kind': kind,
+            'ok': children.returncode('recorder') == 0,
+            'messages': int(match.group('messages')),
+            'missing': sum(entry['missing'] for name, entry in topics.items() if name != '/clock'),
+            'duplicates': sum(
+                entry['duplicates'] for name, entry in topics.items() if name != '/clock'
+            ),
+            'recorder_missing_total': int(match.group('missing')),
+            'topics': topics,
+            'path': match.group('path'),
+        }
+    try:
+        counts = json.loads(children.out('recorder').strip().splitlines()[-1])
+    except (IndexError, json.JSONDecodeError):
+        return {'kind': kind, 'ok': False, 'error': children.tail('recorder').splitlines()}
+    return {'kind': kind, 'ok': True, **_standin_drops(counts, samples)}
+
+
+def _standin_drops(counts: dict, samples: int) -> dict:
+    missing = sum(
+        max(0, samples - counts[topic]['samples'])
+        for topic, per_sample in RUN_TOPICS
+        if per_sample and topic in counts
+    )
+    return {
+        'messages': sum(entry['messages'] for entry in counts.values()),
+        'missing': missing,
+        'duplicates': sum(entry.get('duplicates', 0) for entry in counts.values()),
+        'topics': counts,
+    }
+
+
+def _recorder_kind(requested: str) -> str:
+    if requested != 'auto':
+        return requested
+    return 'mcap' if Path(sys.executable).with_name('mcap_recorder').exists() else 'standin'
+
+
+# ------------------------------------------------------------------------------ (a) + (c)
+
+
+def run_processes(
+    params_file: Path, work: Path, env: dict, mode: str, duration_s: float, recorder: str
+) -> dict:
+    """Plant, controller, command and a recorder as separate processes, in ``mode``."""
+    n = int(round(duration_s / _sample_period_s(params_file)))
+    label = f'({"a" if mode == "lockstep" else "c"}) {mode}, 4 processes, recorder {recorder}'
+    run_dir = work / f'{mode}_{recorder}'
+    run_dir.mkdir()
+    shared = [f'duration_s:={duration_s}', f'mode:={mode}']
+    if mode == 'lockstep':
+        shared.append('use_sim_time:=true')
+    _progress(f'{label}: starting ({duration_s:g} s simulated)')
+    timing_lines: list[dict] = []
+    with Children(run_dir, env) as children:
+        recorder_overrides = [o for o in shared if not o.startswith('mode')]
+        children.start(
+            'recorder',
+            _recorder_command(recorder, params_file, run_dir / 'bag', *recorder_overrides),
+        )
+        if mode == 'realtime':
+            children.start('monitor', _worker_command('monitor', params_file))
+        children.start('command', _node_command('command_node', params_file, *shared))
+        children.start('controller', _node_command('controller_node', params_file, *shared))
+        children.start('plant', _node_command('plant_node', params_file, *shared))
+
+        def report() -> str:
+            if mode != 'realtime':
+                return ''
+            timing_lines[:] = _json_lines(children.out('monitor'))
+            if not timing_lines:
+                return ': waiting for /plant/timing'
+            last = timing_lines[-1]
+            return (
+                f': {last["samples"]:.0f} of {n} samples, window period p99 '
+                f'{last["period_p99_ms"]:.3f} ms, deadline misses {last["deadline_misses"]:.0f}, '
+                f'missing forces {last["missing_forces"]:.0f}'
+            )
+
+        timeout_s = START_TIMEOUT_S + (n / 300.0 if mode == 'lockstep' else duration_s * 1.5)
+        code = _wait_for(children, 'plant', timeout_s, label, report)
+        plant_log = children.log('plant')
+        if code != 0:
+            raise RuntimeError(f'{label}: plant exit {code}\n{children.tail("plant", 20)}')
+        children.stop()  # SIGINT: the recorder finishes its file
+        result = {'mode': mode, 'duration_s': duration_s, 'plant': _parse_plant(plant_log)}
+        result['recorder'] = _recorder_result(children, recorder, n)
+        if mode == 'realtime':
+            timing_lines[:] = _json_lines(children.out('monitor'))
+            result['timing_topic'] = timing_lines
+    _progress(f'{label}: done')
+    return result
+
+
+def _json_lines(text: str) -> list[dict]:
+    lines = []
+    for line in text.splitlines():
+        try:
+            lines.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue
+    return lines
+
+
+def lockstep_processes(params_file, work, env, duration_s, recorder) -> dict:
+    """(a); with ``auto``, a recorder that fails is reported and replaced by the stand-in."""
+    kind = _recorder_kind(recorder)
+    try:
+        result = run_processes(params_file, work, env, 'lockstep', duration_s, kind)
+    except RuntimeError as error:
+        if kind != 'mcap' or recorder != 'auto':
+            raise
+        _progress(f'(a) with mcap_recorder failed, retrying with the stand-in: {error}')
+        result = run_processes(params_file, work, env, 'lockstep', duration_s, 'standin')
+        result['mcap_recorder_error'] = str(error)
+        return result
+    if kind == 'mcap' and recorder == 'auto' and not result['recorder']['ok']:
+        _progress('(a) mcap_recorder gave no result, running again with the stand-in')
+        failed = result['recorder']
+        result = run_processes(params_file, work, env, 'lockstep', duration_s, 'standin')
+        result['mcap_recorder_error'] = failed
+    return result
+
+
+def realtime_processes(params_file, work, env, duration_s, recorder) -> dict:
+    """(c): realtime on the wall clock; jitter, misses and drops."""
+    result = run_processes(params_file, work, env, 'realtime', duration_s, recorder)
+    plant = result['plant']
+    h_ms = _sample_period_s(params_file) * 1e3
+    samples = plant['samples']
+    windows = result['timing_topic']
+    result['derived'] = {
+        'achieved_hz': samples / plant['wall_s'] if plant['wall_s'] > 0 else 0.0,
+        'jitter_p99_ms': plant['p99_ms'] - h_ms,
+        'worst_window_jitter_p99_ms': (
+            max(w['period_p99_ms'] for w in windows) - h_ms if windows else math.nan
+        ),
+        'deadline_miss_fraction': plant['misses'] / samples,
+        'missing_force_fraction': plant['missing'] / samples,
+        'late_force_fraction': plant['late'] / samples,
+        'timing_messages': len(windows),
+    }
+    return result
+
+
+# -------------------------------------------------------------------------------------- (b)
+
+
+def composed(params_file: Path, work: Path, env: dict, duration_s: float) -> dict:
+    """(b): every node in one process on one EventsExecutor (the worker below)."""
+    label = '(b) lockstep, composed in one process'
+    run_dir = work / 'composed'
+    run_dir.mkdir()
+    n = int(round(duration_s / _sample_period_s(params_file)))
+    _progress(f'{label}: starting ({duration_s:g} s simulated)')
+    with Children(run_dir, env) as children:
+        children.start(
+            'composed', _worker_command('composed', params_file, f'-pduration_s:={duration_s}')
+        )
+        code = _wait_for(children, 'composed', START_TIMEOUT_S + n / 1000.0, label)
+        if code != 0:
+            raise RuntimeError(f'{label}: exit {code}\n{children.tail("composed", 20)}')
+        result = {'duration_s': duration_s, 'plant': _parse_plant(children.log('composed'))}
+        counts = json.loads(children.out('composed').strip().splitlines()[-1])
+        result['recorder'] = {'kind': 'standin (in-process)', 'ok': True}
+        result['recorder'].update(_standin_drops(counts, n))
+    _progress(f'{label}: done')
+    return result
+
+
+# -------------------------------------------------------------------------------------- (d)
+
+
+def compute(params_file: Path, work: Path, env: dict, samples: int) -> dict:
+    """(d) in a child process (its own rclpy context and domain)."""
+    run_dir = work / 'compute'
+    run_dir.mkdir()
+    _progress(f'(d) controller compute, {samples:,} samples: starting')
+    with Children(run_dir, env) as children:
+        children.start('compute', _worker_command('compute', params_file, f'--samples={samples}'))
+        code = _wait_for(children, 'compute', START_TIMEOUT_S + samples * 5e-4, '(d) compute')
+        if code != 0:
+            raise RuntimeError(f'(d): exit {code}\n{children.tail("compute", 20)}')
+        result = json.loads(children.out('compute').strip().splitlines()[-1])
+    _progress('(d) controller compute: done')
+    return result
+
+
+# ---------------------------------------------------------------------------------- workers
+
+
+def _ros_args(params_file: Path, overrides: list[str]) -> list[str]:
+    args = ['--ros-args', '--params-file', str(params_file)]
+    for override in overrides:
+        args += ['-p', override]
+    return args
+
+
+class _StandIn:
+    """A recorder stand-in: raw subscriptions to the run's topics, bytes kept, stamps counted
+    at the end (the cost per message of the real recorder's callback, without the file)."""
+
+    def __init__(self, node):
+        from geometry_msgs.msg import PointStamped, WrenchStamped
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64MultiArray
+
+        from rcac_friction_ros.nodes import common
+
+        types = {
+            common.CLOCK_TOPIC: Clock,
+            common.MEASUREMENT_TOPIC: JointState,
+            common.GROUND_TRUTH_TOPIC: JointState,
+            common.REFERENCE_TOPIC: PointStamped,
+            common.FORCE_TOPIC: WrenchStamped,
+            common.ADAPTATION_TOPIC: Float64MultiArray,
+            common.TIMING_TOPIC: Float64MultiArray,
+        }
+        self.received: dict[str, list[bytes]] = {}
+        for topic, _ in RUN_TOPICS:
+            buffer = self.received.setdefault(topic, [])
+            node.create_subscription(types[topic], topic, buffer.append, common.DATA_QOS, raw=True)
+
+    def complete(self) -> bool:
+        """Every per-sample topic has as many messages as /plant/measurement (at least 1)."""
+        samples = len(self.received['/plant/measurement'])
+        return samples > 0 and all(
+            len(self.received[topic]) >= samples for topic, per_sample in RUN_TOPICS if per_sample
+        )
+
+    def counts(self) -> dict:
+        result = {}
+        for topic, per_sample in RUN_TOPICS:
+            messages = self.received[topic]
+            entry = {'messages': len(messages)}
+            if per_sample:  # header stamp first: int32 sec, uint32 nanosec after 4 bytes
+                stamps = [struct.unpack_from('<iI', data, 4) for data in messages]
+                entry['samples'] = len(set(stamps))
+                entry['duplicates'] = len(stamps) - len(set(stamps))
+            result[topic] = entry
+        return result
+
+
+def _spin_until_signal(node, stop) -> None:
+    from rclpy.experimental import EventsExecutor
+
+    executor = EventsExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        while not stop['set'] and node.context.ok():
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
+
+
+def _worker_init(params_file: Path, overrides: list[str]):
+    """rclpy on its own signal handlers: SIGINT / SIGTERM set a flag, the loop ends."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    stop = {'set': False}
+
+    def handler(*_):
+        stop['set'] = True
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
+    rclpy.init(
+        args=_ros_args(params_file, overrides), signal_handler_options=SignalHandlerOptions.NO
+    )
+    return stop
+
+
+def worker_standin(params_file: Path, overrides: list[str]) -> int:
+    import rclpy
+
+    stop = _worker_init(params_file, overrides)
+    node = rclpy.create_node('recorder_standin')
+    standin = _StandIn(node)
+    try:
+        _spin_until_signal(node, stop)
+    finally:
+        print(json.dumps(standin.counts()), flush=True)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def worker_monitor(params_file: Path, overrides: list[str]) -> int:
+    """Print every /plant/timing message as one JSON line (field names of the plant)."""
+    import rclpy
+    from std_msgs.msg import Float64MultiArray
+
+    from rcac_friction_ros.nodes import common
+    from rcac_friction_ros.nodes.plant_node import TIMING_FIELDS
+
+    stop = _worker_init(params_file, overrides)
+    node = rclpy.create_node('bench_timing_monitor')
+
+    def on_timing(msg: Float64MultiArray) -> None:
+        print(json.dumps(dict(zip(TIMING_FIELDS, msg.data, strict=False))), flush=True)
+
+    node.create_subscription(Float64MultiArray, common.TIMING_TOPIC, on_timing, common.DATA_QOS)
+    try:
+        _spin_until_signal(node, stop)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def worker_composed(params_file: Path, overrides: list[str]) -> int:
+    """Command, controller, plant and the stand-in on one context and one EventsExecutor."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    from rcac_friction_ros.nodes import common
+    from rcac_friction_ros.nodes.command_node import CommandNode
+    from rcac_friction_ros.nodes.controller_node import ControllerNode
+    from rcac_friction_ros.nodes.plant_node import PlantNode
+
+    rclpy.init(args=_ros_args(params_file, [*overrides, 'use_sim_time:=true', 'mode:=lockstep']))
+    nodes = []
+    code = 1
+    try:
+        command, controller, plant = CommandNode(), ControllerNode(), PlantNode()
+        recorder = rclpy.create_node('recorder_standin')
+        standin = _StandIn(recorder)
+        nodes = [command, controller, plant, recorder]
+        done_at: list[float] = []
+
+        def until() -> bool:
+            """The plant is done, and the stand-in has taken the last messages (1 s at most:
+            a second executor would not be told of the messages already waiting)."""
+            if not plant.done():
+                return False
+            done_at[:] = done_at or [time.monotonic()]
+            return standin.complete() or time.monotonic() - done_at[0] > 1.0
+
+        common.spin_nodes_until(
+            nodes, until=until, ticks=(plant.tick, controller.tick, command.tick)
+        )
+        code = plant.finish()
+        print(json.dumps(standin.counts()), flush=True)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 1
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+def _stats_us(samples_ns: np.ndarray) -> dict:
+    return {
+        'mean_us': float(samples_ns.mean()) / 1e3,
+        'p50_us': float(np.percentile(samples_ns, 50)) / 1e3,
+        'p99_us': float(np.percentile(samples_ns, 99)) / 1e3,
+        'max_us': float(samples_ns.max()) / 1e3,
+    }
+
+
+class _NoPublish:
+    def publish(self, msg) -> None:
+        pass
+
+    def get_subscription_count(self) -> int:
+        return 0
+
+
+def worker_compute(params_file: Path, samples: int) -> int:
+    """(d): the controller's per-sample cost in-process, fed the offline run's own signals."""
+    import rclpy
+    from geometry_msgs.msg import PointStamped
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import JointState
+
+    from rcac_friction_ros.core.engine import build_controller, simulate
+    from rcac_friction_ros.core.scenario import load_scenario
+    from rcac_friction_ros.nodes import common
+    from rcac_friction_ros.nodes.controller_node import ControllerNode
+
+    scenario = load_scenario(params_file)
+    h = scenario.plant.sample_period_s
+    offline = simulate(scenario, duration_s=samples * h)
+    command = offline.command_m
+    positions = offline.positions_m
+    period_ns = common.sample_period_ns(h)
+    clock = time.perf_counter_ns
+
+    controller = build_controller(scenario)
+    controller.step(0.0, 0.0)
+    controller.reset()
+    step_ns = np.empty(samples, dtype=np.int64)
+    z = (command - positions[:, -1]).tolist()
+    w = command.tolist()
+    for k in range(samples):
+        t0 = clock()
+        controller.step(z[k], w[k])
+        step_ns[k] = clock() - t0
+
+    rclpy.init(args=_ros_args(params_file, ['mode:=realtime', f'duration_s:={samples * h}']))
+    results = {'samples': samples, 'order': scenario.controller.order}
+    results['rcac_step'] = _stats_us(step_ns)
+    try:
+        for label, stub in (('callback_no_publish', True), ('callback_with_publish', False)):
+            node = ControllerNode()
+            if stub:  # the node's publishers (private): keep the conversion, skip rmw
+                node._force_pub = node._adaptation_pub = _NoPublish()
+            raw = _takes_bytes(node)
+            references, measurements = [], []
+            for k in range(samples):
+                reference = PointStamped()
+                reference.header.stamp = common.stamp_at(k, period_ns)
+                reference.point.x = float(command[k])
+                measurement = JointState(name=['mass_1'], position=[float(positions[k, 0])])
+                measurement.header.stamp = reference.header.stamp
+                references.append(serialize_message(reference) if raw else reference)
+                measurements.append(serialize_message(measurement))
+            # a typed subscription gets a message object: its decoding (rclpy's, before the
+            # callback) is timed too, as deserialize_message of the same bytes
+            decode = (
+                (lambda data: data)
+                if raw
+                else (lambda data: deserialize_message(data, JointState))
+            )
+            callback_ns = np.empty(samples, dtype=np.int64)
+            on_reference, on_measurement = node._on_reference, node._on_measurement
+            for k in range(min(WARM_UP_SAMPLES, samples)):  # first calls, caches
+                on_reference(references[k])
+                on_measurement(decode(measurements[k]))
+            node._controller.reset()
+            # the prepared messages are many objects: keep the collector out of the timing
+            gc.collect()
+            gc.disable()
+            try:
+                for k in range(samples):
+                    on_reference(references[k])
+                    t0 = clock()
+                    on_measurement(decode(measurements[k]))
+                    callback_ns[k] = clock() - t0
+            finally:
+                gc.enable()
+            results[label] = _stats_us(callback_ns)
+            results[label]['raw_messages'] = raw
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+    timer = np.empty(10000, dtype=np.int64)
+    for i in range(timer.size):
+        t0 = clock()
+        timer[i] = clock() - t0
+    results['timer_overhead_us'] = float(timer.mean()) / 1e3
+    print(json.dumps(results), flush=True)
+    return 0
+
+
+def _takes_bytes(node) -> bool:
+    """Whether the controller's measurement subscription is raw (CDR bytes in the callback)."""
+    for subscription in node.subscriptions:
+        if subscription.topic_name.endswith('measurement'):
+            return bool(getattr(subscription, 'raw', False))
+    return False
+
+
+# ----------------------------------------------------------------------------------- domain
+
+
+def _free_domain(first: int) -> int:
+    """The first ROS domain from ``first`` (1..101) on which no node answers within 1 s."""
+    import rclpy
+    import rclpy.context
+    from rclpy.experimental import EventsExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    for attempt in range(20):
+        domain_id = 1 + (first - 1 + 37 * attempt) % 101
+        context = rclpy.context.Context()
+        rclpy.init(
+            context=context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO
+        )
+        try:
+            node = rclpy.create_node('bench_domain_probe', context=context)
+            executor = EventsExecutor(context=context)
+            executor.add_node(node)
+            end = time.monotonic() + 1.0
+            while time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.1)
+            others = [n for n, _ in node.get_node_names_and_namespaces() if n != node.get_name()]
+            executor.remove_node(node)
+            executor.shutdown()
+            node.destroy_node()
+        finally:
+            rclpy.shutdown(context=context)
+        if not others:
+            return domain_id
+        _progress(f'domain {domain_id} is in use ({len(others)} nodes), trying another')
+    raise RuntimeError('no free ROS domain found')
+
+
+# ---------------------------------------------------------------------------------- machine
+
+
+def _cpu_seconds() -> tuple[float, float] | None:
+    """(busy CPU-seconds of the whole machine, of this process and its children) so far."""
+    try:
+        fields = Path('/proc/stat').read_text().splitlines()[0].split()[1:]
+    except OSError:
+        return None
+    ticks = os.sysconf('SC_CLK_TCK')
+    user, nice, system, _idle, _iowait, irq, softirq, steal = (int(v) for v in fields[:8])
+    machine = (user + nice + system + irq + softirq + steal) / ticks
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    mine = own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+    return machine, mine
+
+
+def _cpu_name() -> str:
+    try:
+        for line in Path('/proc/cpuinfo').read_text().splitlines():
+            if line.startswith('model name'):
+                return line.partition(':')[2].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+# ----------------------------------------------------------------------------------- report
+
+
+def _verdict(passed: bool) -> str:
+    return 'PASS' if passed else 'FAIL'
+
+
+def _rows(report: dict) -> list[tuple[str, str, str, str]]:
+    rows = []
+    a = report.get('lockstep_processes')
+    if a:
+        rate = a['plant']['steps_per_s']
+        recorder = a['recorder']
+        rows.append(
+            (
+                f'(a) lockstep, 4 processes ({recorder["kind"]})',
+                f'{rate:,.0f} steps/s',
+                f'>= {TARGET_LOCKSTEP_PROCESSES:,.0f}',
+                _verdict(rate >= TARGET_LOCKSTEP_PROCESSES),
+            )
+        )
+        rows.append(_drops_row('    recorder drops', recorder))
+    b = report.get('lockstep_composed')
+    if b:
+        rate = b['plant']['steps_per_s']
+        rows.append(
+            (
+                '(b) lockstep, composed, 1 EventsExecutor',
+                f'{rate:,.0f} steps/s',
+                f'>= {TARGET_LOCKSTEP_COMPOSED:,.0f}',
+                _verdict(rate >= TARGET_LOCKSTEP_COMPOSED),
+            )
+        )
+        rows.append(_drops_row('    stand-in drops', b['recorder']))
+    c = report.get('realtime')
+    if c:
+        derived, plant = c['derived'], c['plant']
+        rows.append(
+            (
+                f'(c) realtime {c["duration_s"]:g} s: achieved rate',
+                f'{derived["achieved_hz"]:,.1f} Hz',
+                '1,000',
+                '',
+            )
+        )
+        rows.append(
+            (
+                '    period p50 / p99 / max',
+                f'{plant["p50_ms"]:.3f} / {plant["p99_ms"]:.3f} / {plant["max_ms"]:.2f} ms',
+                '',
+                '',
+            )
+        )
+        jitter = derived['jitter_p99_ms']
+        rows.append(
+            (
+                '    jitter p99 (period p99 - h)',
+                f'{jitter:.3f} ms',
+                f'<= {TARGET_JITTER_P99_MS:g} ms',
+                _verdict(jitter <= TARGET_JITTER_P99_MS),
+            )
+        )
+        rows.append(
+            (
+                '    worst 1 s window jitter p99',
+                f'{derived["worst_window_jitter_p99_ms"]:.3f} ms',
+                '',
+                '',
+            )
+        )
+        for key, label, count in (
+            ('deadline_miss_fraction', '    plant deadline misses', 'misses'),
+            ('missing_force_fraction', '    control deadline misses', 'missing'),
+        ):
+            fraction = derived[key]
+            rows.append(
+                (
+                    label,
+                    f'{fraction * 100:.2f} % ({plant[count]:.0f})',
+                    f'<= {TARGET_MISS_FRACTION * 100:g} %',
+                    _verdict(fraction <= TARGET_MISS_FRACTION),
+                )
+            )
+        rows.append(('    late forces', f'{derived["late_force_fraction"] * 100:.2f} %', '', ''))
+        rows.append(_drops_row(f'    recorder drops ({c["recorder"]["kind"]})', c['recorder']))
+    d = report.get('compute')
+    if d:
+        for key, label, target in (
+            ('rcac_step', 'RcacController.step', False),
+            ('callback_no_publish', 'decode + callback, no publish', True),
+            ('callback_with_publish', 'decode + callback + publish', False),
+        ):
+            stats = d[key]
+            rows.append(
+                (
+                    f'(d) n_c={d["order"]} {label} p50 / p99',
+                    f'{stats["p50_us"]:.1f} / {stats["p99_us"]:.1f} us',
+                    f'<= {TARGET_COMPUTE_P99_US:g} us' if target else '',
+                    _verdict(stats['p99_us'] <= TARGET_COMPUTE_P99_US) if target else '',
+                )
+            )
+    return rows
+
+
+def _drops_row(label: str, recorder: dict) -> tuple[str, str, str, str]:
+    if not recorder.get('ok'):
+        return (label, 'no result', '0', 'FAIL')
+    missing = recorder['missing']
+    text = f'{missing} missing, {recorder["duplicates"]} dup. of {recorder["messages"]:,}'
+    return (label, text, '0', _verdict(missing == 0))
+
+
+def _print_report(report: dict) -> None:
+    machine = report['machine']
+    print(
+        f'\nROS 2 nodes, {report["scenario"]}; {machine["cpu"]}, {machine["cpus"]} '
+        f'CPUs, python {machine["python"]}, domain {report["domain_id"]}'
+    )
+    print(
+        'load average (1/5/15 min): start {:.2f} {:.2f} {:.2f}, end {:.2f} {:.2f} {:.2f}'.format(
+            *machine['load_start'], *machine['load_end']
+        )
+    )
+    share = machine.get('other_cpu_share')
+    if share is not None:
+        print(
+            f'other processes used {share:.2f} CPUs on average during the '
+            f'{machine["bench_wall_s"]:.0f} s run (of {machine["cpus"]})'
+        )
+        if share > 0.25:
+            print('WARNING: the machine was busy; numbers are pessimistic')
+    if report['quick']:
+        print('QUICK run: short durations, numbers are indicative only')
+    rows = _rows(report)
+    width = max(len(row[0]) for row in rows) + 2
+    value_width = max(len(row[1]) for row in rows) + 2
+    print(f'\n{"measurement":<{width}}{"value":>{value_width}}  {"target":<12}result')
+    for name, value, target, verdict in rows:
+        print(f'{name:<{width}}{value:>{value_width}}  {target:<12}{verdict}')
+    for key in ('lockstep_processes', 'lockstep_composed'):
+        entry = report.get(key)
+        if entry:
+            plant = entry['plant']
+            print(
+                f'{key}: {plant["samples"]:.0f} samples, first step after '
+                f'{plant["first_step_s"]:.2f} s, {plant["wall_s"]:.2f} s in all; force timeouts '
+                f'{plant.get("timeouts", 0):.0f}, stray forces {plant.get("stray", 0):.0f}'
+            )
+    error = (report.get('lockstep_processes') or {}).get('mcap_recorder_error')
+    if error:
+        print(f'mcap_recorder did not give a result, the stand-in was used: {error}')
+
+
+# ------------------------------------------------------------------------------------- main
+
+
+def _parse_args(argv):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--quick', action='store_true', help='short runs (about 2 min)')
+    parser.add_argument('--json', type=Path, metavar='FILE', help='also write results as JSON')
+    parser.add_argument(
+        '--only', default='abcd', help='which measurements, e.g. "ab" (default: abcd)'
+    )
+    parser.add_argument(
+        '--recorder',
+        choices=('auto', 'mcap', 'standin'),
+        default='auto',
+        help='auto: mcap_recorder if installed (stand-in if it fails); default auto',
+    )
+    parser.add_argument(
+        '--domain-id', type=int, help='ROS_DOMAIN_ID (1..101); default: a free one'
+    )
+    parser.add_argument(
+        '--scenario',
+        default=SCENARIO,
+        help=f'scenario name or file (default {SCENARIO}; the targets are for it)',
+    )
+    parser.add_argument('--keep-logs', action='store_true', help='keep the temporary directory')
+    parser.add_argument('--worker', help=argparse.SUPPRESS)
+    parser.add_argument('--params-file', type=Path, help=argparse.SUPPRESS)
+    parser.add_argument('--samples', type=int, default=100_000, help=argparse.SUPPRESS)
+    parser.add_argument(
+        '-p', dest='overrides', action='append', default=[], help=argparse.SUPPRESS
+    )
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parse_args(argv)
+    if args.worker:
+        workers = {
+            'standin': lambda: worker_standin(args.params_file, args.overrides),
+            'monitor': lambda: worker_monitor(args.params_file, args.overrides),
+            'composed': lambda: worker_composed(args.params_file, args.overrides),
+            'compute': lambda: worker_compute(args.params_file, args.samples),
+        }
+        return workers[args.worker]()
+
+    from rcac_friction_ros.core.scenario import resolve_scenario
+
+    def on_sigterm(*_):
+        raise KeyboardInterrupt  # run the finally blocks: children stopped, files removed
+
+    signal.signal(signal.SIGTERM, on_sigterm)
+    params_file = resolve_scenario(args.scenario)
+    quick = args.quick
+    work = Path(tempfile.mkdtemp(prefix='bench_ros_'))
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ['ROS_LOG_DIR'] = str(work / 'ros_log')
+    os.environ.pop('ROS_LOCALHOST_ONLY', None)
+    report = {
+        'quick': quick,
+        'scenario': str(args.scenario),
+        'machine': {
+            'cpu': _cpu_name(),
+            'cpus': os.cpu_count(),
+            'python': platform.python_version(),
+            'load_start': os.getloadavg(),
+        },
+    }
+    cpu_start, wall_start = _cpu_seconds(), time.perf_counter()
+    try:
+        if args.domain_id is not None:
+            domain_id = args.domain_id
+        else:
+            domain_id = _free_domain(1 + (os.getpid() * 13) % 101)
+        os.environ['ROS_DOMAIN_ID'] = str(domain_id)
+        report['domain_id'] = domain_id
+        env = dict(os.environ)
+        _progress(f'domain {domain_id}, logs in {work}')
+        if 'a' in args.only:
+            report['lockstep_processes'] = lockstep_processes(
+                params_file, work, env, 5.0 if quick else 10.0, args.recorder
+            )
+        if 'b' in args.only:
+            report['lockstep_composed'] = composed(params_file, work, env, 10.0 if quick else 30.0)
+        if 'c' in args.only:
+            kind = _recorder_kind(args.recorder)
+            failed = (report.get('lockstep_processes') or {}).get('mcap_recorder_error')
+            if kind == 'mcap' and failed and args.recorder == 'auto':
+                kind = 'standin'
+            report['realtime'] = realtime_processes(
+                params_file, work, env, 30.0 if quick else 60.0, kind
+            )
+        if 'd' in args.only:
+            report['compute'] = compute(params_file, work, env, 20_000 if quick else 100_000)
+    except KeyboardInterrupt:
+        _progress('interrupted: children stopped')
+        return 130
+    finally:
+        if args.keep_logs:
+            _progress(f'logs kept in {work}')
+        else:
+            shutil.rmtree(work, ignore_errors=True)
+    report['machine']['load_end'] = os.getloadavg()
+    cpu_end, wall = _cpu_seconds(), time.perf_counter() - wall_start
+    if cpu_start is not None and cpu_end is not None:
+        others = (cpu_end[0] - cpu_start[0]) - (cpu_end[1] - cpu_start[1])
+        report['machine']['other_cpu_share'] = max(0.0, others) / wall
+    report['machine']['bench_wall_s'] = wall
+    _print_report(report)
+    if args.json is not None:
+        args.json.write_text(json.dumps(report, indent=2) + '\n', encoding='utf-8')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
