@@ -27,6 +27,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
@@ -120,6 +121,7 @@ class Graph:
         """Every message of ``topic`` as CDR bytes (cheap enough to keep up at 1 kHz)."""
         received: list[bytes] = []
         message_type = {
+            common.CLOCK_TOPIC: Clock,
             common.MEASUREMENT_TOPIC: JointState,
             common.GROUND_TRUTH_TOPIC: JointState,
             common.REFERENCE_TOPIC: PointStamped,
@@ -190,6 +192,7 @@ def _lockstep_run(ros, name: str, duration_s: float):
     raw = {
         topic: graph.collect(topic)
         for topic in (
+            common.CLOCK_TOPIC,  # the recorder's /clock: the plant waits for it too
             common.MEASUREMENT_TOPIC,
             common.GROUND_TRUTH_TOPIC,
             common.REFERENCE_TOPIC,
@@ -218,6 +221,9 @@ def _lockstep_run(ros, name: str, duration_s: float):
     forces = _by_sample(_messages(raw[common.FORCE_TOPIC], WrenchStamped), period_ns)
     measurements = _by_sample(_messages(raw[common.MEASUREMENT_TOPIC], JointState), period_ns)
     assert sorted(forces) == list(range(n)) and sorted(measurements) == list(range(n))
+    clock_messages = _messages(raw[common.CLOCK_TOPIC], Clock)
+    clocks = {common.sample_of(msg.clock, period_ns) for msg in clock_messages}
+    assert clocks == set(range(n))  # none lost at the start: the plant waited for us
     control = np.array([forces[k].wrench.force.x for k in range(n)])
     positions = np.array([list(measurements[k].position) for k in range(n)])
     assert 'force timeouts 0' in output
@@ -392,6 +398,7 @@ def test_lockstep_plant_waits_past_a_nan_force_then_times_out_to_the_last_valid(
         'force_timeout_s:=0.3',
         'expected_measurement_subscribers:=1',
         'expected_ground_truth_subscribers:=0',
+        'expected_clock_subscribers:=0',
     )
 
     def plant_finished() -> bool:

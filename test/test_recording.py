@@ -314,7 +314,7 @@ def test_recorder_writes_a_complete_rosbag2_mcap_of_a_synthetic_run(tmp_path, do
     try:
         run = FakeRun(ros)
         run.wait_matched(ros, 30.0)
-        recorder.wait_for_line('every topic has a publisher', 30.0)
+        recorder.wait_for_line('run has a publisher', 30.0)
         run.publish_paced(range(n))
         run.wait_acknowledged(10.0)
         recorder.process.send_signal(signal.SIGINT)
@@ -421,7 +421,7 @@ def test_sigterm_mid_run_leaves_a_readable_recording_and_no_process(tmp_path, do
     try:
         run = FakeRun(ros)
         run.wait_matched(ros, 30.0)
-        recorder.wait_for_line('every topic has a publisher', 30.0)
+        recorder.wait_for_line('run has a publisher', 30.0)
 
         def terminate_at_500(k):
             if k == 500:

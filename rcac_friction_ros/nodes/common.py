@@ -40,6 +40,7 @@ from ..core.scenario import (
     parameter_schema,
     scenario_from_parameters,
 )
+from ..recording.topics import CLOCK_QOS_DEPTH, DATA_QOS_DEPTH
 
 # ---------------------------------------------------------------------------- topics, QoS
 
@@ -59,13 +60,13 @@ MODES = (LOCKSTEP, REALTIME)
 DATA_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     history=HistoryPolicy.KEEP_LAST,
-    depth=1000,
+    depth=DATA_QOS_DEPTH,
     durability=DurabilityPolicy.VOLATILE,
 )
 CLOCK_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     history=HistoryPolicy.KEEP_LAST,
-    depth=10,
+    depth=CLOCK_QOS_DEPTH,
     durability=DurabilityPolicy.VOLATILE,
 )
 

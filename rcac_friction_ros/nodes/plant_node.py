@@ -61,6 +61,16 @@ PARAMETERS = (
         1,
         'Subscribers of the ground-truth topic to wait for before the first sample (recorder)',
     ),
+    common.count_parameter(
+        'expected_clock_subscribers',
+        2,
+        'Lockstep: subscribers of /clock to wait for before the first sample (command + recorder)',
+    ),
+    common.count_parameter(
+        'expected_timing_subscribers',
+        1,
+        'Realtime: subscribers of the timing topic to wait for before the first sample (recorder)',
+    ),
     common.positive_parameter(
         'force_timeout_s',
         2.0,
@@ -229,6 +239,22 @@ class PlantNode(Node):
                 f'{self._force_sub.topic_name} publishers',
             ),
         )
+        if self._clock_pub is not None:
+            checks += (
+                (
+                    self._clock_pub.get_subscription_count(),
+                    self._params['expected_clock_subscribers'],
+                    f'{self._clock_pub.topic_name} subscribers',
+                ),
+            )
+        if self._timing_pub is not None:
+            checks += (
+                (
+                    self._timing_pub.get_subscription_count(),
+                    self._params['expected_timing_subscribers'],
+                    f'{self._timing_pub.topic_name} subscribers',
+                ),
+            )
         return [f'{what}: {have} of {want}' for have, want, what in checks if have < want]
 
     # --------------------------------------------------------------------------- samples

@@ -4,7 +4,9 @@ Subscribes raw (CDR bytes, no deserialisation) to every topic of ``topics`` (def
 of docs/ros_interface.md) and writes them to ``output``/ (``metadata.yaml`` + ``<output>_0.mcap``,
 see :mod:`rcac_friction_ros.recording.writer`). Log and publish time of a message are its
 receive time on the node's clock (sim time under ``use_sim_time``); analysis uses the header
-stamps. The scenario parameters (the same ``--params-file`` as the other nodes), the package
+stamps (in lockstep, ``use_sim_time``, the recorded /clock sets the node's clock). Topics the
+run's timing mode does not publish (/clock in realtime, /plant/timing in lockstep) are not
+waited for. The scenario parameters (the same ``--params-file`` as the other nodes), the package
 version and the start time go into the file's metadata records.
 
 The subscription callback only appends (topic, bytes, receive time) to a list; the main loop
@@ -56,6 +58,7 @@ from ..recording.metadata import (
     scenario_record,
 )
 from ..recording.topics import (
+    CLOCK,
     DATA_QOS_DEPTH,
     DEFAULT_TOPIC_NAMES,
     MEASUREMENT,
@@ -64,7 +67,7 @@ from ..recording.topics import (
     qos_dict,
 )
 from ..recording.writer import COMPRESSION, DEFAULT_CHUNK_SIZE_BYTES, RunWriter
-from . import common
+from . import common, wire
 
 NODE_NAME = 'mcap_recorder'
 
@@ -189,6 +192,13 @@ class RecorderNode(Node):
             self._writer.add_metadata(SCENARIO_RECORD, scenario_record(self._scenario))
 
         self._receive_clock = self.get_clock()
+        # lockstep: the receive clock follows the recorded /clock instead of a second /clock
+        # subscription of rclpy's own, which would also count as one more subscriber
+        self._clock_index = next(
+            (index for index, spec in enumerate(self._topics) if spec.name == CLOCK), None
+        )
+        self._set_sim_time = None if self._clock_index is None else common.own_sim_clock(self)
+        self._mode = common.LOCKSTEP if sim_time else common.REALTIME
         self._pending: list[tuple[int, bytes, int]] = []
         self._trackers = {
             spec.name: SampleTracker(spec.name)
@@ -267,6 +277,8 @@ class RecorderNode(Node):
 
     def _on_message(self, index: int, data: bytes) -> None:
         """Raw subscription callback: keep the bytes and the receive time, nothing else."""
+        if index == self._clock_index and self._set_sim_time is not None:
+            self._set_sim_time(*wire.read_clock(data))
         self._pending.append((index, data, self._receive_clock.now().nanoseconds))
 
     def _write_pending(self) -> int:
@@ -287,17 +299,22 @@ class RecorderNode(Node):
 
     def _check_publishers(self) -> None:
         """Until every topic has a publisher or the wait is over; log the missing ones."""
-        missing = [spec.name for spec in self._topics if self.count_publishers(spec.name) == 0]
+        missing = [
+            spec.name
+            for spec in self._topics
+            if spec.only_in in (None, self._mode) and self.count_publishers(spec.name) == 0
+        ]
         if not missing:
             self.get_logger().info(
-                f'every topic has a publisher (after {self._publisher_wait.elapsed_s():.2f} s)'
+                f'every topic of a {self._mode} run has a publisher '
+                f'(after {self._publisher_wait.elapsed_s():.2f} s)'
             )
             self._waiting_for_publishers = False
         elif self._publisher_wait.expired():
             self.get_logger().warning(
                 f'no publisher after {self._publisher_wait.duration_s:.1f} s on: '
                 + ', '.join(missing)
-                + ' (still subscribed: recorded if they appear)'
+                + f' ({self._mode}; still subscribed: recorded if they appear)'
             )
             self._waiting_for_publishers = False
 

@@ -21,7 +21,8 @@ TIMING = '/plant/timing'
 
 DATA_QOS_DEPTH = 1000
 """Keep-last depth of every data topic (reliable, volatile): nothing is lost at 1 kHz."""
-CLOCK_QOS_DEPTH = 10
+CLOCK_QOS_DEPTH = DATA_QOS_DEPTH
+"""/clock is recorded per sample too (lockstep): the same depth, a lagging reader loses none."""
 
 
 @dataclass(frozen=True)
@@ -34,22 +35,27 @@ class TopicSpec:
     msgtype : ``pkg/msg/Type``.
     depth : keep-last depth the publishers offer (reliable, volatile).
     per_sample : one message per plant sample k (stamp k h): gaps and duplicates are checked.
+    only_in : the timing mode (``lockstep`` / ``realtime``) in which alone the topic is
+        published; None: both.
     """
 
     name: str
     msgtype: str
     depth: int = DATA_QOS_DEPTH
     per_sample: bool = False
+    only_in: str | None = None
 
 
 DEFAULT_TOPICS: tuple[TopicSpec, ...] = (
-    TopicSpec(CLOCK, 'rosgraph_msgs/msg/Clock', CLOCK_QOS_DEPTH, per_sample=True),
+    TopicSpec(
+        CLOCK, 'rosgraph_msgs/msg/Clock', CLOCK_QOS_DEPTH, per_sample=True, only_in='lockstep'
+    ),
     TopicSpec(MEASUREMENT, 'sensor_msgs/msg/JointState', per_sample=True),
     TopicSpec(GROUND_TRUTH, 'sensor_msgs/msg/JointState', per_sample=True),
     TopicSpec(REFERENCE, 'geometry_msgs/msg/PointStamped', per_sample=True),
     TopicSpec(FORCE, 'geometry_msgs/msg/WrenchStamped', per_sample=True),
     TopicSpec(ADAPTATION, 'std_msgs/msg/Float64MultiArray'),
-    TopicSpec(TIMING, 'std_msgs/msg/Float64MultiArray'),
+    TopicSpec(TIMING, 'std_msgs/msg/Float64MultiArray', only_in='realtime'),
 )
 DEFAULT_TOPIC_NAMES: tuple[str, ...] = tuple(spec.name for spec in DEFAULT_TOPICS)
 _DEFAULTS_BY_NAME = {spec.name: spec for spec in DEFAULT_TOPICS}
