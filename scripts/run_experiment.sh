@@ -7,7 +7,7 @@
 # SCENARIO is a bundled example name (default example_5_1) or a scenario file. The run is
 # isolated (its own ROS_DOMAIN_ID, localhost discovery, logs under OUT/logs). The plant waits for
 # discovery before its first sample; at the end, or on Ctrl-C / SIGTERM, every process is
-# stopped with SIGINT (SIGKILL after a grace period, then the Fast DDS shared memory is cleaned),
+# stopped with SIGTERM (SIGKILL after a grace period, then the Fast DDS shared memory is cleaned),
 # so the MCAP is complete and no process is left behind.
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -57,13 +57,14 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_LOG_DIR="$out/logs"
 echo "[run] $name, $mode, domain $ROS_DOMAIN_ID, output $out" >&2
 
-# ros2 run where a ROS 2 install provides it, else the console scripts of the venv
+# ros2 run where a ROS 2 install provides it, else the console scripts of the venv. exec: the
+# background subshell becomes the node, so $! is the node's pid and a signal reaches the node.
 run_node() {
   local executable="$1"; shift
   if command -v ros2 >/dev/null 2>&1 && ros2 pkg prefix rcac_friction_ros >/dev/null 2>&1; then
-    ros2 run rcac_friction_ros "$executable" "$@"
+    exec ros2 run rcac_friction_ros "$executable" "$@"
   else
-    "$venv/bin/$executable" "$@"
+    exec "$venv/bin/$executable" "$@"
   fi
 }
 
@@ -83,9 +84,11 @@ start() {
   names+=("$label")
 }
 
+# SIGTERM, not SIGINT: without job control bash starts background commands with SIGINT ignored.
+# Every node shuts down cleanly on either (the recorder finishes its file).
 stop_all() {
   local pid
-  for pid in "${pids[@]}"; do kill -INT "$pid" 2>/dev/null || true; done
+  for pid in "${pids[@]}"; do kill -TERM "$pid" 2>/dev/null || true; done
   local deadline=$((SECONDS + 10)) killed=0
   for pid in "${pids[@]}"; do
     while kill -0 "$pid" 2>/dev/null && [ "$SECONDS" -lt "$deadline" ]; do sleep 0.1; done
