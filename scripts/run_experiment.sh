@@ -98,24 +98,23 @@ stop_all() {
   if [ "$killed" = 1 ]; then "$venv/bin/fastdds" shm clean >/dev/null 2>&1 || true; fi
 }
 
-interrupted=0
 on_signal() {
-  interrupted=1
-  echo "[run] interrupted: stopping every node" >&2
+  echo "[run] $1: stopping every node" >&2
   stop_all
-  exit 130
+  exit "$2"
 }
-trap on_signal INT TERM
+trap 'on_signal SIGINT 130' INT
+trap 'on_signal SIGTERM 143' TERM
 
 start recorder mcap_recorder "${common[@]}" "${extra[@]}" -p "output:=$out/recording"
-start controller rcac_controller "${common[@]}"
+start controller rcac_controller "${common[@]}" -p "mode:=$mode"
 start command command_generator "${common[@]}" -p "mode:=$mode" "${extra[@]}"
 start plant plant_simulator "${common[@]}" -p "mode:=$mode" "${extra[@]}"
 plant_pid="${pids[3]}"
 
 status=0
 wait "$plant_pid" || status=$?
-# the plant has published its last sample: stop the others, the recorder last
+# the plant has published its last sample and seen it acknowledged: stop the others
 pids=("${pids[@]:0:3}")
 stop_all
 trap - INT TERM

@@ -203,7 +203,9 @@ class RecorderNode(Node):
         self._trackers = {
             spec.name: SampleTracker(spec.name)
             for spec in self._topics
-            if spec.per_sample and spec.msgtype in STAMP_FIRST_TYPES | {'rosgraph_msgs/msg/Clock'}
+            if spec.per_sample
+            and spec.only_in in (None, self._mode)
+            and spec.msgtype in STAMP_FIRST_TYPES | {'rosgraph_msgs/msg/Clock'}
         }
         self._received = dict.fromkeys((spec.name for spec in self._topics), 0)
         self._raw_subscriptions = [
