@@ -60,7 +60,7 @@ PROGRESS_EVERY_S = 5.0
 WARM_UP_SAMPLES = 2_000  # (d): calls before the timed ones
 
 RUN_TOPICS = (  # (topic, one message per sample)
-    ('/clock', False),  # re-sent while a force is late: more than one per sample
+    ('/clock', True),
     ('/plant/measurement', True),
     ('/plant/ground_truth', True),
     ('/command/reference', True),

@@ -107,7 +107,7 @@ trap 'on_signal SIGINT 130' INT
 trap 'on_signal SIGTERM 143' TERM
 
 start recorder mcap_recorder "${common[@]}" "${extra[@]}" -p "output:=$out/recording"
-start controller rcac_controller "${common[@]}" -p "mode:=$mode"
+start controller rcac_controller "${common[@]}" -p "mode:=$mode" "${extra[@]}"
 start command command_generator "${common[@]}" -p "mode:=$mode" "${extra[@]}"
 start plant plant_simulator "${common[@]}" -p "mode:=$mode" "${extra[@]}"
 plant_pid="${pids[3]}"

@@ -36,7 +36,6 @@ from . import common, wire
 
 NODE_NAME = 'plant_simulator'
 ACK_TIMEOUT_S = 2.0  # at the end: wait this long in all for the last samples to be acked
-CLOCK_REPUBLISH_S = 0.05  # lockstep: re-send /clock(k) while a force is this late
 TIMING_FIELDS = (
     'period_p50_ms',
     'period_p99_ms',
@@ -119,7 +118,6 @@ class PlantNode(Node):
         self._measurement_wire = wire.JointStateEncoder(names, n_masses)
         self._ground_truth_wire = wire.JointStateEncoder(names, n_masses, n_masses, n_masses)
         self._clock_wire = wire.ClockEncoder()
-        self._clock_bytes = self._clock_wire.encode(0, 0)
         qos = common.DATA_QOS
         self._measurement_pub = self.create_publisher(JointState, params['measurement_topic'], qos)
         self._ground_truth_pub = self.create_publisher(
@@ -150,7 +148,6 @@ class PlantNode(Node):
         self._rejected = 0
         # lockstep
         self._force_wait = common.Deadline(0.0)
-        self._last_clock_s = 0.0
         self._timeouts = 0
         self._stale = 0
         # realtime
@@ -264,9 +261,7 @@ class PlantNode(Node):
         sec, nanosec = wire.stamp_parts(k, self._period_ns)
         self._k = k
         if self._clock_pub is not None:
-            self._clock_bytes = self._clock_wire.encode(sec, nanosec)
-            self._clock_pub.publish(self._clock_bytes)
-            self._last_clock_s = time.monotonic()
+            self._clock_pub.publish(self._clock_wire.encode(sec, nanosec))
             # the first answer also waits for the rest of the graph (the controller and the
             # command wait for their own subscribers): allow the discovery timeout for it
             timeout_s = self._params['discovery_timeout_s' if k == 0 else 'force_timeout_s']
@@ -344,12 +339,9 @@ class PlantNode(Node):
             )
             self._advance(self._last_valid_force)
             return 0.0
-        now = time.monotonic()
-        if now - self._last_clock_s >= CLOCK_REPUBLISH_S:
-            # a late /clock subscriber (the command node) may have missed it
-            self._clock_pub.publish(self._clock_bytes)
-            self._last_clock_s = now
-        return min(self._last_clock_s + CLOCK_REPUBLISH_S - now, wait.remaining_s())
+        # /clock(k) is not re-sent: its subscribers were there before sample 0 (discovery) and
+        # it is reliable, so a re-send would only be a duplicate in the recording
+        return wait.remaining_s()
 
     # -------------------------------------------------------------------------- realtime
 

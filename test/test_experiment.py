@@ -1,0 +1,261 @@
+"""``scripts/run_experiment.sh`` end to end: four node processes, the MCAP recording, the analysis.
+
+Each test runs the script as a user would, on a ROS domain of its own (conftest), and checks
+what it leaves behind: a recording equal to the offline run, every sample of a realtime run,
+a finished MCAP after SIGINT / SIGTERM, no process and no Fast DDS shared-memory segment left.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import allocate_domain_id
+from geometry_msgs.msg import WrenchStamped
+from rclpy.serialization import deserialize_message
+from ros_harness import START_TIMEOUT_S, Graph, Launcher
+
+from rcac_friction_ros.core.analysis import analyse
+from rcac_friction_ros.core.engine import simulate
+from rcac_friction_ros.core.scenario import load_scenario, resolve_scenario
+from rcac_friction_ros.nodes import common
+from rcac_friction_ros.recording import load_run
+
+REPO = Path(__file__).resolve().parents[1]
+SCRIPT = REPO / 'scripts' / 'run_experiment.sh'
+SCENARIO = 'example_5_1'
+RUN_TIMEOUT_S = 120.0  # four interpreters start (numba, rclpy) on two cores, then the run
+PER_SAMPLE_TOPICS = (
+    '/plant/measurement',
+    '/plant/ground_truth',
+    '/command/reference',
+    '/controller/force',
+)
+SHM = Path('/dev/shm')
+
+
+class Experiment:
+    """One ``run_experiment.sh`` process writing to ``out``; its output in ``out.log``."""
+
+    def __init__(self, tmp_path: Path, *args: str):
+        self.out = tmp_path / 'run'
+        self.log = tmp_path / 'run.log'
+        self.started_ns = time.time_ns()
+        env = {**os.environ, 'ROS_DOMAIN_ID': str(allocate_domain_id())}
+        with self.log.open('wb') as output:
+            self.process = subprocess.Popen(
+                ['bash', str(SCRIPT), SCENARIO, '--out', str(self.out), *args],
+                env=env,
+                stdout=output,
+                stderr=subprocess.STDOUT,
+            )
+
+    def output(self) -> str:
+        text = self.log.read_text(encoding='utf-8', errors='replace')
+        for log in sorted((self.out / 'logs').glob('*.out')):
+            tail = log.read_text(encoding='utf-8', errors='replace').splitlines()[-10:]
+            text += f'\n--- {log.name}:\n' + '\n'.join(tail)
+        return text
+
+    def wait(self, timeout_s: float = RUN_TIMEOUT_S) -> int:
+        try:
+            return self.process.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            raise AssertionError(f'run_experiment.sh still running:\n{self.output()}') from None
+
+    @property
+    def recording(self) -> Path:
+        return self.out / 'recording'
+
+    def node_processes(self) -> list[int]:
+        """Live processes started for this run: their ROS_LOG_DIR is the run's log directory."""
+        marker = f'ROS_LOG_DIR={self.out / "logs"}'.encode()
+        found = []
+        for proc in Path('/proc').iterdir():
+            if not proc.name.isdigit():
+                continue
+            try:
+                environ = (proc / 'environ').read_bytes().split(b'\0')
+            except OSError:  # gone meanwhile, or not ours to read
+                continue
+            if marker in environ:
+                found.append(int(proc.name))
+        return found
+
+
+def _segment_in_use(lock_file: Path) -> bool:
+    """Fast DDS holds an flock on ``<segment>_el`` while a process uses the segment."""
+    try:
+        descriptor = os.open(lock_file, os.O_RDWR)
+    except OSError:
+        return True  # removed meanwhile: not a leak
+    try:
+        fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    else:
+        fcntl.flock(descriptor, fcntl.LOCK_UN)
+        return False
+    finally:
+        os.close(descriptor)
+
+
+def _leaked_segments(since_ns: int) -> list[str]:
+    """Fast DDS segments created since ``since_ns`` that no live process uses."""
+    leaked = []
+    for lock_file in SHM.glob('fastrtps_*_el'):
+        try:
+            created_ns = lock_file.stat().st_mtime_ns
+        except FileNotFoundError:
+            continue
+        if created_ns >= since_ns and not _segment_in_use(lock_file):
+            leaked.append(lock_file.name[: -len('_el')])
+    return sorted(leaked)
+
+
+def assert_nothing_left(run: Experiment) -> None:
+    """No node process of the run alive, no segment of it leaked. Another test's process may
+    be between releasing and removing its segment: a leak is what is still there after 5 s."""
+    assert run.node_processes() == [], run.output()
+    deadline = common.Deadline(5.0)
+    while (leaked := _leaked_segments(run.started_ns)) and not deadline.expired():
+        time.sleep(0.1)  # polling a condition with a deadline
+    assert leaked == [], f'leaked /dev/shm segments {leaked}\n{run.output()}'
+
+
+# ------------------------------------------------------------------------------- lockstep
+
+
+@pytest.fixture(scope='module')
+def lockstep_run(tmp_path_factory):
+    """3 s of Example 5.1 in lockstep through the script, and the offline run."""
+    tmp_path = tmp_path_factory.mktemp('lockstep')
+    run = Experiment(tmp_path, '--duration', '3')
+    code = run.wait()
+    assert code == 0, run.output()
+    offline = simulate(load_scenario(resolve_scenario(SCENARIO)), duration_s=3.0)
+    return run, offline
+
+
+# one worker runs both (scripts/test.sh: --dist loadgroup), so the fixture's run happens once
+@pytest.mark.xdist_group('lockstep_experiment')
+def test_lockstep_experiment_records_the_offline_run_to_the_last_bit(lockstep_run):
+    run, offline = lockstep_run
+    loaded = load_run(run.recording)
+    assert loaded.complete, loaded.problems()
+    recorded = loaded.result
+    assert np.array_equal(recorded.control_n, offline.control_n)
+    assert np.array_equal(recorded.positions_m, offline.positions_m)
+    assert np.array_equal(recorded.command_m, offline.command_m)
+    assert np.array_equal(recorded.friction_n, offline.friction_n)
+    assert np.array_equal(recorded.final_theta, offline.final_theta)
+    summary = loaded.recorder_summary
+    assert summary['missing_total'] == 0 and summary['duplicates_total'] == 0
+    clock = summary['topics']['/clock']
+    assert clock['messages'] == 3000 and clock['missing'] == 0  # none before the start
+    metrics = json.loads((run.out / f'{SCENARIO}.json').read_text(encoding='utf-8'))
+    assert metrics == json.loads(json.dumps(analyse(offline)))
+    assert (run.out / f'{SCENARIO}.png').stat().st_size > 10_000
+    assert_nothing_left(run)
+
+
+@pytest.mark.xdist_group('lockstep_experiment')
+def test_replaying_the_recording_into_a_fresh_controller_reproduces_its_forces(
+    lockstep_run, tmp_path
+):
+    """mcap_replay of the recorded measurement and reference (recorded timing) into a new
+    lockstep controller: its forces equal the recorded ones to the last bit."""
+    run, offline = lockstep_run
+    launcher = Launcher(tmp_path, allocate_domain_id())
+    graph = Graph(int(launcher.env['ROS_DOMAIN_ID']))
+    try:
+        forces = graph.collect(common.FORCE_TOPIC)
+        params = resolve_scenario(SCENARIO)
+        launcher.start(
+            'controller_node',
+            params,
+            'use_sim_time:=true',
+            'expected_force_subscribers:=1',
+            'expected_adaptation_subscribers:=0',
+        )
+        replay = launcher.start(
+            'replay_node',
+            params,
+            f'bag:={run.recording}',
+            'topics:=[/plant/measurement,/command/reference]',
+            'rate:=1.0',
+            'wait_for_subscribers:=1',
+        )
+        n = offline.control_n.size
+        graph.spin_until(lambda: len(forces) >= n, START_TIMEOUT_S + 2 * n / 1000.0, f'{n} forces')
+        graph.spin_until(lambda: replay.poll() is not None, 30.0, 'the replay to end')
+        assert replay.returncode == 0, launcher.output(replay)
+    finally:
+        launcher.report()
+        launcher.stop_all()
+        graph.close()
+    period_ns = common.sample_period_ns(offline.scenario.plant.sample_period_s)
+    replayed = {}
+    for data in forces:
+        msg = deserialize_message(data, WrenchStamped)
+        replayed[common.sample_of(msg.header.stamp, period_ns)] = msg.wrench.force.x
+    assert sorted(replayed) == list(range(n))
+    assert np.array_equal([replayed[k] for k in range(n)], offline.control_n)
+
+
+# ------------------------------------------------------------------------------- realtime
+
+
+def test_realtime_experiment_records_every_sample_of_every_topic(tmp_path):
+    run = Experiment(tmp_path, '--mode', 'realtime', '--duration', '3')
+    code = run.wait()
+    assert code == 0, run.output()
+    loaded = load_run(run.recording)
+    assert not loaded.cut_short
+    for topic in PER_SAMPLE_TOPICS:
+        integrity = loaded.integrity[topic]
+        assert integrity.complete, integrity.describe()
+        assert loaded.messages_per_topic[topic] == 3000, topic  # 1000 per second, no gap
+    assert loaded.recorder_summary['topics']['/plant/timing']['messages'] >= 2  # once a second
+    assert np.all(np.isfinite(loaded.result.control_n))
+    plant_log = (run.out / 'logs' / 'plant.out').read_text(encoding='utf-8')
+    assert 'realtime run of example_5_1 done: 3000 samples' in plant_log
+    print('\n' + next(line for line in plant_log.splitlines() if 'done:' in line))
+    assert_nothing_left(run)
+
+
+# ---------------------------------------------------------------------------- interrupts
+
+
+@pytest.mark.parametrize('signal_number', [signal.SIGINT, signal.SIGTERM], ids=['INT', 'TERM'])
+def test_a_signal_mid_run_leaves_a_finished_recording_and_no_process(tmp_path, signal_number):
+    run = Experiment(tmp_path, '--duration', '60')
+    mcap = run.recording / 'recording_0.mcap'
+    deadline = common.Deadline(RUN_TIMEOUT_S)
+    # the first compressed chunk written: the run is well under way (60 s take about 25 s)
+    while not (mcap.exists() and mcap.stat().st_size > 50_000):
+        assert run.process.poll() is None, run.output()
+        assert not deadline.expired(), run.output()
+        time.sleep(0.05)  # polling a condition with a deadline
+    run.process.send_signal(signal_number)
+    code = run.wait(30.0)
+    assert code == 128 + signal_number, run.output()
+    loaded = load_run(run.recording)
+    assert not loaded.cut_short and loaded.recorder_summary['finished'] is True
+    recorded = loaded.result
+    n = recorded.control_n.size
+    assert 1000 < n < 60_000, n  # stopped mid-run
+    offline = simulate(recorded.scenario, duration_s=n * recorded.scenario.plant.sample_period_s)
+    answered = np.isfinite(recorded.control_n)
+    assert answered[: n - 1].all()  # only the last force may be unanswered
+    assert np.array_equal(recorded.control_n[answered], offline.control_n[answered])
+    assert np.array_equal(recorded.positions_m, offline.positions_m)
+    assert_nothing_left(run)
