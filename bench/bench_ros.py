@@ -277,9 +277,16 @@ def _recorder_kind(requested: str) -> str:
 
 
 def run_processes(
-    params_file: Path, work: Path, env: dict, mode: str, duration_s: float, recorder: str
+    params_file: Path,
+    work: Path,
+    env: dict,
+    mode: str,
+    duration_s: float,
+    recorder: str,
+    realtime_priority: int = 0,
 ) -> dict:
-    """Plant, controller, command and a recorder as separate processes, in ``mode``."""
+    """Plant, controller, command and a recorder as separate processes, in ``mode``
+    (realtime: plant and controller with ``realtime_priority``, 0 for the normal scheduler)."""
     n = int(round(duration_s / _sample_period_s(params_file)))
     label = f'({"a" if mode == "lockstep" else "c"}) {mode}, 4 processes, recorder {recorder}'
     run_dir = work / f'{mode}_{recorder}'
@@ -287,6 +294,7 @@ def run_processes(
     shared = [f'duration_s:={duration_s}', f'mode:={mode}']
     if mode == 'lockstep':
         shared.append('use_sim_time:=true')
+    loop = [f'realtime_priority:={realtime_priority}'] if mode == 'realtime' else []
     _progress(f'{label}: starting ({duration_s:g} s simulated)')
     timing_lines: list[dict] = []
     with Children(run_dir, env) as children:
@@ -298,8 +306,8 @@ def run_processes(
         if mode == 'realtime':
             children.start('monitor', _worker_command('monitor', params_file))
         children.start('command', _node_command('command_node', params_file, *shared))
-        children.start('controller', _node_command('controller_node', params_file, *shared))
-        children.start('plant', _node_command('plant_node', params_file, *shared))
+        children.start('controller', _node_command('controller_node', params_file, *shared, *loop))
+        children.start('plant', _node_command('plant_node', params_file, *shared, *loop))
 
         def report() -> str:
             if mode != 'realtime':
@@ -359,9 +367,10 @@ def lockstep_processes(params_file, work, env, duration_s, recorder) -> dict:
     return result
 
 
-def realtime_processes(params_file, work, env, duration_s, recorder) -> dict:
+def realtime_processes(params_file, work, env, duration_s, recorder, priority=0) -> dict:
     """(c): realtime on the wall clock; jitter, misses and drops."""
-    result = run_processes(params_file, work, env, 'realtime', duration_s, recorder)
+    result = run_processes(params_file, work, env, 'realtime', duration_s, recorder, priority)
+    result['realtime_priority'] = priority
     plant = result['plant']
     h_ms = _sample_period_s(params_file) * 1e3
     samples = plant['samples']
@@ -804,7 +813,9 @@ def _rows(report: dict) -> list[tuple[str, str, str, str]]:
         derived, plant = c['derived'], c['plant']
         rows.append(
             (
-                f'(c) realtime {c["duration_s"]:g} s: achieved rate',
+                f'(c) realtime {c["duration_s"]:g} s'
+                + (f', SCHED_FIFO {c["realtime_priority"]}' if c.get('realtime_priority') else '')
+                + ': achieved rate',
                 f'{derived["achieved_hz"]:,.1f} Hz',
                 '1,000',
                 '',
@@ -942,6 +953,13 @@ def _parse_args(argv):
         default=SCENARIO,
         help=f'scenario name or file (default {SCENARIO}; the targets are for it)',
     )
+    parser.add_argument(
+        '--realtime-priority',
+        type=int,
+        default=0,
+        metavar='N',
+        help='(c): SCHED_FIFO priority of the plant and controller threads (default 0: off)',
+    )
     parser.add_argument('--keep-logs', action='store_true', help='keep the temporary directory')
     parser.add_argument('--worker', help=argparse.SUPPRESS)
     parser.add_argument('--params-file', type=Path, help=argparse.SUPPRESS)
@@ -1007,7 +1025,7 @@ def main(argv: list[str] | None = None) -> int:
             if kind == 'mcap' and failed and args.recorder == 'auto':
                 kind = 'standin'
             report['realtime'] = realtime_processes(
-                params_file, work, env, 30.0 if quick else 60.0, kind
+                params_file, work, env, 30.0 if quick else 60.0, kind, args.realtime_priority
             )
         if 'd' in args.only:
             report['compute'] = compute(params_file, work, env, 20_000 if quick else 100_000)

@@ -49,6 +49,10 @@ except ScenarioError as error:
 print(path)' "$scenario")"
 name="$(basename "$params" .yaml)"
 out="${out:-$repo/runs/${name}_${mode}_$(date +%Y%m%d_%H%M%S)}"
+if [ -e "$out/recording" ]; then
+  echo "run_experiment: $out/recording exists: give another --out (nothing was changed)" >&2
+  exit 2
+fi
 mkdir -p "$out/logs"
 out="$(cd "$out" && pwd)"
 
@@ -124,5 +128,8 @@ if [ "$status" -ne 0 ]; then
   exit "$status"
 fi
 
-"$venv/bin/rcac-analyze" "$out/recording" --json "$out/$name.json" --plot "$out/$name.png"
+compare=()
+[ "$mode" = lockstep ] && compare=(--compare-offline)  # lockstep reproduces it to the last bit
+"$venv/bin/rcac-analyze" "$out/recording" --json "$out/$name.json" --plot "$out/$name.png" \
+  "${compare[@]}"
 echo "[run] recording $out/recording, metrics $out/$name.json, figure $out/$name.png" >&2

@@ -164,6 +164,9 @@ def test_lockstep_experiment_records_the_offline_run_to_the_last_bit(lockstep_ru
     metrics = json.loads((run.out / f'{SCENARIO}.json').read_text(encoding='utf-8'))
     assert metrics == json.loads(json.dumps(analyse(offline)))
     assert (run.out / f'{SCENARIO}.png').stat().st_size > 10_000
+    assert 'max |force difference| 0 N, max |position difference| 0 m (bit-identical)' in (
+        run.log.read_text(encoding='utf-8')
+    )
     assert_nothing_left(run)
 
 

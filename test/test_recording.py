@@ -563,6 +563,24 @@ def test_rcac_analyze_writes_the_metrics_and_figure_of_rcac_sim(tmp_path, offlin
     assert plot_path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
 
 
+def test_offline_difference_is_zero_for_the_offline_run_and_finds_a_changed_sample(
+    offline_run,
+):
+    from rcac_friction_ros.cli.analyze import offline_difference
+
+    short = simulate(offline_run.scenario, duration_s=2.0)
+    assert offline_difference(short) == {
+        'samples': 2000,
+        'max_force_difference_n': 0.0,
+        'max_position_difference_m': 0.0,
+    }
+    changed = dataclasses.replace(short, control_n=short.control_n.copy())
+    changed.control_n[700] += 1.5
+    changed.control_n[900] = math.nan  # a gap in a recording: left out
+    difference = offline_difference(changed)
+    assert difference['samples'] == 1999 and difference['max_force_difference_n'] == 1.5
+
+
 def _bag_without(tmp_path: Path, result, *, scenario: bool, skip_topic: str = '') -> Path:
     path = tmp_path / f'partial_{scenario}_{skip_topic.replace("/", "_")}.mcap'
     per_topic = result_messages(result)

@@ -2,7 +2,7 @@
 
 ::
 
-    rcac-analyze RUN_DIR|RUN.mcap [--json FILE] [--plot FILE.png]
+    rcac-analyze RUN_DIR|RUN.mcap [--json FILE] [--plot FILE.png] [--compare-offline]
 
 RUN_DIR is a bag directory written by ``mcap_recorder`` (or ``write_result_to_mcap``), RUN.mcap
 its MCAP file. The run is rebuilt from the header stamps and the scenario in the file's
@@ -10,6 +10,10 @@ metadata (:func:`rcac_friction_ros.recording.load_run`), then analysed exactly l
 run: same table, same JSON keys, same figure. Gaps and duplicates in the recording are listed
 on stderr. Bad input (no such file, not an MCAP file, no scenario metadata, missing topics)
 prints one line on stderr and returns 2; a run the controller stopped returns 1.
+
+``--compare-offline`` also simulates the recorded scenario offline over the recorded samples
+and prints the largest differences of force and positions: a lockstep run is bit-identical,
+a realtime run shows what its timing cost.
 """
 
 from __future__ import annotations
@@ -19,6 +23,9 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
+
+from ..core.engine import SimulationResult, simulate
 from ..core.scenario import ScenarioError
 from ..recording import RecordingError, load_run
 from .report import EXIT_USAGE, output_paths, report
@@ -31,7 +38,38 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('recording', help='bag directory or .mcap file of a recorded run')
     parser.add_argument('--json', type=Path, metavar='FILE', help='write the metrics as JSON')
     parser.add_argument('--plot', type=Path, metavar='FILE.png', help='write the figure')
+    parser.add_argument(
+        '--compare-offline',
+        action='store_true',
+        help='also run the scenario offline and print how far the recording is from it',
+    )
     return parser
+
+
+def offline_difference(recorded: SimulationResult) -> dict[str, float | int]:
+    """The recorded run against the offline engine over the same samples: the largest
+    |difference| of the force (N) and of the positions (m), over the samples recorded in both
+    (a gap in the recording is NaN and left out), and how many samples that is."""
+    scenario = recorded.scenario
+    n = recorded.times_s.size
+    offline = simulate(scenario, duration_s=n * scenario.plant.sample_period_s)
+    force = recorded.control_n - offline.control_n[:n]
+    positions = recorded.positions_m - offline.positions_m[:n]
+    both = np.isfinite(force) & np.isfinite(positions).all(axis=1)
+    return {
+        'samples': int(both.sum()),
+        'max_force_difference_n': float(np.max(np.abs(force[both]), initial=0.0)),
+        'max_position_difference_m': float(np.max(np.abs(positions[both]), initial=0.0)),
+    }
+
+
+def _print_difference(difference: dict[str, float | int]) -> None:
+    force, position = difference['max_force_difference_n'], difference['max_position_difference_m']
+    verdict = 'bit-identical' if force == 0.0 and position == 0.0 else 'different'
+    print(
+        f'\nAgainst the offline simulator over {difference["samples"]} samples: max |force '
+        f'difference| {force:.3g} N, max |position difference| {position:.3g} m ({verdict})'
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -55,7 +93,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     for line in loaded.problems():
         print(f'{PROGRAM}: warning: {line}', file=sys.stderr)
-    return report(result, json_path, plot_path, PROGRAM)
+    code = report(result, json_path, plot_path, PROGRAM)
+    if args.compare_offline:
+        _print_difference(offline_difference(result))
+    return code
 
 
 if __name__ == '__main__':

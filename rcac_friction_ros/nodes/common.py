@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import os
 import re
 import sys
 import time
@@ -427,6 +428,31 @@ def request_fine_timer_slack(slack_ns: int = FINE_TIMER_SLACK_NS) -> bool:
         return libc.prctl(_PR_SET_TIMERSLACK, ctypes.c_ulong(slack_ns), 0, 0, 0) == 0
     except (OSError, AttributeError):
         return False
+
+
+def realtime_priority_parameter() -> NodeParameter:
+    return NodeParameter(
+        'realtime_priority',
+        0,
+        'Realtime mode: SCHED_FIFO priority of the spinning thread once the run starts '
+        '(0: the normal scheduler). Needs CAP_SYS_NICE or an rtprio limit; without it the node '
+        'logs a warning and runs on',
+        'integer 0..99',
+        lambda value: 0 <= value <= 99,
+    )
+
+
+def request_realtime_priority(priority: int) -> str | None:
+    """Linux: run the CALLING thread under SCHED_FIFO at ``priority`` (1..99); None on success,
+    else why not. Only this thread: the middleware's own threads keep the normal scheduler
+    (all of them under SCHED_FIFO starved each other on 2 cores, a livelock seen here)."""
+    if not hasattr(os, 'sched_setscheduler'):
+        return 'SCHED_FIFO is not available on this platform'
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))  # 0: this thread
+    except OSError as error:
+        return f'SCHED_FIFO {priority} refused ({error.strerror}): needs CAP_SYS_NICE or rtprio'
+    return None
 
 
 class Deadline:

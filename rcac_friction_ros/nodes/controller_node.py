@@ -72,6 +72,7 @@ PARAMETERS = (
         'Lockstep: subscribers of the adaptation topic to wait for before the first answer '
         '(recorder)',
     ),
+    common.realtime_priority_parameter(),
     common.topic_parameter('measurement_topic', common.MEASUREMENT_TOPIC, 'measured positions'),
     common.topic_parameter('reference_topic', common.REFERENCE_TOPIC, 'the reference r(k)'),
     common.topic_parameter('force_topic', common.FORCE_TOPIC, 'the control force (output)'),
@@ -89,6 +90,7 @@ class ControllerNode(Node):
         scenario = common.declare_scenario(self, params['duration_s'])
         self._scenario = scenario
         self._lockstep = params['mode'] == common.LOCKSTEP
+        self._wants_priority = not self._lockstep and params['realtime_priority'] > 0
         self._controller = build_controller(scenario)
         build_controller(scenario).step(0.0, 0.0)  # load the compiled kernel before the run
         self._period_ns = common.sample_period_ns(scenario.plant.sample_period_s)
@@ -161,6 +163,11 @@ class ControllerNode(Node):
         """A sensor_msgs/JointState as CDR bytes (raw subscription)."""
         sec, nanosec, positions = wire.read_joint_positions(data)
         k = wire.sample_of_parts(sec, nanosec, self._period_ns)
+        if self._wants_priority:  # the run has started: the first measurement
+            self._wants_priority = False
+            refused = common.request_realtime_priority(self._params['realtime_priority'])
+            if refused:
+                self.get_logger().warning(f'realtime_priority: {refused}; running on without')
         self._pending.append((k, sec, nanosec, positions))
         self._answer()
         if self._set_sim_time is not None:  # after the answer: off the plant's critical path

@@ -89,6 +89,7 @@ PARAMETERS = (
     common.positive_parameter(
         'timing_period_s', 1.0, 'Realtime: period of the timing statistics (s)'
     ),
+    common.realtime_priority_parameter(),
     common.topic_parameter('measurement_topic', common.MEASUREMENT_TOPIC, 'measured positions'),
     common.topic_parameter('ground_truth_topic', common.GROUND_TRUTH_TOPIC, 'the ground truth'),
     common.topic_parameter('force_topic', common.FORCE_TOPIC, 'the control force (input)'),
@@ -214,6 +215,10 @@ class PlantNode(Node):
         if self._discovery_missing():
             return min(0.01, max(0.0, self._discovery.remaining_s()))
         self._started = True
+        if self._mode == common.REALTIME and self._params['realtime_priority'] > 0:
+            refused = common.request_realtime_priority(self._params['realtime_priority'])
+            if refused:
+                self.get_logger().warning(f'realtime_priority: {refused}; running on without')
         self._run_start_s = self._start_s = self._publish_s[0] = time.monotonic()
         self._publish_sample(0)
         return 0.0
