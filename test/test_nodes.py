@@ -379,3 +379,15 @@ def test_controller_services_and_holding_the_last_finite_force(ros):
         5.0,
         'the logged numerical error',
     )
+
+
+def test_node_parameter_docs_match_the_declarations():
+    from rcac_friction_ros.nodes.parameter_docs import node_parameters_markdown
+
+    committed = (Path(__file__).resolve().parents[1] / 'docs' / 'node_parameters.md').read_text(
+        encoding='utf-8'
+    )
+    assert committed == node_parameters_markdown(), (
+        'docs/node_parameters.md is stale: python -m rcac_friction_ros.nodes.parameter_docs '
+        '> docs/node_parameters.md'
+    )

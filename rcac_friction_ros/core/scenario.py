@@ -347,7 +347,7 @@ def _is_bool(value) -> bool:
     return isinstance(value, (bool, np.bool_))
 
 
-def _expected(spec: ParameterSpec) -> str:
+def allowed_values_text(spec: ParameterSpec) -> str:
     """What a value of ``spec`` must be: its type and its allowed values, in one phrase."""
     if spec.choices:
         return 'one of ' + ', '.join(spec.choices)
@@ -362,7 +362,7 @@ def _as_float(source: str, key: str, value, spec: ParameterSpec) -> float:
     if isinstance(value, numbers.Real) and not _is_bool(value):
         return float(value)
     hint = _number_hint(value) if isinstance(value, str) else ''
-    raise _invalid(source, key, value, _expected(spec), hint)
+    raise _invalid(source, key, value, allowed_values_text(spec), hint)
 
 
 def _as_int(source: str, key: str, value, spec: ParameterSpec) -> int:
@@ -373,7 +373,7 @@ def _as_int(source: str, key: str, value, spec: ParameterSpec) -> int:
         hint = f'write {int(value)} without a decimal point'
     elif isinstance(value, str):
         hint = _number_hint(value)
-    raise _invalid(source, key, value, _expected(spec), hint)
+    raise _invalid(source, key, value, allowed_values_text(spec), hint)
 
 
 def _as_bool(source: str, key: str, value, spec: ParameterSpec) -> bool:
@@ -381,19 +381,19 @@ def _as_bool(source: str, key: str, value, spec: ParameterSpec) -> bool:
         return bool(value)
     quoted = isinstance(value, str) and value.lower() in ('true', 'false')
     hint = 'write it without quotes' if quoted else ''
-    raise _invalid(source, key, value, _expected(spec), hint)
+    raise _invalid(source, key, value, allowed_values_text(spec), hint)
 
 
 def _as_string(source: str, key: str, value, spec: ParameterSpec) -> str:
     if isinstance(value, str):
         return value
     hint = f"quote it: '{value}'" if isinstance(value, numbers.Number) else ''
-    raise _invalid(source, key, value, _expected(spec), hint)
+    raise _invalid(source, key, value, allowed_values_text(spec), hint)
 
 
 def _as_float_list(source: str, key: str, value, spec: ParameterSpec) -> tuple[float, ...]:
     if not isinstance(value, (list, tuple, array.array, np.ndarray)):
-        raise _invalid(source, key, value, _expected(spec), 'e.g. [1.0]')
+        raise _invalid(source, key, value, allowed_values_text(spec), 'e.g. [1.0]')
     try:
         return tuple(
             _as_float(source, f'{key}[{index}]', item, spec) for index, item in enumerate(value)
@@ -451,7 +451,9 @@ def _require(source: str, typed: dict, key: str, condition: str = '') -> object:
     if key not in typed:
         spec = _schema()[key]
         reason = f' ({condition})' if condition else ''
-        raise ScenarioError(f'{source}: {key} is required{reason}: allowed {_expected(spec)}', key)
+        raise ScenarioError(
+            f'{source}: {key} is required{reason}: allowed {allowed_values_text(spec)}', key
+        )
     return typed[key]
 
 
@@ -891,6 +893,7 @@ def schema_markdown() -> str:
 
 __all__ = [
     'FRICTION_MODEL_FIELDS',
+    'allowed_values_text',
     'ParameterSpec',
     'ScenarioError',
     'dump_scenario',

@@ -36,8 +36,8 @@ from rclpy.time import Time as RosTime
 
 from ..core.engine import Scenario
 from ..core.scenario import (
-    ParameterSpec,
     ScenarioError,
+    allowed_values_text,
     parameter_schema,
     scenario_from_parameters,
 )
@@ -145,13 +145,6 @@ _TYPE_OF = {
     'string': Parameter.Type.STRING,
     'double_array': Parameter.Type.DOUBLE_ARRAY,
 }
-_TYPE_PHRASE = {
-    'double': 'a number',
-    'integer': 'an integer',
-    'bool': 'true or false',
-    'string': 'a string',
-    'double_array': 'a list of numbers',
-}
 _INTEGER_RANGE = re.compile(r'^integer (-?\d+)\.\.(-?\d+)')
 
 
@@ -162,17 +155,6 @@ def _parameter_overrides(node: Node) -> Mapping[str, Parameter]:
     the offending value when a declaration fails, and to find misspelt scenario keys.
     """
     return getattr(node, '_parameter_overrides', {})
-
-
-def _allowed_text(spec: ParameterSpec) -> str:
-    """What a value of ``spec`` must be, worded like the core's validation errors."""
-    if spec.choices:
-        return 'one of ' + ', '.join(spec.choices)
-    if spec.type == 'bool' or (spec.type == 'string' and 'string' in spec.allowed):
-        return spec.allowed
-    if spec.type == 'integer' and spec.allowed.startswith('integer'):
-        return spec.allowed
-    return f'{_TYPE_PHRASE[spec.type]}, {spec.allowed}'
 
 
 def _descriptor(name: str, type_name: str, description: str, allowed: str) -> ParameterDescriptor:
@@ -230,7 +212,7 @@ def declare_scenario_parameters(node: Node) -> dict[str, object]:
             scenario_from_parameters({name: given.value}, source)  # raises: unknown key
     declared = []
     for key, spec in parameter_schema().items():
-        allowed = _allowed_text(spec)
+        allowed = allowed_values_text(spec)
         description = spec.description
         if spec.models:
             description += f' (used by: {", ".join(spec.models)})'
@@ -267,7 +249,7 @@ class NodeParameter:
     valid: Callable[[object], bool] = lambda value: True
 
 
-def _type_name(default) -> str:
+def parameter_type_name(default) -> str:
     if isinstance(default, bool):
         return 'bool'
     if isinstance(default, int):
@@ -290,7 +272,7 @@ def declare_node_parameters(node: Node, parameters: Sequence[NodeParameter]) -> 
     """
     values = {}
     for parameter in parameters:
-        type_name = _type_name(parameter.default)
+        type_name = parameter_type_name(parameter.default)
         allowed = parameter.allowed
         descriptor = _descriptor(parameter.name, type_name, parameter.description, allowed)
         value = _declare(node, parameter.name, parameter.default, descriptor, allowed).value
