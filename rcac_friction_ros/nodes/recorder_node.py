@@ -199,6 +199,15 @@ class RecorderNode(Node):
         )
         self._set_sim_time = None if self._clock_index is None else common.own_sim_clock(self)
         self._mode = common.LOCKSTEP if sim_time else common.REALTIME
+        # the receive time (ns) without an rclpy Time per message: the last /clock recorded
+        # (sim time, owned above), or the system time (what ROS time is without use_sim_time)
+        self._sim_now_ns = 0
+        if self._set_sim_time is not None:
+            self._receive_ns = lambda: self._sim_now_ns
+        elif not sim_time:
+            self._receive_ns = time.time_ns
+        else:
+            self._receive_ns = lambda: self._receive_clock.now().nanoseconds
         self._pending: list[tuple[int, bytes, int]] = []
         self._trackers = {
             spec.name: SampleTracker(spec.name)
@@ -280,8 +289,10 @@ class RecorderNode(Node):
     def _on_message(self, index: int, data: bytes) -> None:
         """Raw subscription callback: keep the bytes and the receive time, nothing else."""
         if index == self._clock_index and self._set_sim_time is not None:
-            self._set_sim_time(*wire.read_clock(data))
-        self._pending.append((index, data, self._receive_clock.now().nanoseconds))
+            sec, nanosec = wire.read_clock(data)
+            self._set_sim_time(sec, nanosec)
+            self._sim_now_ns = sec * 1_000_000_000 + nanosec
+        self._pending.append((index, data, self._receive_ns()))
 
     def _write_pending(self) -> int:
         """Write what the callbacks collected; returns the number of messages written."""
@@ -324,8 +335,10 @@ class RecorderNode(Node):
         """Record until ``stop`` is set (a signal) or the context shuts down; finish; 0."""
         executor = EventsExecutor(context=self.context)
         executor.add_node(self)
+        shut_down = [not self.context.ok()]  # Context.ok() locks and calls C: once, then a flag
+        self.context.on_shutdown(lambda: shut_down.__setitem__(0, True))
         try:
-            while not stop.is_set() and self.context.ok():
+            while not stop.is_set() and not shut_down[0]:
                 executor.spin_once(timeout_sec=IDLE_SPIN_S)
                 self._write_pending()
                 if self._waiting_for_publishers and self._publisher_check.expired():
