@@ -177,7 +177,7 @@ class FakeRun:
     def __init__(self, ros: RosTestNode):
         node = ros.node
         self.publishers = {
-            '/clock': node.create_publisher(Clock, '/clock', _qos(10)),
+            '/clock': node.create_publisher(Clock, '/clock', _qos(1000)),  # as the plant's
             '/plant/measurement': node.create_publisher(
                 JointState, '/plant/measurement', _qos(1000)
             ),
