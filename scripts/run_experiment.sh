@@ -116,6 +116,16 @@ start command command_generator "${common[@]}" -p "mode:=$mode" "${extra[@]}"
 start plant plant_simulator "${common[@]}" -p "mode:=$mode" "${extra[@]}"
 plant_pid="${pids[3]}"
 
+# until the plant exits, show its latest progress line (one every progress_period_s)
+shown=''
+while kill -0 "$plant_pid" 2>/dev/null; do
+  line="$(grep -a 'progress: ' "$out/logs/plant.out" 2>/dev/null | tail -n 1 || true)"
+  if [ -n "$line" ] && [ "$line" != "$shown" ]; then
+    echo "[run] ${line##*progress: }" >&2
+    shown="$line"
+  fi
+  sleep 1
+done
 status=0
 wait "$plant_pid" || status=$?
 # the plant has published its last sample and seen it acknowledged: stop the others

@@ -92,7 +92,7 @@ def _lockstep_run(ros, name: str, duration_s: float):
     shared = (f'duration_s:={duration_s}', 'use_sim_time:=true', 'mode:=lockstep')
     launcher.start('command_node', path, *shared)
     launcher.start('controller_node', path, *shared)
-    plant = launcher.start('plant_node', path, *shared)
+    plant = launcher.start('plant_node', path, *shared, 'progress_period_s:=0.2')
     graph.spin_until(lambda: plant.poll() is not None, START_TIMEOUT_S + 30.0, 'the plant')
     output = launcher.output(plant)
     assert plant.returncode == 0, output
@@ -103,6 +103,7 @@ def _lockstep_run(ros, name: str, duration_s: float):
     )
     summary = re.search(r'first step after ([\d.]+) s, then (\d+) steps/s', output)
     assert summary, output
+    assert re.search(rf'progress: sample \d+ of {n} \(\d+ %\), \d+ steps/s', output), output
     print(
         f'\n{name}: lockstep {n} samples, first step after {summary.group(1)} s, then '
         f'{summary.group(2)} steps/s'

@@ -89,6 +89,14 @@ PARAMETERS = (
     common.positive_parameter(
         'timing_period_s', 1.0, 'Realtime: period of the timing statistics (s)'
     ),
+    common.NodeParameter(
+        'progress_period_s',
+        5.0,
+        'Wall time between progress log lines (samples done, steps/s; realtime: misses) (s); '
+        '0: none',
+        'a number >= 0 (finite; 0: no progress lines)',
+        lambda value: math.isfinite(value) and value >= 0.0,
+    ),
     common.realtime_priority_parameter(),
     common.topic_parameter('measurement_topic', common.MEASUREMENT_TOPIC, 'measured positions'),
     common.topic_parameter('ground_truth_topic', common.GROUND_TRUTH_TOPIC, 'the ground truth'),
@@ -160,6 +168,8 @@ class PlantNode(Node):
         self._publish_s = np.zeros(max(self._n, 1))
         self._timing_from = 1
         self._timing_every = max(1, int(round(params['timing_period_s'] / self._h)))
+        self._progress = None  # Deadline of the next progress line, from the start
+        self._progress_k = 0  # samples done at the last progress line
         self._run_start_s = 0.0  # sample 0 published
         self._first_step_s = 0.0  # sample 0 stepped (lockstep: the first force arrived)
         self._run_end_s = 0.0
@@ -207,14 +217,36 @@ class PlantNode(Node):
         """Discovery, then lockstep timeouts or realtime deadlines; the time to the next (s)."""
         if not self._started:
             return self._wait_for_discovery()
-        if self._mode == common.LOCKSTEP:
-            return self._lockstep_tick()
-        return self._realtime_tick()
+        lockstep = self._mode == common.LOCKSTEP
+        timeout_s = self._lockstep_tick() if lockstep else self._realtime_tick()
+        if self._progress is None or self._finished:
+            return timeout_s
+        if self._progress.expired():
+            self._report_progress()
+        return min(timeout_s, self._progress.remaining_s())
+
+    def _report_progress(self) -> None:
+        """One log line: samples done, the rate since the last line (realtime: the counts)."""
+        done = self._k + 1
+        elapsed_s = max(self._progress.elapsed_s(), 1e-9)
+        rate = (done - self._progress_k) / elapsed_s
+        self._progress_k = done
+        self._progress.restart(self._params['progress_period_s'])
+        text = f'progress: sample {done} of {self._n} ({100.0 * done / self._n:.0f} %), '
+        text += f'{rate:.0f} steps/s'
+        if self._mode == common.REALTIME:
+            text += (
+                f', deadline misses {self._misses}, late forces {self._late}, missing forces '
+                f'{self._missing}'
+            )
+        self.get_logger().info(text)
 
     def _wait_for_discovery(self) -> float:
         if self._discovery_missing():
             return min(0.01, max(0.0, self._discovery.remaining_s()))
         self._started = True
+        period_s = self._params['progress_period_s']
+        self._progress = common.Deadline(period_s) if period_s > 0.0 else None
         if self._mode == common.REALTIME and self._params['realtime_priority'] > 0:
             refused = common.request_realtime_priority(self._params['realtime_priority'])
             if refused:
