@@ -45,6 +45,8 @@ class Launcher:
             'ROS_DOMAIN_ID': str(domain_id),
             'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
             'ROS_LOG_DIR': str(tmp_path / 'ros_log'),
+            'RCUTILS_LOGGING_BUFFERED_STREAM': '0',  # log lines reach the file at once
+            'PYTHONUNBUFFERED': '1',
         }
         self._tmp_path = tmp_path
         self._processes: list[tuple[subprocess.Popen, Path]] = []

@@ -339,13 +339,16 @@ def test_controller_services_and_holding_the_last_finite_force(ros):
         'the controller',
     )
 
-    def drive(k: int, position_m: float = 0.0) -> np.ndarray:
-        """r(k) = 1 m, y(k) = position_m: the adaptation state [k, trace P, theta] after it."""
+    def drive(k: int, position_m: float = 0.0, positions=None) -> np.ndarray:
+        """r(k) = 1 m, y(k) = position_m (or the JointState ``positions``): the adaptation
+        state [k, trace P, theta] after it."""
         reference = PointStamped()
         reference.header.stamp = common.stamp_at(k, period_ns)
         reference.point.x = 1.0
         reference_pub.publish(reference)
-        measurement = JointState(name=['mass_1'], position=[position_m])
+        positions = [position_m] if positions is None else positions
+        measurement = JointState(name=[f'mass_{i + 1}' for i in range(len(positions))])
+        measurement.position = positions
         measurement.header.stamp = reference.header.stamp
         measurement_pub.publish(measurement)
         graph.spin_until(lambda: len(adaptation) > k and len(forces) > k, 10.0, f'sample {k}')
@@ -372,14 +375,24 @@ def test_controller_services_and_holding_the_last_finite_force(ros):
         drive(k, 0.1 * k)
     drive(30, math.nan)  # RcacNumericalError in the controller: hold the last finite force
     drive(31, 3.1)
+    # a measurement without the scenario's one position, or with two: rejected, force held
+    # (logged once a second at most: the second one is within that second)
+    state_31 = drive(32, positions=[])
+    assert np.array_equal(drive(33, positions=[3.3, 3.3])[1:], state_31[1:])  # not adapted
+    drive(34, 3.4)
     values = [deserialize_message(data, WrenchStamped).wrench.force.x for data in forces]
     assert all(math.isfinite(value) for value in values)
     assert values[30] == values[29] != 0.0 and values[31] != values[30]
+    assert values[32] == values[33] == values[31] != values[34]
     graph.spin_until(
-        lambda: 'holding the last finite force' in launcher.output(controller),
+        lambda: (
+            'holding the last finite force' in launcher.output(controller)
+            and 'measurement has 0 positions, 1 expected' in launcher.output(controller)
+        ),
         5.0,
-        'the logged numerical error',
+        'the logged numerical error and rejected measurements',
     )
+    assert controller.poll() is None  # still running
 
 
 def test_node_parameter_docs_match_the_declarations():

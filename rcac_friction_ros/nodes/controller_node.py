@@ -97,6 +97,7 @@ class ControllerNode(Node):
         self._n = scenario.n_samples
         self._decimation = scenario.controller.decimation
         self._exogenous_is_command = scenario.controller.exogenous_signal == 'command'
+        self._n_masses = scenario.plant.n_masses
         self._force_sign = params['force_sign']
         self._measurement_sign = params['measurement_sign']
         self._adaptation_every = params['adaptation_publish_period']
@@ -252,7 +253,16 @@ class ControllerNode(Node):
     # ------------------------------------------------------------------------ the update
 
     def _update(self, k: int, positions, reference: float) -> None:
-        """u(k) from z(k) = r(k) - y(k) and w(k); the last finite force on a numerical error."""
+        """u(k) from z(k) = r(k) - y(k) and w(k); the last finite force on a numerical error
+        or a measurement without one position per mass (a misconfigured driver)."""
+        if len(positions) != self._n_masses:
+            self._errors += 1
+            self.get_logger().error(
+                f'sample {k}: measurement has {len(positions)} positions, {self._n_masses} '
+                f'expected; holding the last finite force {self._force_n!r} N',
+                throttle_duration_sec=1.0,
+            )
+            return
         output_m = self._measurement_sign * positions[-1]
         exogenous = reference
         if not self._exogenous_is_command:
