@@ -14,13 +14,9 @@ from pathlib import Path
 
 import rclpy
 import rclpy.context
-from geometry_msgs.msg import PointStamped, WrenchStamped
 from rclpy.experimental import EventsExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
 
 from rcac_friction_ros.nodes import common
 
@@ -104,15 +100,7 @@ class Graph:
     def collect(self, topic: str) -> list[bytes]:
         """Every message of ``topic`` as CDR bytes (cheap enough to keep up at 1 kHz)."""
         received: list[bytes] = []
-        message_type = {
-            common.CLOCK_TOPIC: Clock,
-            common.MEASUREMENT_TOPIC: JointState,
-            common.GROUND_TRUTH_TOPIC: JointState,
-            common.REFERENCE_TOPIC: PointStamped,
-            common.FORCE_TOPIC: WrenchStamped,
-            common.ADAPTATION_TOPIC: Float64MultiArray,
-            common.TIMING_TOPIC: Float64MultiArray,
-        }[topic]
+        message_type = common.run_topic_class(topic)
         self.node.create_subscription(message_type, topic, received.append, COLLECT_QOS, raw=True)
         return received
 

@@ -9,6 +9,7 @@ exact integer nanoseconds ``k * round(h * 1e9)``, so offline and recorded times 
 from __future__ import annotations
 
 import ctypes
+import importlib
 import math
 import os
 import re
@@ -41,17 +42,31 @@ from ..core.scenario import (
     parameter_schema,
     scenario_from_parameters,
 )
+from ..recording import topics as run_topics
 from ..recording.topics import CLOCK_QOS_DEPTH, DATA_QOS_DEPTH
+from . import wire
 
 # ---------------------------------------------------------------------------- topics, QoS
 
-CLOCK_TOPIC = '/clock'  # fixed: use_sim_time listens here
-MEASUREMENT_TOPIC = '/plant/measurement'
-GROUND_TRUTH_TOPIC = '/plant/ground_truth'
-TIMING_TOPIC = '/plant/timing'
-REFERENCE_TOPIC = '/command/reference'
-FORCE_TOPIC = '/controller/force'
-ADAPTATION_TOPIC = '/controller/adaptation'
+CLOCK_TOPIC = run_topics.CLOCK  # fixed: use_sim_time listens here
+MEASUREMENT_TOPIC = run_topics.MEASUREMENT
+GROUND_TRUTH_TOPIC = run_topics.GROUND_TRUTH
+TIMING_TOPIC = run_topics.TIMING
+REFERENCE_TOPIC = run_topics.REFERENCE
+FORCE_TOPIC = run_topics.FORCE
+ADAPTATION_TOPIC = run_topics.ADAPTATION
+
+
+def message_class(msgtype: str):
+    """The Python class of ``pkg/msg/Type``."""
+    package, _, name = msgtype.split('/')
+    return getattr(importlib.import_module(f'{package}.msg'), name)
+
+
+def run_topic_class(topic: str):
+    """The message class of a default topic of the run (docs/ros_interface.md)."""
+    return message_class(run_topics.parse_topic_entry(topic).msgtype)
+
 
 LOCKSTEP = 'lockstep'
 REALTIME = 'realtime'
@@ -76,8 +91,6 @@ EXIT_FAILURE = 1
 
 # ---------------------------------------------------------------------------------- stamps
 
-_NS_PER_S = 1_000_000_000
-
 
 def sample_period_ns(sample_period_s: float) -> int:
     """round(h * 1e9): the integer nanoseconds between two samples."""
@@ -86,18 +99,13 @@ def sample_period_ns(sample_period_s: float) -> int:
 
 def stamp_at(k: int, period_ns: int) -> Time:
     """builtin_interfaces/Time of sample k: exactly k * period_ns nanoseconds."""
-    total_ns = k * period_ns
-    return Time(sec=total_ns // _NS_PER_S, nanosec=total_ns % _NS_PER_S)
-
-
-def stamp_ns(stamp: Time) -> int:
-    """A builtin_interfaces/Time as integer nanoseconds."""
-    return stamp.sec * _NS_PER_S + stamp.nanosec
+    sec, nanosec = wire.stamp_parts(k, period_ns)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def sample_of(stamp: Time, period_ns: int) -> int:
     """The sample index k a stamp k * period_ns stands for (nearest sample)."""
-    return (stamp_ns(stamp) + period_ns // 2) // period_ns
+    return wire.sample_of_parts(stamp.sec, stamp.nanosec, period_ns)
 
 
 def own_sim_clock(node: Node) -> Callable[[int, int], None] | None:

@@ -20,7 +20,6 @@ never interrupts the MCAP writer half-way through a record.
 from __future__ import annotations
 
 import functools
-import importlib
 import json
 import signal
 import threading
@@ -110,12 +109,6 @@ IDLE_SPIN_S = 0.1
 PUBLISHER_CHECK_S = 0.1  # while waiting for publishers, look this often
 DRAIN_SPIN_S = 0.0  # take what is queued, do not wait for more
 DRAIN_EMPTY_SPINS = 2  # draining ends after this many spins in a row without a message
-
-
-def message_class(msgtype: str):
-    """The Python class of ``pkg/msg/Type``."""
-    package, _, name = msgtype.split('/')
-    return getattr(importlib.import_module(f'{package}.msg'), name)
 
 
 def subscription_qos(spec: TopicSpec) -> QoSProfile:
@@ -219,7 +212,7 @@ class RecorderNode(Node):
         self._received = dict.fromkeys((spec.name for spec in self._topics), 0)
         self._raw_subscriptions = [
             self.create_subscription(
-                message_class(spec.msgtype),
+                common.message_class(spec.msgtype),
                 spec.name,
                 functools.partial(self._on_message, index),
                 subscription_qos(spec),

@@ -34,7 +34,6 @@ from ..recording.metadata import RecordingError
 from ..recording.reader import iter_messages, recording_topics
 from ..recording.topics import CLOCK, CLOCK_QOS_DEPTH, DATA_QOS_DEPTH
 from . import common
-from .recorder_node import message_class
 
 NODE_NAME = 'mcap_replay'
 TOPICS_PARAMETER = 'topics'
@@ -113,7 +112,7 @@ class ReplayNode(Node):
             info = catalog[name]
             depth = CLOCK_QOS_DEPTH if name == CLOCK else DATA_QOS_DEPTH
             self._topic_publishers[name] = self.create_publisher(
-                message_class(info.msgtype), name, replay_qos(info.offered_qos, depth)
+                common.message_class(info.msgtype), name, replay_qos(info.offered_qos, depth)
             )
         self._clock_pub = None
         if params['publish_clock']:
