@@ -23,7 +23,6 @@ import argparse
 import json
 import os
 import platform
-import resource
 import subprocess
 import sys
 import tempfile
@@ -41,6 +40,7 @@ from rcac_friction_ros.core.rcac import rcac_step
 from rcac_friction_ros.core.scenario import load_scenario, resolve_scenario
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import cpu_name, cpu_seconds  # noqa: E402
 from numpy_reference import simulate_reference  # noqa: E402
 
 TARGET_WALL_S = 5.0  # 600 s simulated of Example 5.1 at h = 1 ms: >= 120,000 steps/s
@@ -61,31 +61,6 @@ print(json.dumps({'import_s': t1 - t0, 'first_simulate_s': t2 - t1}))
 
 def _load() -> tuple[float, float, float]:
     return os.getloadavg()
-
-
-def _cpu_seconds() -> tuple[float, float] | None:
-    """(busy CPU-seconds of the whole machine, of this process and its children) so far."""
-    try:
-        fields = Path('/proc/stat').read_text().splitlines()[0].split()[1:]
-    except OSError:
-        return None
-    ticks = os.sysconf('SC_CLK_TCK')
-    user, nice, system, _idle, _iowait, irq, softirq, steal = (int(v) for v in fields[:8])
-    machine = (user + nice + system + irq + softirq + steal) / ticks
-    own = resource.getrusage(resource.RUSAGE_SELF)
-    children = resource.getrusage(resource.RUSAGE_CHILDREN)
-    mine = own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
-    return machine, mine
-
-
-def _cpu_name() -> str:
-    try:
-        for line in Path('/proc/cpuinfo').read_text().splitlines():
-            if line.startswith('model name'):
-                return line.partition(':')[2].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def _scenario(name: str):
@@ -322,7 +297,7 @@ def main(argv: list[str] | None = None) -> int:
         'quick': quick,
         'runs': runs,
         'machine': {
-            'cpu': _cpu_name(),
+            'cpu': cpu_name(),
             'cpus': os.cpu_count(),
             'python': platform.python_version(),
             'numpy': np.__version__,
@@ -330,7 +305,7 @@ def main(argv: list[str] | None = None) -> int:
             'load_start': _load(),
         },
     }
-    cpu_start, wall_start = _cpu_seconds(), time.perf_counter()
+    cpu_start, wall_start = cpu_seconds(), time.perf_counter()
     report['throughput'] = [
         closed_loop_throughput(
             'example_5_2', 10.0 if quick else 100.0, 1.0 if quick else 5.0, runs
@@ -345,7 +320,7 @@ def main(argv: list[str] | None = None) -> int:
     report['long_run'] = long_run('example_5_1', 60.0 if quick else TARGET_SIMULATED_S, runs)
     report['first_call'] = first_call_times()
     report['machine']['load_end'] = _load()
-    cpu_end, wall = _cpu_seconds(), time.perf_counter() - wall_start
+    cpu_end, wall = cpu_seconds(), time.perf_counter() - wall_start
     if cpu_start is not None and cpu_end is not None:
         others = (cpu_end[0] - cpu_start[0]) - (cpu_end[1] - cpu_start[1])
         report['machine']['other_cpu_share'] = max(0.0, others) / wall

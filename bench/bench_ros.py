@@ -36,7 +36,6 @@ import math
 import os
 import platform
 import re
-import resource
 import shutil
 import signal
 import struct
@@ -47,6 +46,9 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import cpu_name, cpu_seconds  # noqa: E402
 
 SCENARIO = 'example_5_1'
 TARGET_LOCKSTEP_PROCESSES = 2_000.0  # steps/s
@@ -447,26 +449,14 @@ class _StandIn:
     at the end (the cost per message of the real recorder's callback, without the file)."""
 
     def __init__(self, node):
-        from geometry_msgs.msg import PointStamped, WrenchStamped
-        from rosgraph_msgs.msg import Clock
-        from sensor_msgs.msg import JointState
-        from std_msgs.msg import Float64MultiArray
-
         from rcac_friction_ros.nodes import common
 
-        types = {
-            common.CLOCK_TOPIC: Clock,
-            common.MEASUREMENT_TOPIC: JointState,
-            common.GROUND_TRUTH_TOPIC: JointState,
-            common.REFERENCE_TOPIC: PointStamped,
-            common.FORCE_TOPIC: WrenchStamped,
-            common.ADAPTATION_TOPIC: Float64MultiArray,
-            common.TIMING_TOPIC: Float64MultiArray,
-        }
         self.received: dict[str, list[bytes]] = {}
         for topic, _ in RUN_TOPICS:
             buffer = self.received.setdefault(topic, [])
-            node.create_subscription(types[topic], topic, buffer.append, common.DATA_QOS, raw=True)
+            node.create_subscription(
+                common.run_topic_class(topic), topic, buffer.append, common.DATA_QOS, raw=True
+            )
 
     def complete(self) -> bool:
         """Every per-sample topic has as many messages as /plant/measurement (at least 1)."""
@@ -746,34 +736,6 @@ def _free_domain(first: int) -> int:
     raise RuntimeError('no free ROS domain found')
 
 
-# ---------------------------------------------------------------------------------- machine
-
-
-def _cpu_seconds() -> tuple[float, float] | None:
-    """(busy CPU-seconds of the whole machine, of this process and its children) so far."""
-    try:
-        fields = Path('/proc/stat').read_text().splitlines()[0].split()[1:]
-    except OSError:
-        return None
-    ticks = os.sysconf('SC_CLK_TCK')
-    user, nice, system, _idle, _iowait, irq, softirq, steal = (int(v) for v in fields[:8])
-    machine = (user + nice + system + irq + softirq + steal) / ticks
-    own = resource.getrusage(resource.RUSAGE_SELF)
-    children = resource.getrusage(resource.RUSAGE_CHILDREN)
-    mine = own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
-    return machine, mine
-
-
-def _cpu_name() -> str:
-    try:
-        for line in Path('/proc/cpuinfo').read_text().splitlines():
-            if line.startswith('model name'):
-                return line.partition(':')[2].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 # ----------------------------------------------------------------------------------- report
 
 
@@ -997,13 +959,13 @@ def main(argv: list[str] | None = None) -> int:
         'quick': quick,
         'scenario': str(args.scenario),
         'machine': {
-            'cpu': _cpu_name(),
+            'cpu': cpu_name(),
             'cpus': os.cpu_count(),
             'python': platform.python_version(),
             'load_start': os.getloadavg(),
         },
     }
-    cpu_start, wall_start = _cpu_seconds(), time.perf_counter()
+    cpu_start, wall_start = cpu_seconds(), time.perf_counter()
     try:
         if args.domain_id is not None:
             domain_id = args.domain_id
@@ -1038,7 +1000,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             shutil.rmtree(work, ignore_errors=True)
     report['machine']['load_end'] = os.getloadavg()
-    cpu_end, wall = _cpu_seconds(), time.perf_counter() - wall_start
+    cpu_end, wall = cpu_seconds(), time.perf_counter() - wall_start
     if cpu_start is not None and cpu_end is not None:
         others = (cpu_end[0] - cpu_start[0]) - (cpu_end[1] - cpu_start[1])
         report['machine']['other_cpu_share'] = max(0.0, others) / wall
