@@ -190,6 +190,18 @@ BAD_PARAMETERS = [
         ('force_sign:=2.0',),
         'force_sign = 2.0 is invalid: allowed -1.0 or 1.0',
     ),
+    (
+        'plant_node',
+        lambda parameters: None,
+        ('realtime_priority:=100',),
+        'realtime_priority = 100 is invalid: allowed integer 0..99',
+    ),
+    (
+        'plant_node',
+        lambda parameters: None,
+        ('progress_period_s:=-1.0',),
+        'progress_period_s = -1.0 is invalid: allowed a number >= 0',
+    ),
 ]
 
 
@@ -404,4 +416,14 @@ def test_node_parameter_docs_match_the_declarations():
     assert committed == node_parameters_markdown(), (
         'docs/node_parameters.md is stale: python -m rcac_friction_ros.nodes.parameter_docs '
         '> docs/node_parameters.md'
+    )
+
+
+def test_a_refused_realtime_priority_is_reported_not_raised(monkeypatch):
+    def refuse(*_):
+        raise PermissionError(1, 'Operation not permitted')
+
+    monkeypatch.setattr(common.os, 'sched_setscheduler', refuse)
+    assert common.request_realtime_priority(50) == (
+        'SCHED_FIFO 50 refused (Operation not permitted): needs CAP_SYS_NICE or rtprio'
     )

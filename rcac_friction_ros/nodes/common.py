@@ -366,9 +366,7 @@ def spin_nodes_until(
     ticks = tuple(ticks)
     due_s = [-math.inf] * len(ticks)  # monotonic time at which each tick runs next
     next_due_s = -math.inf if ticks else math.inf
-    # Context.ok() takes a lock and calls into C: ask once, then let shutdown set a flag
-    shut_down = [not context.ok()]
-    context.on_shutdown(lambda: shut_down.__setitem__(0, True))
+    shut_down = shutdown_flag(context)
     monotonic = time.monotonic
     try:
         while not shut_down[0] and not (until is not None and until()):
@@ -443,6 +441,24 @@ def request_realtime_priority(priority: int) -> str | None:
     except OSError as error:
         return f'SCHED_FIFO {priority} refused ({error.strerror}): needs CAP_SYS_NICE or rtprio'
     return None
+
+
+def apply_realtime_priority(node: Node, priority: int) -> None:
+    """The ``realtime_priority`` parameter at the start of a run: 0 leaves the scheduler as it
+    is; otherwise :func:`request_realtime_priority`, and a warning when it is refused."""
+    if priority > 0:
+        refused = request_realtime_priority(priority)
+        if refused:
+            node.get_logger().warning(f'realtime_priority: {refused}; running on without')
+
+
+def shutdown_flag(context) -> list[bool]:
+    """``[True]`` once ``context`` shuts down (a one-element list set by its shutdown
+    callback): a loop reads it per iteration instead of ``Context.ok()``, which takes a lock
+    and calls into C."""
+    flag = [not context.ok()]
+    context.on_shutdown(lambda: flag.__setitem__(0, True))
+    return flag
 
 
 class Deadline:

@@ -166,9 +166,7 @@ class ControllerNode(Node):
         k = wire.sample_of_parts(sec, nanosec, self._period_ns)
         if self._wants_priority:  # the run has started: the first measurement
             self._wants_priority = False
-            refused = common.request_realtime_priority(self._params['realtime_priority'])
-            if refused:
-                self.get_logger().warning(f'realtime_priority: {refused}; running on without')
+            common.apply_realtime_priority(self, self._params['realtime_priority'])
         self._pending.append((k, sec, nanosec, positions))
         self._answer()
         if self._set_sim_time is not None:  # after the answer: off the plant's critical path

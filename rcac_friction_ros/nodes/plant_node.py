@@ -247,48 +247,32 @@ class PlantNode(Node):
         self._started = True
         period_s = self._params['progress_period_s']
         self._progress = common.Deadline(period_s) if period_s > 0.0 else None
-        if self._mode == common.REALTIME and self._params['realtime_priority'] > 0:
-            refused = common.request_realtime_priority(self._params['realtime_priority'])
-            if refused:
-                self.get_logger().warning(f'realtime_priority: {refused}; running on without')
+        if self._mode == common.REALTIME:
+            common.apply_realtime_priority(self, self._params['realtime_priority'])
         self._run_start_s = self._start_s = self._publish_s[0] = time.monotonic()
         self._publish_sample(0)
         return 0.0
 
     def _discovery_missing(self) -> list[str]:
-        checks = (
-            (
-                self._measurement_pub.get_subscription_count(),
-                self._params['expected_measurement_subscribers'],
-                f'{self._measurement_pub.topic_name} subscribers',
-            ),
-            (
-                self._ground_truth_pub.get_subscription_count(),
-                self._params['expected_ground_truth_subscribers'],
-                f'{self._ground_truth_pub.topic_name} subscribers',
-            ),
-            (
-                self._force_sub.get_publisher_count(),
-                1,
-                f'{self._force_sub.topic_name} publishers',
-            ),
+        """What discovery still waits for: subscribers of each publisher (the clock in
+        lockstep, the timing topic in realtime), a publisher of the force."""
+        expected = (
+            (self._measurement_pub, 'expected_measurement_subscribers'),
+            (self._ground_truth_pub, 'expected_ground_truth_subscribers'),
+            (self._clock_pub, 'expected_clock_subscribers'),
+            (self._timing_pub, 'expected_timing_subscribers'),
         )
-        if self._clock_pub is not None:
-            checks += (
-                (
-                    self._clock_pub.get_subscription_count(),
-                    self._params['expected_clock_subscribers'],
-                    f'{self._clock_pub.topic_name} subscribers',
-                ),
+        checks = [
+            (
+                publisher.get_subscription_count(),
+                self._params[key],
+                f'{publisher.topic_name} subscribers',
             )
-        if self._timing_pub is not None:
-            checks += (
-                (
-                    self._timing_pub.get_subscription_count(),
-                    self._params['expected_timing_subscribers'],
-                    f'{self._timing_pub.topic_name} subscribers',
-                ),
-            )
+            for publisher, key in expected
+            if publisher is not None
+        ]
+        force_publishers = self._force_sub.get_publisher_count()
+        checks.append((force_publishers, 1, f'{self._force_sub.topic_name} publishers'))
         return [f'{what}: {have} of {want}' for have, want, what in checks if have < want]
 
     # --------------------------------------------------------------------------- samples

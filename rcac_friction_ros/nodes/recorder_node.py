@@ -206,7 +206,7 @@ class RecorderNode(Node):
             spec.name: SampleTracker(spec.name)
             for spec in self._topics
             if spec.per_sample
-            and spec.only_in in (None, self._mode)
+            and spec.published_in(self._mode)
             and spec.msgtype in STAMP_FIRST_TYPES | {'rosgraph_msgs/msg/Clock'}
         }
         self._received = dict.fromkeys((spec.name for spec in self._topics), 0)
@@ -308,7 +308,7 @@ class RecorderNode(Node):
         missing = [
             spec.name
             for spec in self._topics
-            if spec.only_in in (None, self._mode) and self.count_publishers(spec.name) == 0
+            if spec.published_in(self._mode) and self.count_publishers(spec.name) == 0
         ]
         if not missing:
             self.get_logger().info(
@@ -328,8 +328,7 @@ class RecorderNode(Node):
         """Record until ``stop`` is set (a signal) or the context shuts down; finish; 0."""
         executor = EventsExecutor(context=self.context)
         executor.add_node(self)
-        shut_down = [not self.context.ok()]  # Context.ok() locks and calls C: once, then a flag
-        self.context.on_shutdown(lambda: shut_down.__setitem__(0, True))
+        shut_down = common.shutdown_flag(self.context)
         try:
             while not stop.is_set() and not shut_down[0]:
                 executor.spin_once(timeout_sec=IDLE_SPIN_S)

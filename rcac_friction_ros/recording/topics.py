@@ -45,6 +45,10 @@ class TopicSpec:
     per_sample: bool = False
     only_in: str | None = None
 
+    def published_in(self, mode: str) -> bool:
+        """Whether a run in timing mode ``mode`` publishes this topic."""
+        return self.only_in in (None, mode)
+
 
 DEFAULT_TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(
