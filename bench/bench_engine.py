@@ -40,7 +40,7 @@ from rcac_friction_ros.core.rcac import rcac_step
 from rcac_friction_ros.core.scenario import load_scenario, resolve_scenario
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import cpu_name, cpu_seconds  # noqa: E402
+from machine import LoadWatch, cpu_name, print_load  # noqa: E402
 from numpy_reference import simulate_reference  # noqa: E402
 
 TARGET_WALL_S = 5.0  # 600 s simulated of Example 5.1 at h = 1 ms: >= 120,000 steps/s
@@ -57,10 +57,6 @@ simulate(scenario, duration_s=0.1)
 t2 = time.perf_counter()
 print(json.dumps({'import_s': t1 - t0, 'first_simulate_s': t2 - t1}))
 """
-
-
-def _load() -> tuple[float, float, float]:
-    return os.getloadavg()
 
 
 def _scenario(name: str):
@@ -218,17 +214,7 @@ def _print_report(report: dict) -> None:
         f'machine: {machine["cpu"]}, {machine["cpus"]} CPUs; python {machine["python"]}, '
         f'numpy {machine["numpy"]}, numba {machine["numba"]}'
     )
-    print(
-        'load average (1/5/15 min): start {:.2f} {:.2f} {:.2f}, end {:.2f} {:.2f} {:.2f}'.format(
-            *machine['load_start'], *machine['load_end']
-        )
-    )
-    share = machine.get('other_cpu_share')
-    if share is not None:
-        print(
-            f'other processes used {share:.2f} CPUs on average during the '
-            f'{machine["bench_wall_s"]:.0f} s run (of {machine["cpus"]})'
-        )
+    share = print_load(machine)
     busy = share if share is not None else machine['load_end'][0]
     if busy > 0.5 * machine['cpus'] - 0.5:
         print('WARNING: the machine was busy; numbers are pessimistic')
@@ -302,10 +288,9 @@ def main(argv: list[str] | None = None) -> int:
             'python': platform.python_version(),
             'numpy': np.__version__,
             'numba': numba.__version__,
-            'load_start': _load(),
         },
     }
-    cpu_start, wall_start = cpu_seconds(), time.perf_counter()
+    watch = LoadWatch()
     report['throughput'] = [
         closed_loop_throughput(
             'example_5_2', 10.0 if quick else 100.0, 1.0 if quick else 5.0, runs
@@ -319,12 +304,7 @@ def main(argv: list[str] | None = None) -> int:
     report['kernel'] = kernel_cost('example_5_2', calls)
     report['long_run'] = long_run('example_5_1', 60.0 if quick else TARGET_SIMULATED_S, runs)
     report['first_call'] = first_call_times()
-    report['machine']['load_end'] = _load()
-    cpu_end, wall = cpu_seconds(), time.perf_counter() - wall_start
-    if cpu_start is not None and cpu_end is not None:
-        others = (cpu_end[0] - cpu_start[0]) - (cpu_end[1] - cpu_start[1])
-        report['machine']['other_cpu_share'] = max(0.0, others) / wall
-    report['machine']['bench_wall_s'] = wall
+    report['machine'].update(watch.finish())
     _print_report(report)
     if args.json is not None:
         args.json.write_text(json.dumps(report, indent=2) + '\n', encoding='utf-8')

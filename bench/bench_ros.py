@@ -48,7 +48,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import cpu_name, cpu_seconds  # noqa: E402
+from machine import LoadWatch, cpu_name, print_load  # noqa: E402
 
 SCENARIO = 'example_5_1'
 TARGET_LOCKSTEP_PROCESSES = 2_000.0  # steps/s
@@ -856,19 +856,9 @@ def _print_report(report: dict) -> None:
         f'\nROS 2 nodes, {report["scenario"]}; {machine["cpu"]}, {machine["cpus"]} '
         f'CPUs, python {machine["python"]}, domain {report["domain_id"]}'
     )
-    print(
-        'load average (1/5/15 min): start {:.2f} {:.2f} {:.2f}, end {:.2f} {:.2f} {:.2f}'.format(
-            *machine['load_start'], *machine['load_end']
-        )
-    )
-    share = machine.get('other_cpu_share')
-    if share is not None:
-        print(
-            f'other processes used {share:.2f} CPUs on average during the '
-            f'{machine["bench_wall_s"]:.0f} s run (of {machine["cpus"]})'
-        )
-        if share > 0.25:
-            print('WARNING: the machine was busy; numbers are pessimistic')
+    share = print_load(machine)
+    if share is not None and share > 0.25:
+        print('WARNING: the machine was busy; numbers are pessimistic')
     if report['quick']:
         print('QUICK run: short durations, numbers are indicative only')
     rows = _rows(report)
@@ -962,10 +952,9 @@ def main(argv: list[str] | None = None) -> int:
             'cpu': cpu_name(),
             'cpus': os.cpu_count(),
             'python': platform.python_version(),
-            'load_start': os.getloadavg(),
         },
     }
-    cpu_start, wall_start = cpu_seconds(), time.perf_counter()
+    watch = LoadWatch()
     try:
         if args.domain_id is not None:
             domain_id = args.domain_id
@@ -999,12 +988,7 @@ def main(argv: list[str] | None = None) -> int:
             _progress(f'logs kept in {work}')
         else:
             shutil.rmtree(work, ignore_errors=True)
-    report['machine']['load_end'] = os.getloadavg()
-    cpu_end, wall = cpu_seconds(), time.perf_counter() - wall_start
-    if cpu_start is not None and cpu_end is not None:
-        others = (cpu_end[0] - cpu_start[0]) - (cpu_end[1] - cpu_start[1])
-        report['machine']['other_cpu_share'] = max(0.0, others) / wall
-    report['machine']['bench_wall_s'] = wall
+    report['machine'].update(watch.finish())
     _print_report(report)
     if args.json is not None:
         args.json.write_text(json.dumps(report, indent=2) + '\n', encoding='utf-8')

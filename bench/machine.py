@@ -1,10 +1,11 @@
-"""Facts about the machine a benchmark ran on: CPU name, CPU-seconds used (Linux /proc)."""
+"""Facts about the machine a benchmark ran on: CPU name, CPU-seconds used (Linux /proc), load."""
 
 from __future__ import annotations
 
 import os
 import platform
 import resource
+import time
 from pathlib import Path
 
 
@@ -31,3 +32,40 @@ def cpu_name() -> str:
     except OSError:
         pass
     return platform.processor() or platform.machine()
+
+
+class LoadWatch:
+    """The machine's load over a benchmark: the load averages at its start and end, and the
+    share of the CPUs other processes used meanwhile (from :func:`cpu_seconds`)."""
+
+    def __init__(self):
+        self.load_start = os.getloadavg()
+        self._cpu_start = cpu_seconds()
+        self._wall_start = time.perf_counter()
+
+    def finish(self) -> dict:
+        """``load_start``, ``load_end``, ``bench_wall_s`` and, where /proc tells,
+        ``other_cpu_share`` (CPUs used on average by other processes)."""
+        cpu_end, wall = cpu_seconds(), time.perf_counter() - self._wall_start
+        result = {'load_start': self.load_start, 'load_end': os.getloadavg(), 'bench_wall_s': wall}
+        if self._cpu_start is not None and cpu_end is not None:
+            others = (cpu_end[0] - self._cpu_start[0]) - (cpu_end[1] - self._cpu_start[1])
+            result['other_cpu_share'] = max(0.0, others) / wall
+        return result
+
+
+def print_load(machine: dict) -> float | None:
+    """Print the load lines of a report's ``machine`` entry; the other processes' CPU share
+    (None where unknown)."""
+    print(
+        'load average (1/5/15 min): start {:.2f} {:.2f} {:.2f}, end {:.2f} {:.2f} {:.2f}'.format(
+            *machine['load_start'], *machine['load_end']
+        )
+    )
+    share = machine.get('other_cpu_share')
+    if share is not None:
+        print(
+            f'other processes used {share:.2f} CPUs on average during the '
+            f'{machine["bench_wall_s"]:.0f} s run (of {machine["cpus"]})'
+        )
+    return share
