@@ -36,8 +36,8 @@ from numba import njit
 from rcac_friction_ros.core.commands import command_sample
 from rcac_friction_ros.core.engine import build_controller, simulate
 from rcac_friction_ros.core.plant import Plant
-from rcac_friction_ros.core.rcac import rcac_step
-from rcac_friction_ros.core.scenario import load_scenario, resolve_scenario
+from rcac_friction_ros.core.controllers.rcac import rcac_step
+from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import LoadWatch, cpu_name, print_load  # noqa: E402
@@ -50,7 +50,7 @@ _FIRST_CALL_SCRIPT = """
 import json, time
 t0 = time.perf_counter()
 from rcac_friction_ros.core.engine import simulate
-from rcac_friction_ros.core.scenario import load_scenario, resolve_scenario
+from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 scenario = load_scenario(resolve_scenario('example_5_1'))
 t1 = time.perf_counter()
 simulate(scenario, duration_s=0.1)

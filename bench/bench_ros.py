@@ -93,7 +93,7 @@ _RECORDER_TOTAL = re.compile(
 
 
 def _sample_period_s(params_file: Path) -> float:
-    from rcac_friction_ros.core.scenario import load_scenario
+    from rcac_friction_ros.scenarios import load_scenario
 
     return load_scenario(params_file).plant.sample_period_s
 
@@ -614,7 +614,7 @@ def worker_compute(params_file: Path, samples: int) -> int:
     from sensor_msgs.msg import JointState
 
     from rcac_friction_ros.core.engine import build_controller, simulate
-    from rcac_friction_ros.core.scenario import load_scenario
+    from rcac_friction_ros.scenarios import load_scenario
     from rcac_friction_ros.nodes import common
     from rcac_friction_ros.nodes.controller_node import ControllerNode
 
@@ -933,7 +933,7 @@ def main(argv: list[str] | None = None) -> int:
         }
         return workers[args.worker]()
 
-    from rcac_friction_ros.core.scenario import resolve_scenario
+    from rcac_friction_ros.scenarios import resolve_scenario
 
     def on_sigterm(*_):
         raise KeyboardInterrupt  # run the finally blocks: children stopped, files removed

@@ -12,8 +12,9 @@ import sys
 
 import numpy as np
 
-from rcac_friction_ros.core.engine import nominal_filter, simulate
-from rcac_friction_ros.core.scenario import load_scenario, resolve_scenario
+from rcac_friction_ros.core.engine import simulate
+from rcac_friction_ros.core.controllers.rcac import nominal_filter
+from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 
 FAMILIES = {
     # the paper's settings at the 1 ms control period, over G_f variants and weights

@@ -29,8 +29,9 @@ import math
 
 import numpy as np
 
-from rcac_friction_ros.core.engine import Scenario, nominal_filter
-from rcac_friction_ros.core.friction import FrictionConfig
+from rcac_friction_ros.core.config import Scenario
+from rcac_friction_ros.core.controllers.rcac import nominal_filter
+from rcac_friction_ros.core.friction import friction_config
 from rcac_friction_ros.core.plant import Plant
 
 

@@ -34,10 +34,12 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from rcac_friction_ros.core.analysis import analyse
-from rcac_friction_ros.core.engine import Scenario, nominal_filter, simulate
-from rcac_friction_ros.core.friction import FrictionConfig
+from rcac_friction_ros.core.engine import simulate
+from rcac_friction_ros.core.config import Scenario
+from rcac_friction_ros.core.controllers.rcac import nominal_filter
+from rcac_friction_ros.core.friction import friction_config
 from rcac_friction_ros.core.plant import Plant, PlantConfig, continuous_model, markov_parameters
-from rcac_friction_ros.core.scenario import load_scenario, resolve_scenario
+from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 
 EXAMPLES = ('example_5_1', 'example_5_2')
 DISCRETISATIONS = ('euler', 'zoh')
@@ -119,7 +121,7 @@ def held_response_m(config: PlantConfig, forces_n: np.ndarray) -> np.ndarray:
 def open_loop_row(scenario: Scenario, sample_period_s: float) -> dict:
     n_steps = int(round(OPEN_LOOP_DURATION_S / sample_period_s))
     base = dataclasses.replace(
-        scenario.plant, sample_period_s=sample_period_s, substeps=1, friction=(FrictionConfig(),)
+        scenario.plant, sample_period_s=sample_period_s, substeps=1, friction=(friction_config(),)
     )
     command = scenario.command
     forces_n = np.array([command.at_sample(k, sample_period_s) for k in range(n_steps)])

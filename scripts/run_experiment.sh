@@ -41,7 +41,7 @@ fi
 venv="$repo/.venv"
 python="$venv/bin/python"
 params="$("$python" -c 'import sys
-from rcac_friction_ros.core.scenario import ScenarioError, load_scenario, resolve_scenario
+from rcac_friction_ros.scenarios import ScenarioError, load_scenario, resolve_scenario
 try:
     path = resolve_scenario(sys.argv[1]); load_scenario(path)
 except ScenarioError as error:

@@ -27,10 +27,11 @@ from rcac_friction_ros.core.analysis import (
     wrap_deg,
 )
 from rcac_friction_ros.core.commands import CommandConfig
-from rcac_friction_ros.core.engine import Scenario, SimulationResult, simulate
-from rcac_friction_ros.core.friction import FrictionConfig
+from rcac_friction_ros.core.engine import SimulationResult, simulate
+from rcac_friction_ros.core.config import Scenario
+from rcac_friction_ros.core.friction import friction_config
 from rcac_friction_ros.core.plant import PlantConfig
-from rcac_friction_ros.core.rcac import RcacConfig
+from rcac_friction_ros.core.controllers.rcac import RcacConfig
 
 SAMPLE_S = 1.0e-3
 PERIOD_S = 20.0  # Examples 5.x: r = 5 sin(pi/10 t)
@@ -47,7 +48,7 @@ def make_scenario(
 ) -> Scenario:
     return Scenario(
         name='synthetic',
-        plant=PlantConfig(friction=(FrictionConfig(model='dahl'),)),
+        plant=PlantConfig(friction=(friction_config(model='dahl'),)),
         command=command,
         controller=RcacConfig(order=order, decimation=decimation),
         duration_s=duration_s,
@@ -347,7 +348,7 @@ def test_simulated_run_is_analysed_and_plotted(tmp_path):
             masses_kg=(1.0,),
             spring_stiffness_n_per_m=1.0,
             damping_n_s_per_m=2.0,
-            friction=(FrictionConfig(model='dahl'),),
+            friction=(friction_config(model='dahl'),),
         ),
         command=CommandConfig(),
         controller=RcacConfig(order=20, alpha=0.1, control_weight=400.0),

@@ -8,8 +8,8 @@ import pytest
 from rcac_friction_ros.core.commands import command_sample
 from rcac_friction_ros.core.engine import build_controller, simulate
 from rcac_friction_ros.core.plant import Plant
-from rcac_friction_ros.core.rcac import RcacNumericalError
-from rcac_friction_ros.core.scenario import load_scenario, resolve_scenario
+from rcac_friction_ros.core.controllers.rcac import RcacNumericalError
+from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 
 
 def _stepwise(scenario, duration_s):

@@ -15,15 +15,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from rcac_friction_ros.core.friction import FrictionConfig, FrictionModel
+from rcac_friction_ros.core.friction import FrictionModel, friction_config
 
 # Deterministic hypothesis runs: no example database, derandomized search.
 PROPERTY_SETTINGS = settings(max_examples=60, deadline=None, derandomize=True, database=None)
 
-PAPER_DAHL = FrictionConfig(model='dahl')
-PAPER_LUGRE = FrictionConfig(model='lugre')
-PAPER_MAXWELL_SLIP = FrictionConfig(model='maxwell_slip')
-PAPER_STATIC = FrictionConfig(model='static')
+PAPER_DAHL = friction_config(model='dahl')
+PAPER_LUGRE = friction_config(model='lugre')
+PAPER_MAXWELL_SLIP = friction_config(model='maxwell_slip')
+PAPER_STATIC = friction_config(model='static')
 
 ROUNDING_N = 1e-12  # absolute tolerance for O(1) N forces after O(1e4) float operations
 
@@ -86,7 +86,7 @@ def piecewise_linear_motion(waypoints, counts, step_s: float = 1e-3):
 )
 def test_dahl_force_bounded_by_coulomb_from_rest(waypoints, counts, stiffness, coulomb, exponent):
     # From F = 0, w = 1 - s F / fC starts in [0, 2] and every update keeps it there, so |F| <= fC.
-    config = FrictionConfig(
+    config = friction_config(
         model='dahl',
         dahl_stiffness_n_per_m=stiffness,
         coulomb_force_n=coulomb,
@@ -147,7 +147,7 @@ def dahl_reference_force_n(config: FrictionConfig, positions_m: np.ndarray) -> n
 def test_dahl_general_exponent_matches_ode_solution(waypoints, stiffness, exponent):
     # The kernel integrates Eq. (6) exactly per increment; DOP853 at rtol 1e-12 over at most
     # five legs of |F| <= 1 N differs from the exact solution by well under 1e-9 N.
-    config = FrictionConfig(
+    config = friction_config(
         model='dahl', dahl_stiffness_n_per_m=stiffness, dahl_shape_exponent=exponent
     )
     positions_m = np.concatenate(([0.0], waypoints))
@@ -162,7 +162,7 @@ def test_dahl_general_exponent_matches_ode_solution(waypoints, stiffness, expone
 @pytest.mark.parametrize('n_pieces', [2, 7, 1000])
 def test_dahl_split_increment_is_exact(exponent, n_pieces):
     # Eq. (6) is rate independent and the update exact, so one increment equals n pieces of it.
-    config = FrictionConfig(model='dahl', dahl_shape_exponent=exponent)
+    config = friction_config(model='dahl', dahl_shape_exponent=exponent)
     whole = FrictionModel(config)
     pieces = FrictionModel(config)
     whole.update(0.8, 1.0)  # a loaded, unsaturated state, then reverse
@@ -180,7 +180,7 @@ def test_dahl_exponent_just_above_one_approaches_unit_exponent(excess):
     # eps = 1 + 2^-52.)
     path_m = [0.5, -0.2, 3.0, -1.0]
     unit = FrictionModel(PAPER_DAHL)
-    near = FrictionModel(FrictionConfig(model='dahl', dahl_shape_exponent=1.0 + excess))
+    near = FrictionModel(friction_config(model='dahl', dahl_shape_exponent=1.0 + excess))
     for dq_m in path_m:
         assert near.update(dq_m, 1.0) == pytest.approx(
             unit.update(dq_m, 1.0), abs=10.0 * excess + ROUNDING_N
@@ -203,7 +203,7 @@ def test_dahl_exponent_just_above_one_approaches_unit_exponent(excess):
 def test_maxwell_slip_force_bounded_by_element_capacity(waypoints, counts, elements):
     # Each element keeps |q - q_i| <= Delta_i (Eq. (11)), so |F| <= sum lambda_i Delta_i.
     stiffness, deadband = zip(*elements, strict=True)
-    config = FrictionConfig(
+    config = friction_config(
         model='maxwell_slip', element_stiffness_n_per_m=stiffness, element_deadband_m=deadband
     )
     times_s, positions_m = piecewise_linear_motion(waypoints, counts)
@@ -368,7 +368,7 @@ def test_static_model_is_zero_at_rest():
 
 
 def test_none_model_returns_zero():
-    model = FrictionModel(FrictionConfig(model='none'))
+    model = FrictionModel(friction_config(model='none'))
     times_s, positions_m = sine_motion(3.0, 1.0, 1e-3, 500)
     assert np.all(model.response(times_s, positions_m) == 0.0)
     assert model.update(1.0, 1e-3) == 0.0
@@ -438,7 +438,7 @@ def test_maxwell_slip_second_cycle_dissipation_is_loop_area():
 def test_rate_dependent_models_dissipate_over_a_cycle(model, viscous_n_s_per_m):
     # Lower bound: the sliding force never drops below min(fC, fs) = fC, so a cycle of path
     # length 4A costs at least 4 fC A, plus the viscous part sigma3 * integral v^2 dt.
-    config = FrictionConfig(model=model, viscous_n_s_per_m=viscous_n_s_per_m)
+    config = friction_config(model=model, viscous_n_s_per_m=viscous_n_s_per_m)
     amplitude_m, period_s, n_per_cycle = 0.05, 1.0, 4000
     times_s, positions_m = sine_motion(
         amplitude_m, period_s, period_s / n_per_cycle, 2 * n_per_cycle
@@ -557,7 +557,7 @@ def test_rate_dependent_models_converge_at_first_order(model):
     # an O(h) error in v that Eq. (8) (sigma2, sigma3, rho(v)) carries to F: first order.
     # Self-convergence with halving: d_j = max |F_h - F_(h/2)| at the coarse instants.
     # Two periods of 1 cm at 1 Hz (63 mm/s peak, four reversals), h = 1 ms ... 1/16 ms.
-    config = FrictionConfig(model=model)
+    config = friction_config(model=model)
     forces_n, _ = refined_runs(config, 0.01, 2, 1e-3, 2000)
     differences_n = np.max(np.abs(np.diff(forces_n, axis=0)), axis=1)
     assert np.all(np.diff(differences_n) < 0.0)
@@ -594,7 +594,7 @@ def test_rate_dependent_models_converge_at_first_order(model):
 )
 def test_bad_parameters_raise_naming_the_key(overrides, key):
     with pytest.raises(ValueError, match=key):
-        FrictionConfig(**overrides)
+        friction_config(**overrides)
 
 
 def test_update_rejects_non_positive_step():

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from rcac_friction_ros.cli.friction_tool import MODEL_PARAMETER_KEYS, main
-from rcac_friction_ros.core.friction import FrictionConfig
+from rcac_friction_ros.core.friction import friction_config
 
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
 
@@ -119,11 +119,11 @@ def test_cli_keys_match_the_parameters_each_model_reads():
     fields = {field.name for field in dataclasses.fields(FrictionConfig)} - {'model'}
     assert set().union(*MODEL_PARAMETER_KEYS.values()) == fields
     for model, keys in MODEL_PARAMETER_KEYS.items():
-        baseline = FrictionConfig(model=model).params()
+        baseline = friction_config(model=model).params()
         for name in fields:
-            value = getattr(FrictionConfig(), name)
+            value = getattr(friction_config(), name)
             changed = tuple(2.0 * v for v in value) if isinstance(value, tuple) else 2.0 * value
-            params = FrictionConfig(model=model, **{name: changed}).params()
+            params = friction_config(model=model, **{name: changed}).params()
             assert (not np.array_equal(params, baseline)) == (name in keys), (model, name)
 
 

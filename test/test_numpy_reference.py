@@ -33,8 +33,8 @@ import numpy as np
 import pytest
 
 from rcac_friction_ros.core.engine import simulate
-from rcac_friction_ros.core.friction import FrictionConfig, FrictionModel
-from rcac_friction_ros.core.scenario import load_scenario, resolve_scenario
+from rcac_friction_ros.core.friction import FrictionModel, friction_config
+from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'bench'))
 from numpy_reference import ReferenceFriction, simulate_reference  # noqa: E402
@@ -144,12 +144,12 @@ def test_tolerance_detects_a_small_change():
 @pytest.mark.parametrize(
     'config',
     [
-        FrictionConfig(model='dahl'),
-        FrictionConfig(model='dahl', dahl_shape_exponent=2.5),
-        FrictionConfig(model='lugre'),
-        FrictionConfig(model='maxwell_slip'),
-        FrictionConfig(model='static'),
-        FrictionConfig(model='none'),
+        friction_config(model='dahl'),
+        friction_config(model='dahl', dahl_shape_exponent=2.5),
+        friction_config(model='lugre'),
+        friction_config(model='maxwell_slip'),
+        friction_config(model='static'),
+        friction_config(model='none'),
     ],
     ids=lambda config: f'{config.model}_eps{config.dahl_shape_exponent}',
 )

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from rcac_friction_ros.core.friction import FrictionConfig
+from rcac_friction_ros.core.friction import friction_config
 from rcac_friction_ros.core.plant import (
     Plant,
     PlantConfig,
@@ -25,7 +25,7 @@ from rcac_friction_ros.core.plant import (
     plant_step,
 )
 
-NO_FRICTION = FrictionConfig()
+NO_FRICTION = friction_config()
 H_S = 1.0e-3  # the paper's sample period h (s)
 
 
@@ -284,7 +284,7 @@ def test_maxwell_slip_coupling_converges_with_the_substeps():
     # start, O(h / substeps). Successive differences must therefore halve (order 1). The force
     # (3 N) exceeds the paper's total element capacity sum lambda_i Delta_i = 1.05 N, so every
     # element slips. Measured: 1.0e-4, 5.0e-5, 2.5e-5, 1.25e-5 m.
-    friction = FrictionConfig(model='maxwell_slip')
+    friction = friction_config(model='maxwell_slip')
     runs = [sine_force_run(friction, substeps, 10.0) for substeps in (1, 2, 4, 8, 16)]
     positions = np.array([out[:, 0] for out in runs])
     differences = np.max(np.abs(np.diff(positions, axis=0)), axis=1)
@@ -303,7 +303,7 @@ def test_lugre_at_one_millisecond_is_stable_and_agrees_with_substepping():
     # order in h / substeps, so q(1) - q(10) ~ 0.9 x (the 1-sub-step error) and q(10) - q(100)
     # must be ~10x smaller (measured 1.6e-4 m and 1.8e-5 m on a 0.9 m motion over 5 s).
     # Tolerance: 5e-4 of the motion amplitude, 3x the measured value.
-    friction = FrictionConfig(model='lugre')
+    friction = friction_config(model='lugre')
     runs = {substeps: sine_force_run(friction, substeps, 5.0) for substeps in (1, 10, 100)}
     for out in runs.values():
         assert np.all(np.isfinite(out))
@@ -323,7 +323,7 @@ def test_plant_step_is_the_kernel_and_deterministic():
     config = two_dof(
         discretisation='zoh',
         substeps=3,
-        friction=(FrictionConfig(model='lugre'), FrictionConfig(model='dahl')),
+        friction=(friction_config(model='lugre'), friction_config(model='dahl')),
     )
     forces = 2.0 * np.sin(np.arange(500) * 0.01)
     plant = Plant(config)
@@ -356,7 +356,7 @@ def test_plant_step_is_the_kernel_and_deterministic():
 
 
 def test_reset_restores_the_rest_state():
-    config = one_dof(friction=(FrictionConfig(model='maxwell_slip'),), substeps=2)
+    config = one_dof(friction=(friction_config(model='maxwell_slip'),), substeps=2)
     plant = Plant(config)
     fresh = Plant(config)
     first = run(plant, [3.0] * 300)

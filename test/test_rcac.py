@@ -8,7 +8,7 @@ import scipy.signal
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rcac_friction_ros.core.rcac import (
+from rcac_friction_ros.core.controllers.rcac import (
     RcacConfig,
     RcacController,
     RcacNumericalError,

@@ -41,8 +41,9 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from rcac_friction_ros import __version__
 from rcac_friction_ros.cli.analyze import main as analyze_main
 from rcac_friction_ros.core.analysis import analyse
-from rcac_friction_ros.core.engine import Scenario, simulate
-from rcac_friction_ros.core.scenario import load_scenario, resolve_scenario
+from rcac_friction_ros.core.engine import simulate
+from rcac_friction_ros.core.config import Scenario
+from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 from rcac_friction_ros.recording import (
     RecordingError,
     RunWriter,

@@ -15,11 +15,11 @@ import rclpy.node
 from rclpy.parameter import Parameter
 
 from rcac_friction_ros.core.commands import CommandConfig
-from rcac_friction_ros.core.engine import Scenario
-from rcac_friction_ros.core.friction import MODEL_KINDS, FrictionConfig
+from rcac_friction_ros.core.config import Scenario
+from rcac_friction_ros.core.friction import MODEL_NAMES, friction_config
 from rcac_friction_ros.core.plant import PlantConfig
-from rcac_friction_ros.core.rcac import RcacConfig
-from rcac_friction_ros.core.scenario import (
+from rcac_friction_ros.core.controllers.rcac import RcacConfig
+from rcac_friction_ros.scenarios import (
     FRICTION_MODEL_FIELDS,
     ScenarioError,
     dump_scenario,
@@ -71,7 +71,7 @@ def rich_scenario() -> Scenario:
         sample_period_s=0.0005,
         discretisation='euler',
         substeps=4,
-        friction=(FrictionConfig(model='static', viscous_n_s_per_m=0.1), FrictionConfig()),
+        friction=(friction_config(model='static', viscous_n_s_per_m=0.1), friction_config()),
     )
     command = CommandConfig(
         kind='step',
@@ -137,7 +137,7 @@ def test_bundled_friction_and_command_are_as_printed(name):
     for index, friction in enumerate(scenario.plant.friction):
         # FrictionConfig's defaults are the paper's Section II values; 6.1 has sigma_3 = 1 on M2.
         viscous = 1.0 if (name, index) == ('example_6_1', 1) else 0.4
-        printed = FrictionConfig(model=friction.model, viscous_n_s_per_m=viscous)
+        printed = friction_config(model=friction.model, viscous_n_s_per_m=viscous)
         assert friction == printed
     command = scenario.command
     if name.startswith('example_5'):  # r = 5 sin(pi/10 t)
@@ -201,7 +201,7 @@ def test_missing_keys_take_the_dataclass_defaults():
     }
     expected = Scenario(
         name='minimal',
-        plant=PlantConfig(friction=(FrictionConfig(model='dahl'),)),
+        plant=PlantConfig(friction=(friction_config(model='dahl'),)),
         command=CommandConfig(),
         controller=RcacConfig(),
     )
@@ -499,7 +499,7 @@ def test_friction_model_fields_match_the_kernel_layouts():
     used = set().union(*FRICTION_MODEL_FIELDS.values())
     assert used == _field_names(FrictionConfig, ('model',))
     for model in ('dahl', 'lugre', 'static'):
-        assert len(FrictionConfig(model=model).params()) == len(FRICTION_MODEL_FIELDS[model])
+        assert len(friction_config(model=model).params()) == len(FRICTION_MODEL_FIELDS[model])
 
 
 def test_schema_entries_are_complete():
@@ -548,7 +548,7 @@ def test_committed_schema_docs_are_generated_from_the_schema():
     committed = (REPO / 'docs' / 'scenario_schema.md').read_text(encoding='utf-8')
     assert committed == schema_markdown(), (
         'docs/scenario_schema.md is stale; regenerate it with: PYTHONPATH=. .venv/bin/python -c '
-        '"from pathlib import Path; from rcac_friction_ros.core.scenario import schema_markdown; '
+        '"from pathlib import Path; from rcac_friction_ros.scenarios import schema_markdown; '
         "Path('docs/scenario_schema.md').write_text(schema_markdown())\""
     )
 

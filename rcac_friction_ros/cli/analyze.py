@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.engine import SimulationResult, simulate
-from ..core.scenario import ScenarioError
+from ..scenarios import ScenarioError
 from ..recording import RecordingError, load_run
 from .report import EXIT_USAGE, output_paths, report
 

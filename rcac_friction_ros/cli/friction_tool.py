@@ -12,8 +12,8 @@ the sign of Eq. (2): positive when it opposes positive motion. A rate-dependent 
 static) sees the velocity of the interval that ends at the sample. The model starts relaxed at
 q(0): zero force, zero bristle deflection, Maxwell-slip elements at q(0).
 
-``--params`` names a YAML mapping of :class:`~rcac_friction_ros.core.friction.FrictionConfig`
-field names of the chosen model to values; without it the paper's values are used. Errors in
+``--params`` names a YAML mapping of the setting names of the chosen model (its config in
+:mod:`~rcac_friction_ros.core.friction`) to values; without it the paper's values are used. Errors in
 the arguments, the parameter file or the motion file print one line on stderr and return 2;
 the output files are written to temporary files and renamed only once everything succeeded.
 """
@@ -31,22 +31,25 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.friction import MODEL_PARAMETERS, FrictionConfig, FrictionModel
+from ..core.friction import CONFIG_CLASSES, FrictionConfigBase, FrictionModel, friction_config
+from ..core.spec import field_specs
 
 PROGRAM = 'rcac-friction'
 EXIT_USAGE = 2
 
-MODEL_PARAMETER_KEYS = {model: keys for model, keys in MODEL_PARAMETERS.items() if keys}
-"""The models the tool drives and the parameters each reads (``none`` has nothing to drive)."""
-
-SEQUENCE_KEYS = frozenset({'element_stiffness_n_per_m', 'element_deadband_m'})
-"""Fields holding one value per Maxwell-slip element (lambda_i, Delta_i)."""
+MODEL_SETTINGS = {
+    model: field_specs(config_class)
+    for model, config_class in CONFIG_CLASSES.items()
+    if field_specs(config_class)
+}
+"""The models the tool drives and their declared settings (``none`` has nothing to drive)."""
 
 MODEL_TITLES = {
     'dahl': 'Dahl',
     'lugre': 'LuGre',
     'maxwell_slip': 'Maxwell-slip',
     'static': 'Static (Coulomb-Stribeck-viscous)',
+    'gms': 'Generalized Maxwell-slip',
 }
 
 MOTION_COLUMNS = ('t', 'q')
@@ -90,8 +93,8 @@ def parameter_overrides(mapping: object, model: str, source: str) -> dict[str, o
 
     Returns
     -------
-    dict of FrictionConfig keyword arguments (floats, or tuples of floats for the
-    Maxwell-slip element lists).
+    dict of the model config's keyword arguments (floats, or tuples of floats for the
+    settings declared as lists); ranges are checked by the config itself.
 
     Raises
     ------
@@ -105,7 +108,8 @@ def parameter_overrides(mapping: object, model: str, source: str) -> dict[str, o
             f'{source}: expected a mapping of parameter names to values, '
             f'got {type(mapping).__name__}'
         )
-    allowed = MODEL_PARAMETER_KEYS[model]
+    settings = MODEL_SETTINGS[model]
+    allowed = tuple(settings)
     allowed_text = f'allowed for {model}: {", ".join(allowed)}'
     overrides: dict[str, object] = {}
     for key, value in mapping.items():
@@ -115,14 +119,14 @@ def parameter_overrides(mapping: object, model: str, source: str) -> dict[str, o
                 f'first argument of {PROGRAM} ({allowed_text})'
             )
         if key not in allowed:
-            owners = [name for name, keys in MODEL_PARAMETER_KEYS.items() if key in keys]
+            owners = [name for name, keys in MODEL_SETTINGS.items() if key in keys]
             if owners:
                 raise ToolError(
                     f'{source}: parameter {key!r} belongs to {", ".join(owners)}, '
                     f'not to {model} ({allowed_text})'
                 )
             raise ToolError(f'{source}: unknown parameter {key!r} ({allowed_text})')
-        if key in SEQUENCE_KEYS:
+        if settings[key].spec.type == 'double_array':
             if not isinstance(value, list):
                 raise ToolError(
                     f'{source}: parameter {key!r} must be a list with one number per '
@@ -139,10 +143,10 @@ def parameter_overrides(mapping: object, model: str, source: str) -> dict[str, o
     return overrides
 
 
-def load_config(model: str, params_path: Path | None) -> FrictionConfig:
-    """FrictionConfig of ``model``: paper values, overridden by the YAML file if given."""
+def load_config(model: str, params_path: Path | None) -> FrictionConfigBase:
+    """The config of ``model``: paper values, overridden by the YAML file if given."""
     if params_path is None:
-        return FrictionConfig(model=model)
+        return friction_config(model=model)
     import yaml
 
     text = _read_text(params_path)
@@ -155,7 +159,7 @@ def load_config(model: str, params_path: Path | None) -> FrictionConfig:
         raise ToolError(f'{where}: invalid YAML: {problem}') from None
     overrides = parameter_overrides(document, model, str(params_path))
     try:
-        return FrictionConfig(model=model, **overrides)
+        return friction_config(model=model, **overrides)
     except ValueError as error:
         raise ToolError(f'{params_path}: {error}') from None
 
@@ -360,12 +364,12 @@ def build_parser() -> argparse.ArgumentParser:
             'a sampled motion q(t), linear between samples, starting relaxed at q(0).'
         ),
     )
-    parser.add_argument('model', choices=tuple(MODEL_PARAMETER_KEYS), help='friction model')
+    parser.add_argument('model', choices=tuple(MODEL_SETTINGS), help='friction model')
     parser.add_argument(
         '--params',
         type=Path,
         metavar='FILE',
-        help="YAML mapping of the model's FrictionConfig fields (default: the paper's values)",
+        help="YAML mapping of the model's settings (default: the paper's values)",
     )
     parser.add_argument(
         '--input', type=Path, required=True, metavar='CSV', help='motion: columns t (s), q (m)'

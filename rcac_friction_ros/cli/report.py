@@ -10,7 +10,7 @@ from pathlib import Path
 
 from ..core.analysis import analyse, format_table
 from ..core.engine import SimulationResult
-from ..core.scenario import ScenarioError
+from ..scenarios import ScenarioError
 
 EXIT_USAGE = 2
 EXIT_STOPPED = 1

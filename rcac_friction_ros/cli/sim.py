@@ -18,8 +18,9 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from ..core.engine import Scenario, simulate
-from ..core.scenario import ScenarioError, list_examples, load_scenario, resolve_scenario
+from ..core.engine import simulate
+from ..core.config import Scenario
+from ..scenarios import ScenarioError, list_examples, load_scenario, resolve_scenario
 from .report import EXIT_USAGE, output_paths, report
 
 PROGRAM = 'rcac-sim'

@@ -19,8 +19,8 @@ def configure() -> None:
     import numba.core.config
 
     digest = hashlib.sha256()
-    for source in sorted(Path(__file__).parent.glob('*.py')):
-        digest.update(source.name.encode())
+    for source in sorted(Path(__file__).parent.rglob('*.py')):
+        digest.update(str(source.relative_to(Path(__file__).parent)).encode())
         digest.update(source.read_bytes())
     base = Path(os.environ.get('XDG_CACHE_HOME', Path.home() / '.cache'))
     numba.core.config.CACHE_DIR = str(base / 'rcac_friction_ros' / digest.hexdigest()[:16])

@@ -8,57 +8,65 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from .spec import ConfigError, setting, validate
+
 COMMAND_KINDS = ('harmonic', 'step')
 
 
 @dataclass(frozen=True)
 class CommandConfig:
-    """A harmonic (multi-tone) or step command.
+    """A harmonic (multi-tone) or step command; each field's spec says what it may be."""
 
-    Attributes
-    ----------
-    kind : 'harmonic' or 'step'.
-    amplitudes_m, frequencies_rad_s, phases_rad : A_i, omega_i, phi_i of each tone.
-    offset_m : constant added to the command.
-    step_height_m, step_time_s : the step r(t) = offset + height for t >= step_time_s.
-    """
-
-    kind: str = 'harmonic'
-    amplitudes_m: tuple[float, ...] = (5.0,)
-    frequencies_rad_s: tuple[float, ...] = (math.pi / 10.0,)
-    phases_rad: tuple[float, ...] = (0.0,)
-    offset_m: float = 0.0
-    step_height_m: float = 1.0
-    step_time_s: float = 0.0
+    kind: str = setting(
+        'harmonic',
+        'harmonic: r(t) = offset + sum_i A_i sin(omega_i t + phi_i); step: offset + height',
+        choices=COMMAND_KINDS,
+    )
+    amplitudes_m: tuple[float, ...] = setting(
+        (5.0,),
+        'A_i of each tone',
+        unit='m',
+        symbol='A_i',
+        max_items=1000,
+        required="when command.kind is 'harmonic'",
+        default_note='no tones (step)',
+    )
+    frequencies_rad_s: tuple[float, ...] = setting(
+        (math.pi / 10.0,),
+        'omega_i of each tone',
+        unit='rad/s',
+        symbol='omega_i',
+        low=0.0,
+        low_open=True,
+        max_items=1000,
+        note='one per amplitude',
+        required="when command.kind is 'harmonic'",
+        default_note='no tones (step)',
+    )
+    phases_rad: tuple[float, ...] = setting(
+        (0.0,),
+        'phi_i of each tone',
+        unit='rad',
+        symbol='phi_i',
+        max_items=1000,
+        note='one per amplitude',
+        default_note='0.0 for every tone',
+    )
+    offset_m: float = setting(0.0, 'Constant added to the command', unit='m')
+    step_height_m: float = setting(1.0, 'Height of the step command', unit='m')
+    step_time_s: float = setting(0.0, 'Time of the step', unit='s', low=0.0)
 
     def __post_init__(self):
-        for key in ('amplitudes_m', 'frequencies_rad_s', 'phases_rad'):
-            values = tuple(float(v) for v in getattr(self, key))
-            object.__setattr__(self, key, values)
-            if not all(math.isfinite(v) for v in values):
-                raise ValueError(f'{key} = {values!r} is invalid: allowed finite numbers')
-        if self.kind not in COMMAND_KINDS:
-            raise ValueError(
-                f'kind = {self.kind!r} is invalid: allowed ' + ', '.join(COMMAND_KINDS)
-            )
+        validate(self)
         n_tones = len(self.amplitudes_m)
         if self.kind == 'harmonic' and n_tones == 0:
-            raise ValueError('amplitudes_m = () is invalid: allowed at least one tone')
+            raise ConfigError('amplitudes_m', (), 'at least one tone')
         for key in ('frequencies_rad_s', 'phases_rad'):
-            if len(getattr(self, key)) != n_tones:
-                raise ValueError(
-                    f'{key} has {len(getattr(self, key))} values: allowed '
-                    f'{n_tones} (one per amplitude)'
+            values = getattr(self, key)
+            if len(values) != n_tones:
+                raise ConfigError(
+                    key, reason=f'{len(values)} values', allowed=f'{n_tones} (one per amplitude)'
                 )
-        if any(w <= 0.0 for w in self.frequencies_rad_s):
-            raise ValueError(
-                f'frequencies_rad_s = {self.frequencies_rad_s!r} is invalid: allowed > 0'
-            )
-        for key in ('offset_m', 'step_height_m', 'step_time_s'):
-            if not math.isfinite(getattr(self, key)):
-                raise ValueError(f'{key} = {getattr(self, key)!r} is invalid: allowed finite')
-        if self.step_time_s < 0.0:
-            raise ValueError(f'step_time_s = {self.step_time_s!r} is invalid: allowed >= 0')
 
     @property
     def amplitude_m(self) -> float:

@@ -1,8 +1,10 @@
-"""Mass-spring plants: the 1-DOF oscillator, Eqs. (1)-(5), and the 2-DOF chain of Section VI.
+"""Mass-spring plants: the 1-DOF oscillator, Eqs. (1)-(5), and a chain of N masses.
 
-The chain is read as wall-(K, C)-M1-(K, C)-M2: the control force and friction Ff1 act on M1,
-friction Ff2 on M2, both positions are measured (the printed A matrix of Section VI is
-garbled; see README, "Deviations"). The state is [q1, v1, q2, v2, ...] (m, m/s).
+The chain is wall-(K, C)-M1-(K, C)-M2-...-(K, C)-MN: the control force acts on the actuated
+mass (default M1), friction Ff_i on every mass M_i, every position is measured, and the
+performance position y is that of the performance mass (default MN). N = 1 is the plant of
+Section V, N = 2 the chain of Section VI (whose printed A matrix is garbled; see README,
+"Deviations"). The state is [q1, v1, q2, v2, ...] (m, m/s).
 
 Two discretisations of the linear part over one sub-step hs = h / substeps:
 - ``euler``: the paper's forward Euler, Eqs. (12)-(17): A = I + hs Ac, B = hs Bc.
@@ -14,73 +16,95 @@ advanced by that mass's displacement over the sub-step (``friction.friction_upda
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 import scipy.linalg
 from numba import njit
 
-from .friction import FrictionConfig, friction_update
+from .friction import FrictionConfigBase, friction_config, friction_update, kind_of
+from .spec import ConfigError, setting, validate
 
 DISCRETISATIONS = ('euler', 'zoh')
 
 
 @dataclass(frozen=True)
 class PlantConfig:
-    """A chain of 1 or 2 masses, each tied to its left neighbour (or the wall) by K and C.
+    """A chain of N >= 1 masses, each tied to its left neighbour (or the wall) by K and C.
 
-    Attributes
-    ----------
-    masses_kg : M (1-DOF) or (M1, M2) (2-DOF); the control force acts on the first mass.
-    spring_stiffness_n_per_m : K of every link.
-    damping_n_s_per_m : C of every link.
-    sample_period_s : h, the sample period of measurement and control.
-    discretisation : 'euler' (paper, Eqs. (12)-(17)) or 'zoh' (exact for the linear part).
-    substeps : sub-steps per sample over which friction and the linear part are coupled.
-    friction : one FrictionConfig per mass.
+    ``friction`` holds one friction model config per mass (see :mod:`.friction`).
     """
 
-    masses_kg: tuple[float, ...] = (1.0,)
-    spring_stiffness_n_per_m: float = 1.0
-    damping_n_s_per_m: float = 2.0
-    sample_period_s: float = 0.001
-    discretisation: str = 'zoh'
-    substeps: int = 1
-    friction: tuple[FrictionConfig, ...] = (FrictionConfig(),)
+    masses_kg: tuple[float, ...] = setting(
+        (1.0,),
+        'M, Eq. (2), or M_1..M_N of the chain wall-(K, C)-M1-(K, C)-...-MN (Sec. VI: N = 2)',
+        unit='kg',
+        symbol='M_i',
+        low=0.0,
+        low_open=True,
+        min_items=1,
+        max_items=100,
+        required='always',
+    )
+    spring_stiffness_n_per_m: float = setting(
+        1.0, 'K of every link, Eq. (2)', unit='N/m', symbol='K', low=0.0
+    )
+    damping_n_s_per_m: float = setting(
+        2.0, 'C of every link, Eq. (2)', unit='N s/m', symbol='C', low=0.0
+    )
+    sample_period_s: float = setting(
+        0.001,
+        'h, sample period of measurement and control, Eq. (12)',
+        unit='s',
+        symbol='h',
+        low=0.0,
+        low_open=True,
+    )
+    discretisation: str = setting(
+        'zoh',
+        'euler: forward Euler as printed, Eqs. (12)-(17); zoh: exact zero-order hold',
+        choices=DISCRETISATIONS,
+    )
+    substeps: int = setting(
+        1, 'Sub-steps per sample coupling friction and plant', low=1, high=100000
+    )
+    actuated_mass: int = setting(
+        1, 'The mass the control force acts on (1-based)', low=1, high=1000
+    )
+    performance_mass: int = setting(
+        0,
+        'The mass whose position is the performance output y, z = r - y (1-based)',
+        low=0,
+        high=1000,
+        note='0: the last mass',
+    )
+    friction: tuple[FrictionConfigBase, ...] = (friction_config('none'),)
 
     def __post_init__(self):
-        object.__setattr__(self, 'masses_kg', tuple(float(m) for m in self.masses_kg))
+        validate(self)
         object.__setattr__(self, 'friction', tuple(self.friction))
-        if len(self.masses_kg) not in (1, 2):
-            raise ValueError(f'masses_kg = {self.masses_kg!r} is invalid: allowed 1 or 2 masses')
-        for mass in self.masses_kg:
-            if not (np.isfinite(mass) and mass > 0.0):
-                raise ValueError(f'masses_kg = {self.masses_kg!r} is invalid: allowed > 0')
-        for key in ('spring_stiffness_n_per_m', 'damping_n_s_per_m'):
-            value = getattr(self, key)
-            if not (np.isfinite(value) and value >= 0.0):
-                raise ValueError(f'{key} = {value!r} is invalid: allowed >= 0 (finite)')
-        if not (np.isfinite(self.sample_period_s) and self.sample_period_s > 0.0):
-            raise ValueError(f'sample_period_s = {self.sample_period_s!r} is invalid: allowed > 0')
-        if self.discretisation not in DISCRETISATIONS:
-            raise ValueError(
-                f'discretisation = {self.discretisation!r} is invalid: allowed '
-                + ', '.join(DISCRETISATIONS)
-            )
-        if (
-            isinstance(self.substeps, bool)
-            or not isinstance(self.substeps, (int, np.integer))
-            or not 1 <= self.substeps <= 100000
-        ):
-            raise ValueError(f'substeps = {self.substeps!r} is invalid: allowed integer 1..100000')
-        if len(self.friction) != len(self.masses_kg):
-            raise ValueError(
-                f'friction has {len(self.friction)} models: allowed one per mass '
-                f'({len(self.masses_kg)})'
+        n = len(self.masses_kg)
+        for name in ('actuated_mass', 'performance_mass'):
+            if getattr(self, name) > n:
+                raise ConfigError(name, getattr(self, name), f'1..{n} (one of the masses)')
+        if len(self.friction) != n:
+            raise ConfigError(
+                'friction', reason=f'{len(self.friction)} models', allowed=f'one per mass ({n})'
             )
 
     @property
     def n_masses(self) -> int:
         return len(self.masses_kg)
+
+    @property
+    def actuated_index(self) -> int:
+        """0-based index of the actuated mass."""
+        return self.actuated_mass - 1
+
+    @property
+    def performance_index(self) -> int:
+        """0-based index of the performance mass."""
+        return (self.performance_mass or self.n_masses) - 1
 
 
 def continuous_model(config: PlantConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -121,7 +145,7 @@ def discretise(
 
 
 def control_period_model(config: PlantConfig, decimation: int = 1):
-    """(A, B, C) of force on M1 -> last position, sampled at the control period decimation * h.
+    """(A, B, C) of force on the actuated mass -> performance position, at decimation * h.
 
     The sub-stepped discretisation of the plant is composed over decimation * substeps
     sub-steps with the force held (no friction: the nominal linear model).
@@ -132,14 +156,14 @@ def control_period_model(config: PlantConfig, decimation: int = 1):
     )
     n_fine = config.substeps * decimation
     a_step = np.linalg.matrix_power(a_sub, n_fine)
-    b_step = sum(np.linalg.matrix_power(a_sub, i) for i in range(n_fine)) @ b_sub[:, :1]
+    b_step = sum(np.linalg.matrix_power(a_sub, i) for i in range(n_fine)) @ b_sub[:, config.actuated_index : config.actuated_index + 1]
     c_out = np.zeros((1, a_c.shape[0]))
-    c_out[0, 2 * (config.n_masses - 1)] = 1.0
+    c_out[0, 2 * config.performance_index] = 1.0
     return a_step, b_step, c_out
 
 
 def markov_parameters(config: PlantConfig, count: int, decimation: int = 1) -> np.ndarray:
-    """Markov parameters H_i = C A^(i-1) B, i = 1..count, of force on M1 -> last position.
+    """Markov parameters H_i = C A^(i-1) B, i = 1..count, of force -> performance position.
 
     From :func:`control_period_model`. Sign: force to position (y); the path u -> z = r - y
     has the opposite sign.
@@ -153,24 +177,39 @@ def markov_parameters(config: PlantConfig, count: int, decimation: int = 1) -> n
     return values
 
 
+class PlantArrays(NamedTuple):
+    """Everything :func:`plant_step` reads and writes (arrays shared with :class:`Plant`)."""
+
+    a_d: np.ndarray  # (2N, 2N) A over one sub-step
+    b_d: np.ndarray  # (2N, N) B over one sub-step: force on each mass -> state
+    state: np.ndarray  # (2N,) [q1, v1, ...], overwritten in place
+    friction_kinds: np.ndarray  # (N,) int64 model code per mass
+    friction_params: np.ndarray  # (N, width) parameter vector per mass (zero padded)
+    friction_states: np.ndarray  # (N, width) model state per mass
+    friction_forces_n: np.ndarray  # (N,) Ff of each mass, at the start then the end of a sample
+    net_force_n: np.ndarray  # (N,) scratch: net force on each mass over a sub-step
+    previous_state: np.ndarray  # (2N,) scratch: the state at the start of a sub-step
+    actuated_index: int  # 0-based mass the control force acts on
+    substeps: int
+    sub_step_s: float
+
+
 @njit(cache=True)
-def plant_step(arrays, substeps, sub_step_s, control_force_n):
+def plant_step(arrays, control_force_n):
     """Advance the plant over one sample h with the control force held (Eqs. (14)/(16)).
 
-    ``arrays`` is :attr:`Plant.kernel_arrays`: (A, B, state, friction kinds, friction
-    parameters, friction states, friction forces). The friction forces hold Ff of each mass
-    at the start of the sample and are overwritten with the values at its end; the state is
-    overwritten in place.
+    The friction forces hold Ff of each mass at the start of the sample and are overwritten
+    with the values at its end; the state is overwritten in place. No allocation.
     """
-    a_d, b_d, state, friction_kinds, friction_params, friction_states, friction_forces = arrays
+    a_d, b_d, state = arrays.a_d, arrays.b_d, arrays.state
+    friction_forces = arrays.friction_forces_n
+    net_force, previous = arrays.net_force_n, arrays.previous_state
     n_state = state.shape[0]
-    n_masses = friction_kinds.shape[0]
-    net_force = np.empty(n_masses)
-    previous = np.empty(n_state)
-    for _ in range(substeps):
+    n_masses = friction_forces.shape[0]
+    for _ in range(arrays.substeps):
         for j in range(n_masses):
             net_force[j] = -friction_forces[j]
-        net_force[0] += control_force_n
+        net_force[arrays.actuated_index] += control_force_n
         for i in range(n_state):
             previous[i] = state[i]
         for i in range(n_state):
@@ -183,7 +222,11 @@ def plant_step(arrays, substeps, sub_step_s, control_force_n):
         for j in range(n_masses):
             dq = state[2 * j] - previous[2 * j]
             friction_forces[j] = friction_update(
-                friction_kinds[j], friction_params[j], friction_states[j], dq, sub_step_s
+                arrays.friction_kinds[j],
+                arrays.friction_params[j],
+                arrays.friction_states[j],
+                dq,
+                arrays.sub_step_s,
             )
 
 
@@ -199,24 +242,15 @@ def _pack_rows(rows: list[np.ndarray]) -> np.ndarray:
 class Plant:
     """The sampled plant with friction: ``step(control_force_n) -> positions_m``.
 
-    Holds the arrays the kernel works on; the offline engine passes the same arrays to its
-    compiled loop, so a node stepping this object and the engine compute identical numbers.
+    Holds the arrays the kernel works on (:attr:`kernel_arrays`); the offline engine passes
+    the same arrays to its compiled loop, so a node stepping this object and the engine compute
+    identical numbers.
     """
 
     config: PlantConfig
-    a_d: np.ndarray = field(init=False, repr=False)
-    b_d: np.ndarray = field(init=False, repr=False)
-    state: np.ndarray = field(init=False)
-    friction_kinds: np.ndarray = field(init=False, repr=False)
-    friction_params: np.ndarray = field(init=False, repr=False)
-    friction_states: np.ndarray = field(init=False, repr=False)
-    friction_forces_n: np.ndarray = field(init=False)
+    kernel_arrays: PlantArrays = field(init=False, repr=False)
 
     def __post_init__(self):
-        a_c, b_c = continuous_model(self.config)
-        self.a_d, self.b_d = discretise(a_c, b_c, self.sub_step_s, self.config.discretisation)
-        self.friction_kinds = np.array([f.kind for f in self.config.friction], dtype=np.int64)
-        self.friction_params = _pack_rows([f.params() for f in self.config.friction])
         self.reset()
 
     @property
@@ -225,9 +259,48 @@ class Plant:
 
     def reset(self) -> None:
         """At rest at the origin, every friction model relaxed."""
-        self.state = np.zeros(2 * self.config.n_masses)
-        self.friction_states = _pack_rows([f.relaxed_state(0.0) for f in self.config.friction])
-        self.friction_forces_n = np.zeros(self.config.n_masses)
+        config = self.config
+        a_c, b_c = continuous_model(config)
+        a_d, b_d = discretise(a_c, b_c, self.sub_step_s, config.discretisation)
+        n = config.n_masses
+        self.kernel_arrays = PlantArrays(
+            a_d=a_d,
+            b_d=b_d,
+            state=np.zeros(2 * n),
+            friction_kinds=np.array([kind_of(f) for f in config.friction], dtype=np.int64),
+            friction_params=_pack_rows([f.params() for f in config.friction]),
+            friction_states=_pack_rows([f.relaxed_state(0.0) for f in config.friction]),
+            friction_forces_n=np.zeros(n),
+            net_force_n=np.zeros(n),
+            previous_state=np.zeros(2 * n),
+            actuated_index=config.actuated_index,
+            substeps=config.substeps,
+            sub_step_s=self.sub_step_s,
+        )
+
+    @property
+    def state(self) -> np.ndarray:
+        """[q1, v1, q2, v2, ...] (the kernel's own array)."""
+        return self.kernel_arrays.state
+
+    @property
+    def friction_forces_n(self) -> np.ndarray:
+        """Ff of each mass (N), the kernel's own array."""
+        return self.kernel_arrays.friction_forces_n
+
+    @property
+    def friction_states(self) -> np.ndarray:
+        return self.kernel_arrays.friction_states
+
+    @property
+    def a_d(self) -> np.ndarray:
+        """A over one sub-step."""
+        return self.kernel_arrays.a_d
+
+    @property
+    def b_d(self) -> np.ndarray:
+        """B over one sub-step (force on each mass)."""
+        return self.kernel_arrays.b_d
 
     @property
     def positions_m(self) -> np.ndarray:
@@ -237,22 +310,7 @@ class Plant:
     def velocities_mps(self) -> np.ndarray:
         return self.state[1::2].copy()
 
-    @property
-    def kernel_arrays(self) -> tuple:
-        """The arrays :func:`plant_step` works on, in its order (shared, not copied)."""
-        return (
-            self.a_d,
-            self.b_d,
-            self.state,
-            self.friction_kinds,
-            self.friction_params,
-            self.friction_states,
-            self.friction_forces_n,
-        )
-
     def step(self, control_force_n: float) -> np.ndarray:
-        """Apply ``control_force_n`` (N) on the first mass for one sample; return positions."""
-        plant_step(
-            self.kernel_arrays, self.config.substeps, self.sub_step_s, float(control_force_n)
-        )
+        """Apply ``control_force_n`` (N) on the actuated mass for one sample; return positions."""
+        plant_step(self.kernel_arrays, float(control_force_n))
         return self.positions_m

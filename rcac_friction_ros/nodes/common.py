@@ -35,8 +35,8 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time as RosTime
 
-from ..core.engine import Scenario
-from ..core.scenario import (
+from ..core.config import Scenario
+from ..scenarios import (
     ScenarioError,
     allowed_values_text,
     parameter_schema,

@@ -2,7 +2,7 @@
 
 Answers every measurement (``/plant/measurement``, stamp k h) with a force
 (``/controller/force``, the same stamp), computed by
-:class:`~rcac_friction_ros.core.rcac.RcacController` from z(k) = r(k) - y(k) and w(k)
+:class:`~rcac_friction_ros.core.controllers.rcac.RcacController` from z(k) = r(k) - y(k) and w(k)
 (r(k), or q1(k) for ``controller.exogenous_signal: first_position``); r(k) comes from
 ``/command/reference``. With ``controller.decimation`` d the controller updates at k % d == 0
 and repeats its last force in between (one force message per sample either way).
@@ -31,7 +31,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool, Trigger
 
 from ..core.engine import build_controller
-from ..core.rcac import RcacNumericalError
+from ..core.controllers.rcac import RcacNumericalError
 from . import common, wire
 
 NODE_NAME = 'rcac_controller'

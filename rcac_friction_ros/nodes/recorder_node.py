@@ -44,8 +44,8 @@ from rclpy.qos import (
 from rclpy.signals import SignalHandlerOptions
 
 from .. import __version__
-from ..core.engine import Scenario
-from ..core.scenario import ScenarioError, scenario_from_parameters
+from ..core.config import Scenario
+from ..scenarios import ScenarioError, scenario_from_parameters
 from ..recording.cdr import STAMP_FIRST_TYPES, leading_time_ns
 from ..recording.integrity import SampleTracker
 from ..recording.metadata import (

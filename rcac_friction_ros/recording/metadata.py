@@ -21,8 +21,8 @@ import json
 from datetime import UTC, datetime
 
 from .. import __version__
-from ..core.engine import Scenario
-from ..core.scenario import (
+from ..core.config import Scenario
+from ..scenarios import (
     ScenarioError,
     scenario_from_parameters,
     scenario_to_parameters,

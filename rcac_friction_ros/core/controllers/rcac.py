@@ -28,29 +28,65 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
+import scipy.signal
 from numba import njit
 
+from ..plant import PlantConfig, control_period_model, markov_parameters
+from ..spec import setting, validate
+from .base import (
+    STATUS_NONFINITE_INPUT,
+    STATUS_NONFINITE_OUTPUT,
+    STATUS_NONFINITE_UPDATE,
+    STATUS_OK,
+    STATUS_TEXT,
+    ControllerConfigBase,
+    decimation_setting,
+    force_limit_setting,
+    on_nonfinite_setting,
+    saturation_setting,
+)
+
+TYPE = 'rcac'
 FORMS = ('paper', 'standard')
-EXOGENOUS_SIGNALS = ('command', 'first_position')
+EXOGENOUS_SIGNALS = ('command', 'first_position', 'actuated_position')
 FILTER_MODES = ('markov', 'numerator')
-NONFINITE_POLICIES = ('error', 'hold')
+RECORD_LABELS_HEAD = ('covariance_trace',)
+"""The record is [trace P, theta_1 .. theta_3nc]."""
 
-STATUS_OK = 0
-STATUS_NONFINITE_INPUT = 1
-STATUS_NONFINITE_UPDATE = 2
-STATUS_NONFINITE_OUTPUT = 3
-STATUS_TEXT = {
-    STATUS_NONFINITE_INPUT: 'non-finite measurement or exogenous input',
-    STATUS_NONFINITE_UPDATE: 'non-finite theta or P after the update',
-    STATUS_NONFINITE_OUTPUT: 'non-finite control output',
-}
 
-# Layout of the settings vector handed to the kernel.
-_ORDER, _ROW_SCALE, _SQRT_RU, _FORGETTING, _LIMIT, _HOLD, _ADAPT, _CURRENT, _N_NUM = range(9)
-_N_SETTINGS = 9
-HOLD_SETTING = _HOLD
+class RcacSettings(NamedTuple):
+    """The fixed settings the kernel reads (from :class:`RcacConfig` and G_f)."""
+
+    order: int  # n_c
+    row_scale: float  # s of the retrospective row: 1/g_lead (paper form) or 1 (standard)
+    sqrt_control_weight: float  # sqrt(R_u)
+    forgetting_factor: float  # lambda
+    force_limit_n: float  # inf without saturation
+    use_current_sample: bool
+    n_numerator: int  # numerator taps of G_f; the rest of filter_coeffs is its denominator
+
+
+class RcacArrays(NamedTuple):
+    """Everything :func:`rcac_step` reads and writes (arrays shared with the controller)."""
+
+    settings: RcacSettings
+    adapt: np.ndarray  # (1,) bool: adaptation enabled (the only setting changed at run time)
+    filter_coeffs: np.ndarray  # (n_num + n_den,) numerator n_i, then denominator d_j of G_f
+    theta: np.ndarray  # (n,) theta(k)
+    p_sqrt: np.ndarray  # (n, n) S with P = S S'
+    regressor: np.ndarray  # (n,) Phi(k)
+    phi_history: np.ndarray  # (n_num + n_den, n) Phi(k-1-i), then Phi_f(k-1-j)
+    u_history: np.ndarray  # (n_num + n_den,) u(k-1-i), then u_f(k-1-j)
+    f1: np.ndarray  # (n,) scratch: S' a1
+    g: np.ndarray  # (n,) scratch: S' a2, then f2
+    s_f1: np.ndarray  # (n,) scratch: S f1
+    s_g: np.ndarray  # (n,) scratch: S g, then S1 f2
+    row1: np.ndarray  # (n,) scratch: retrospective row a1 = s Phi_f
+    row2: np.ndarray  # (n,) scratch: control-weight row a2 = sqrt(R_u) Phi
+    theta_backup: np.ndarray  # (n,) theta before the update (restored on a non-finite step)
 
 
 class RcacNumericalError(ArithmeticError):
@@ -132,9 +168,7 @@ def _matvec_pair(matrix, first, second, out_first, out_second):
 
 
 @njit(cache=True)
-def _rls_update(
-    theta, p_sqrt, row1, target1, row2, target2, use_row2, inv_root_lambda, regressor, work
-):
+def _rls_update(arrays, target1, target2, use_row2, inv_root_lambda):
     """RLS with one or two unit-weight rows, in Potter's square-root form P = S S'.
 
     Row r applied to (theta, S): f = S' a, beta = f' f, theta += S f (b - a theta)/(1 + beta)
@@ -149,8 +183,10 @@ def _rls_update(
     theta . regressor, f, S f and beta are finite (|c (S f)_i f_j| <= ||S||: a finite S stays
     finite then).
     """
+    theta, p_sqrt, regressor = arrays.theta, arrays.p_sqrt, arrays.regressor
+    row1, row2 = arrays.row1, arrays.row2
+    f1, g, sf1, sg = arrays.f1, arrays.g, arrays.s_f1, arrays.s_g
     n = theta.shape[0]
-    f1, g, sf1, sg = work[0], work[1], work[2], work[3]
     for j in range(n):
         f1[j] = 0.0
         g[j] = 0.0
@@ -218,37 +254,36 @@ def _push(regressor, block, order, value):
 def rcac_step(arrays, performance, exogenous):
     """One RCAC sample: update theta with z(k) (Eqs. (20)-(22)), return (u(k), status).
 
-    ``arrays`` is :attr:`RcacController.kernel_arrays`: (settings, filter_coeffs, theta,
-    p_sqrt, regressor, phi_history, u_history, work).
-
-    ``regressor`` holds Phi(k) = [u(k-1..), z(k-1..), w(k-1..)] (with ``settings[_CURRENT]``:
-    [u(k-1..), z(k..k-nc+1), w(k..k-nc+1)], the current sample included); ``phi_history[i]`` holds
-    Phi(k-1-i) and ``u_history[i]`` holds u(k-1-i) for the numerator of G_f, the first
-    ``settings[_N_NUM]`` entries n_i of ``filter_coeffs`` (of q^-(i+1)); the remaining entries
-    d_j are its denominator 1 + sum_j d_j q^-(j+1), and the rows and entries after the
-    numerator's hold the filtered Phi_f(k-1-j), u_f(k-1-j). ``p_sqrt`` is S with P = S S'.
-    All buffers are updated in place; ``work`` is scratch of shape (7, n): products, rows
-    and the theta backup.
+    ``arrays`` is :attr:`RcacController.kernel_arrays` (:class:`RcacArrays`).
+    ``regressor`` holds Phi(k) = [u(k-1..), z(k-1..), w(k-1..)] (with
+    ``settings.use_current_sample``: [u(k-1..), z(k..k-nc+1), w(k..k-nc+1)], the current sample
+    included); ``phi_history[i]`` holds Phi(k-1-i) and ``u_history[i]`` holds u(k-1-i) for the
+    numerator of G_f, the first ``settings.n_numerator`` entries n_i of ``filter_coeffs`` (of
+    q^-(i+1)); the remaining entries d_j are its denominator 1 + sum_j d_j q^-(j+1), and the
+    rows and entries after the numerator's hold the filtered Phi_f(k-1-j), u_f(k-1-j).
+    ``p_sqrt`` is S with P = S S'. All buffers are updated in place.
     On a non-finite value theta keeps its previous value, P its last finite one, and u(k)
     = u(k-1); the status says why (the wrapper raises under policy 'error').
     """
-    settings, filter_coeffs, theta, p_sqrt, regressor, phi_history, u_history, work = arrays
-    order = int(settings[_ORDER])
+    settings = arrays.settings
+    filter_coeffs, theta = arrays.filter_coeffs, arrays.theta
+    regressor, phi_history, u_history = arrays.regressor, arrays.phi_history, arrays.u_history
+    order = settings.order
     n = theta.shape[0]
-    n_filter = int(settings[_N_NUM])  # numerator taps; the rest of filter_coeffs: denominator
+    n_filter = settings.n_numerator  # numerator taps; the rest of filter_coeffs: denominator
     n_den = filter_coeffs.shape[0] - n_filter
-    limit = settings[_LIMIT]
+    limit = settings.force_limit_n
     last_u = u_history[0]
     if not (math.isfinite(performance) and math.isfinite(exogenous)):
         return last_u, STATUS_NONFINITE_INPUT
-    current = settings[_CURRENT] != 0.0
+    current = settings.use_current_sample
     if current:  # z(k), w(k) enter Phi(k) before u(k) is computed
         _push(regressor, 1, order, performance)
         _push(regressor, 2, order, exogenous)
 
     status = STATUS_OK
-    adapt = settings[_ADAPT] != 0.0
-    row1, row2 = work[4], work[5]
+    adapt = arrays.adapt[0]
+    row1, row2 = arrays.row1, arrays.row2
     filtered_u = 0.0
     if adapt or n_den > 0:  # Phi_f(k) = G_f Phi, u_f(k) = G_f u
         for i in range(n):
@@ -271,27 +306,25 @@ def rcac_step(arrays, performance, exogenous):
             phi_history[n_filter, :] = row1
             u_history[n_filter] = filtered_u
     if adapt:
-        work[6, :] = theta
-        scale = settings[_ROW_SCALE]
+        arrays.theta_backup[:] = theta
+        scale = settings.row_scale
         for i in range(n):
             row1[i] *= scale
-        sqrt_weight = settings[_SQRT_RU]
+        sqrt_weight = settings.sqrt_control_weight
         for i in range(n):
             row2[i] = sqrt_weight * regressor[i]
-        inv_root_lambda = 1.0 / math.sqrt(settings[_FORGETTING])
+        inv_root_lambda = 1.0 / math.sqrt(settings.forgetting_factor)
         target = scale * (filtered_u - performance)
         use_row2 = sqrt_weight != 0.0
-        status = _rls_update(
-            theta, p_sqrt, row1, target, row2, 0.0, use_row2, inv_root_lambda, regressor, work
-        )
+        status = _rls_update(arrays, target, 0.0, use_row2, inv_root_lambda)
 
     control = _dot(theta, regressor)
     if status == STATUS_OK and not math.isfinite(control):
         status = STATUS_NONFINITE_OUTPUT
     if status != STATUS_OK:  # theta back to its last finite value; S was not written
         control = last_u
-        if settings[_ADAPT] != 0.0:
-            theta[:] = work[6, :]
+        if adapt:
+            theta[:] = arrays.theta_backup
     if control > limit:
         control = limit
     elif control < -limit:
@@ -311,154 +344,115 @@ def rcac_step(arrays, performance, exogenous):
     return control, status
 
 
-def _check(condition: bool, key: str, allowed: str, value) -> None:
-    if not condition:
-        raise ValueError(f'{key} = {value!r} is invalid: allowed {allowed}')
-
-
-def _is_int(value) -> bool:
-    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+@njit(cache=True)
+def rcac_record(arrays, out):
+    """The record [trace P, theta_1 .. theta_3nc] into ``out``; trace P = ||S||_F^2."""
+    theta, p_sqrt = arrays.theta, arrays.p_sqrt
+    n = theta.shape[0]
+    trace = 0.0
+    for i in range(n):
+        for j in range(n):
+            trace += p_sqrt[i, j] * p_sqrt[i, j]
+    out[0] = trace
+    for i in range(n):
+        out[1 + i] = theta[i]
 
 
 @dataclass(frozen=True)
-class RcacConfig:
-    """RCAC settings, validated on construction.
+class RcacConfig(ControllerConfigBase):
+    """RCAC settings, validated on construction (each field's spec says what it may be).
 
-    Attributes
-    ----------
-    order : n_c of Eq. (19), >= 1; theta has 3 n_c entries.
-    form : 'paper' (alpha, R_u dimensionless: rows scaled by 1/g_lead) or 'standard'.
-    alpha : P0 = alpha I, > 0.
-    theta0 : initial value of every entry of theta.
-    control_weight : R_u >= 0, in the scaling of ``form``.
-    forgetting_factor : lambda in (0, 1].
-    exogenous_signal : 'command' (r, Eq. (19)) or 'first_position' (q1, Eq. (34)).
-    relative_degree : d >= 1 of u -> z, or 0 to take it from the Markov parameters.
-    filter_terms : number of Markov parameters in G_f from H_d on, >= 1.
-    filter_mode : 'markov' (G_f = sum H_i q^-i) or 'numerator' (G_f = N(q) / q^n, the sampled
-        numerator of u -> z including its sampling zeros).
-    filter_pole_rad_s : omega_f >= 0; > 0 divides G_f by (1 - p q^-1)^m, p = exp(-omega_f h_c),
-        m the numerator's length (h_c the control period): G_f = N(q) / (q - p)^m, a filter
-        with a moderate target instead of the FIR's deadbeat one (not in the paper). 0: FIR.
-    markov_parameters : given H_1, H_2, ... of u -> z (sign included); empty: from the model.
-    saturation_enabled, force_limit_n : optional output saturation |u| <= force_limit_n.
-    on_nonfinite : 'error' raises RcacNumericalError, 'hold' goes on with u(k) = u(k-1);
-        either way theta and P keep their last finite values.
-    decimation : the controller runs every ``decimation`` plant samples (>= 1).
-    use_current_sample : False (paper, Eq. (19)): z and w enter the regressor from lag 1;
-        True: from lag 0, so u(k) reacts to z(k) (one sample less delay).
+    ``filter_pole_rad_s`` > 0 divides G_f by (1 - p q^-1)^m, p = exp(-omega_f h_c), m the
+    numerator's length (h_c the control period): G_f = N(q) / (q - p)^m, a filter with a
+    moderate target instead of the FIR's deadbeat one (not in the paper). ``on_nonfinite``
+    'error' raises RcacNumericalError, 'hold' goes on with u(k) = u(k-1); either way theta and
+    P keep their last finite values.
     """
 
-    order: int = 20
-    form: str = 'paper'
-    alpha: float = 0.1
-    theta0: float = 0.0
-    control_weight: float = 0.0
-    forgetting_factor: float = 1.0
-    exogenous_signal: str = 'command'
-    relative_degree: int = 0
-    filter_terms: int = 1
-    filter_mode: str = 'markov'
-    filter_pole_rad_s: float = 0.0
-    markov_parameters: tuple[float, ...] = ()
-    saturation_enabled: bool = False
-    force_limit_n: float = 1000.0
-    on_nonfinite: str = 'error'
-    decimation: int = 1
-    use_current_sample: bool = False
+    controller_type = TYPE
+    order: int = setting(
+        20, 'n_c of Eqs. (19)/(34); theta has 3 n_c entries', symbol='n_c', low=1, high=200
+    )
+    form: str = setting(
+        'paper',
+        'paper: target form of Eqs. (20)-(22), alpha and R_u dimensionless; standard: plant '
+        'units (README, "RCAC forms")',
+        choices=FORMS,
+    )
+    alpha: float = setting(
+        0.1, 'alpha of P_0 = alpha I, Eq. (22)', symbol='alpha', low=0.0, low_open=True
+    )
+    theta0: float = setting(
+        0.0, 'theta_0 of Eq. (20), initial value of every entry of theta', symbol='theta_0'
+    )
+    control_weight: float = setting(
+        0.0,
+        'R_u, control weight of the retrospective cost (not in the paper), scaled per form',
+        symbol='R_u',
+        low=0.0,
+    )
+    forgetting_factor: float = setting(
+        1.0,
+        'lambda of the RLS update, 1: none (not in the paper)',
+        symbol='lambda',
+        low=0.0,
+        low_open=True,
+        high=1.0,
+    )
+    exogenous_signal: str = setting(
+        'command',
+        'Third regressor block: command r, Eq. (19); first_position q1, Eq. (34); '
+        'actuated_position, the position of plant.actuated_mass',
+        choices=EXOGENOUS_SIGNALS,
+    )
+    relative_degree: int = setting(
+        0,
+        'd of the path u -> z used by G_f',
+        symbol='d',
+        low=0,
+        high=20,
+        note='0: from the Markov parameters',
+    )
+    filter_terms: int = setting(
+        1, 'Markov parameters in G_f, from H_d on', low=1, high=20
+    )
+    filter_mode: str = setting(
+        'markov',
+        'markov: G_f = sum_i H_i q^-i; numerator: sampled numerator of u -> z',
+        choices=FILTER_MODES,
+    )
+    filter_pole_rad_s: float = setting(
+        0.0,
+        'omega_f: G_f = N(q) / (q - p)^m, p = exp(-omega_f h_c); 0: FIR G_f (not in the paper)',
+        unit='rad/s',
+        symbol='omega_f',
+        low=0.0,
+    )
+    markov_parameters: tuple[float, ...] = setting(
+        (),
+        'H_1, H_2, ... of u -> z, sign included; omitted: from the nominal model',
+        symbol='H_i',
+        default_note='from the nominal model',
+    )
+    saturation_enabled: bool = saturation_setting()
+    force_limit_n: float = force_limit_setting()
+    on_nonfinite: str = on_nonfinite_setting()
+    decimation: int = decimation_setting()
+    use_current_sample: bool = setting(
+        False,
+        'false: z and w enter the regressor from lag 1, Eq. (19); true: from lag 0',
+    )
 
     def __post_init__(self):
-        object.__setattr__(
-            self, 'markov_parameters', tuple(float(v) for v in self.markov_parameters)
-        )
-        _check(
-            _is_int(self.order) and 1 <= self.order <= 200, 'order', 'integer 1..200', self.order
-        )
-        _check(self.form in FORMS, 'form', ', '.join(FORMS), self.form)
-        _check(math.isfinite(self.alpha) and self.alpha > 0.0, 'alpha', '> 0 (finite)', self.alpha)
-        _check(math.isfinite(self.theta0), 'theta0', 'a finite number', self.theta0)
-        _check(
-            math.isfinite(self.control_weight) and self.control_weight >= 0.0,
-            'control_weight',
-            '>= 0 (finite)',
-            self.control_weight,
-        )
-        _check(
-            0.0 < self.forgetting_factor <= 1.0,
-            'forgetting_factor',
-            '(0, 1]',
-            self.forgetting_factor,
-        )
-        _check(
-            self.exogenous_signal in EXOGENOUS_SIGNALS,
-            'exogenous_signal',
-            ', '.join(EXOGENOUS_SIGNALS),
-            self.exogenous_signal,
-        )
-        _check(
-            _is_int(self.relative_degree) and 0 <= self.relative_degree <= 20,
-            'relative_degree',
-            'integer 0..20 (0: from the Markov parameters)',
-            self.relative_degree,
-        )
-        _check(
-            _is_int(self.filter_terms) and 1 <= self.filter_terms <= 20,
-            'filter_terms',
-            'integer 1..20',
-            self.filter_terms,
-        )
-        _check(
-            self.filter_mode in FILTER_MODES,
-            'filter_mode',
-            ', '.join(FILTER_MODES),
-            self.filter_mode,
-        )
-        _check(
-            math.isfinite(self.filter_pole_rad_s) and self.filter_pole_rad_s >= 0.0,
-            'filter_pole_rad_s',
-            '>= 0 (finite; 0: FIR G_f)',
-            self.filter_pole_rad_s,
-        )
-        _check(
-            all(math.isfinite(v) for v in self.markov_parameters),
-            'markov_parameters',
-            'finite numbers',
-            self.markov_parameters,
-        )
-        _check(
-            isinstance(self.saturation_enabled, (bool, np.bool_)),
-            'saturation_enabled',
-            'true or false',
-            self.saturation_enabled,
-        )
-        _check(
-            math.isfinite(self.force_limit_n) and self.force_limit_n > 0.0,
-            'force_limit_n',
-            '> 0 (finite)',
-            self.force_limit_n,
-        )
-        _check(
-            self.on_nonfinite in NONFINITE_POLICIES,
-            'on_nonfinite',
-            ', '.join(NONFINITE_POLICIES),
-            self.on_nonfinite,
-        )
-        _check(
-            _is_int(self.decimation) and 1 <= self.decimation <= 1000,
-            'decimation',
-            'integer 1..1000',
-            self.decimation,
-        )
-        _check(
-            isinstance(self.use_current_sample, (bool, np.bool_)),
-            'use_current_sample',
-            'true or false',
-            self.use_current_sample,
-        )
+        validate(self)
 
     @property
     def n_theta(self) -> int:
         return 3 * self.order
+
+    def record_labels(self) -> tuple[str, ...]:
+        """Names of the recorded values: trace P, then theta_1 .. theta_3nc."""
+        return (*RECORD_LABELS_HEAD, *(f'theta_{i + 1}' for i in range(self.n_theta)))
 
 
 def filter_coefficients(
@@ -504,6 +498,11 @@ def relative_degree(markov: np.ndarray, rtol: float = 1e-9) -> int:
     return int(np.argmax(markov > rtol * markov.max())) + 1
 
 
+def _scratch(n: int) -> dict[str, np.ndarray]:
+    names = ('f1', 'g', 's_f1', 's_g', 'row1', 'row2', 'theta_backup')
+    return {name: np.zeros(n) for name in names}
+
+
 @dataclass
 class RcacController:
     """RCAC as a callable object: ``step(performance_m, exogenous) -> control_force_n``.
@@ -517,14 +516,7 @@ class RcacController:
     config: RcacConfig
     filter_numerator: np.ndarray
     filter_denominator: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    filter_coeffs: np.ndarray = field(init=False, repr=False)
-    theta: np.ndarray = field(init=False)
-    covariance_sqrt: np.ndarray = field(init=False, repr=False)
-    settings: np.ndarray = field(init=False, repr=False)
-    regressor: np.ndarray = field(init=False, repr=False)
-    phi_history: np.ndarray = field(init=False, repr=False)
-    u_history: np.ndarray = field(init=False, repr=False)
-    work: np.ndarray = field(init=False, repr=False)
+    kernel_arrays: RcacArrays = field(init=False, repr=False)
     held_samples: int = field(init=False, default=0)
 
     def __post_init__(self):
@@ -542,31 +534,46 @@ class RcacController:
         if denominator.size and np.max(np.abs(np.roots(np.r_[1.0, denominator]))) >= 1.0:
             raise ValueError('filter_denominator must be stable: allowed roots inside |q| < 1')
         self.filter_numerator, self.filter_denominator = numerator, denominator
-        self.filter_coeffs = np.concatenate([numerator, denominator])
         leading = numerator[np.flatnonzero(numerator)[0]]
         cfg = self.config
-        self.settings = np.zeros(_N_SETTINGS)
-        self.settings[_ORDER] = cfg.order
-        self.settings[_ROW_SCALE] = 1.0 / leading if cfg.form == 'paper' else 1.0
-        self.settings[_SQRT_RU] = math.sqrt(cfg.control_weight)
-        self.settings[_FORGETTING] = cfg.forgetting_factor
-        self.settings[_LIMIT] = cfg.force_limit_n if cfg.saturation_enabled else math.inf
-        self.settings[_HOLD] = 1.0 if cfg.on_nonfinite == 'hold' else 0.0
-        self.settings[_CURRENT] = 1.0 if cfg.use_current_sample else 0.0
-        self.settings[_N_NUM] = numerator.size
+        self._settings = RcacSettings(
+            order=cfg.order,
+            row_scale=1.0 / leading if cfg.form == 'paper' else 1.0,
+            sqrt_control_weight=math.sqrt(cfg.control_weight),
+            forgetting_factor=cfg.forgetting_factor,
+            force_limit_n=cfg.force_limit_n if cfg.saturation_enabled else math.inf,
+            use_current_sample=bool(cfg.use_current_sample),
+            n_numerator=numerator.size,
+        )
+        self._filter_coeffs = np.concatenate([numerator, denominator])
         self.reset()
 
     def reset(self) -> None:
         """theta = theta0, P = P0 = alpha I, all histories zero; adaptation enabled."""
         n = self.config.n_theta
-        self.theta = np.full(n, self.config.theta0)
-        self.covariance_sqrt = math.sqrt(self.config.alpha) * np.eye(n)
-        self.regressor = np.zeros(n)
-        self.phi_history = np.zeros((self.filter_coeffs.size, n))
-        self.u_history = np.zeros(self.filter_coeffs.size)
-        self.work = np.zeros((7, n))
-        self.settings[_ADAPT] = 1.0
+        n_taps = self._filter_coeffs.size
+        self.kernel_arrays = RcacArrays(
+            settings=self._settings,
+            adapt=np.ones(1, dtype=np.bool_),
+            filter_coeffs=self._filter_coeffs,
+            theta=np.full(n, self.config.theta0),
+            p_sqrt=math.sqrt(self.config.alpha) * np.eye(n),
+            regressor=np.zeros(n),
+            phi_history=np.zeros((n_taps, n)),
+            u_history=np.zeros(n_taps),
+            **_scratch(n),
+        )
         self.held_samples = 0
+
+    @property
+    def theta(self) -> np.ndarray:
+        """theta(k), the kernel's own array (not a copy)."""
+        return self.kernel_arrays.theta
+
+    @property
+    def covariance_sqrt(self) -> np.ndarray:
+        """S with P = S S', the kernel's own array."""
+        return self.kernel_arrays.p_sqrt
 
     @property
     def covariance(self) -> np.ndarray:
@@ -579,28 +586,32 @@ class RcacController:
 
     @property
     def adaptation_enabled(self) -> bool:
-        return self.settings[_ADAPT] != 0.0
+        return bool(self.kernel_arrays.adapt[0])
 
     @adaptation_enabled.setter
     def adaptation_enabled(self, enabled: bool) -> None:
-        self.settings[_ADAPT] = 1.0 if enabled else 0.0
+        self.kernel_arrays.adapt[0] = bool(enabled)
 
-    @property
-    def kernel_arrays(self) -> tuple:
-        """The arrays :func:`rcac_step` works on, in its order (shared, not copied)."""
-        return (
-            self.settings,
-            self.filter_coeffs,
-            self.theta,
-            self.covariance_sqrt,
-            self.regressor,
-            self.phi_history,
-            self.u_history,
-            self.work,
-        )
+    def set_adaptation(self, enabled: bool) -> str:
+        """Enable or freeze the update of theta and P; what was done, in words."""
+        self.adaptation_enabled = enabled
+        return 'adaptation ' + ('enabled' if enabled else 'disabled')
 
-    def step(self, performance_m: float, exogenous: float) -> float:
-        """Take z(k) (m) and w(k); return u(k) (N). Raises RcacNumericalError per policy."""
+    def record_labels(self) -> tuple[str, ...]:
+        return self.config.record_labels()
+
+    def record(self) -> np.ndarray:
+        """[trace P, theta_1 .. theta_3nc] now (a new array)."""
+        out = np.empty(1 + self.config.n_theta)
+        rcac_record(self.kernel_arrays, out)
+        return out
+
+    def step(self, performance_m: float, exogenous: float, reference_m: float = 0.0) -> float:
+        """Take z(k) (m) and w(k); return u(k) (N). Raises RcacNumericalError per policy.
+
+        ``reference_m`` (r(k)) is not used by RCAC: r enters through z and, for
+        exogenous_signal 'command', w.
+        """
         control, status = rcac_step(self.kernel_arrays, float(performance_m), float(exogenous))
         if status != STATUS_OK:
             if self.config.on_nonfinite == 'error':
@@ -616,3 +627,34 @@ def paper_to_standard(
 ) -> tuple[float, float]:
     """(alpha, R_u) of the standard form equivalent to the paper form's, given H_d."""
     return alpha_paper / leading_markov**2, control_weight_paper * leading_markov**2
+
+
+def nominal_filter(plant: PlantConfig, config: RcacConfig) -> np.ndarray:
+    """Numerator of G_f for u -> z (z = r - y, hence the minus) from the nominal linear model.
+
+    The path is force on the actuated mass -> position of the performance mass, sampled at the
+    control period (decimation h); given ``markov_parameters`` win.
+    """
+    if config.markov_parameters:
+        return filter_coefficients(config, np.asarray(config.markov_parameters))
+    count = config.relative_degree + config.filter_terms + 2 * plant.n_masses + 2
+    markov_u_to_z = -markov_parameters(plant, count, config.decimation)
+    numerator = None
+    if config.filter_mode == 'numerator':
+        a_step, b_step, c_out = control_period_model(plant, config.decimation)
+        num, _ = scipy.signal.ss2tf(a_step, b_step, c_out, np.zeros((1, 1)))
+        numerator = -num[0, 1:]
+    return filter_coefficients(config, markov_u_to_z, numerator)
+
+
+def build(config: RcacConfig, plant: PlantConfig) -> RcacController:
+    """RCAC with G_f from the nominal model at the control period (decimation h)."""
+    numerator = nominal_filter(plant, config)
+    control_period_s = config.decimation * plant.sample_period_s
+    denominator = filter_denominator(config, numerator.size, control_period_s)
+    return RcacController(config, numerator, denominator)
+
+
+def placeholder_arrays() -> RcacArrays:
+    """Arrays of the right types and no size, for the slot of an inactive RCAC."""
+    return RcacController(RcacConfig(order=1), np.ones(1)).kernel_arrays

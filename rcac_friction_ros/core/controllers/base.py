@@ -1,0 +1,90 @@
+"""The controller interface: what every controller offers the loop, the nodes and the analysis.
+
+A controller is one module of this package holding ``TYPE`` (the ``controller.type`` value), a
+frozen config dataclass (a :class:`ControllerConfigBase` with ``decimation`` and
+``on_nonfinite``), a numba kernel ``step(arrays, performance, exogenous, reference) ->
+(control, status)`` (through :mod:`.registry`), a kernel writing its record, and a Python
+class with
+
+- ``step(performance_m, exogenous, reference_m) -> control_n``,
+- ``reset()``, ``record() -> ndarray`` (labels: ``record_labels()``),
+- ``adaptation_enabled`` and ``set_adaptation(enabled) -> message``,
+- ``kernel_arrays``, the named arrays its kernel works on (shared, not copies).
+
+The loop semantics (z = r - y, w, update instants, hold) are not the controller's: they live in
+:mod:`rcac_friction_ros.core.loop`.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar, Protocol
+
+import numpy as np
+
+from ..spec import setting
+
+STATUS_OK = 0
+STATUS_NONFINITE_INPUT = 1
+STATUS_NONFINITE_UPDATE = 2
+STATUS_NONFINITE_OUTPUT = 3
+STATUS_TEXT = {
+    STATUS_NONFINITE_INPUT: 'non-finite measurement or exogenous input',
+    STATUS_NONFINITE_UPDATE: 'non-finite theta or P after the update',
+    STATUS_NONFINITE_OUTPUT: 'non-finite control output',
+}
+NONFINITE_POLICIES = ('error', 'hold')
+
+
+class ControllerConfigBase:
+    """What the loop reads of every controller config."""
+
+    controller_type: ClassVar[str]
+    decimation: int
+    on_nonfinite: str
+    exogenous_signal: str = 'command'  # a controller without a w input ignores it
+
+    def record_labels(self) -> tuple[str, ...]:
+        raise NotImplementedError
+
+
+class Controller(Protocol):
+    """The Python face of a controller (see the module docstring)."""
+
+    config: ControllerConfigBase
+    held_samples: int
+
+    def step(self, performance_m: float, exogenous: float, reference_m: float) -> float: ...
+
+    def reset(self) -> None: ...
+
+    def record(self) -> np.ndarray: ...
+
+    def record_labels(self) -> tuple[str, ...]: ...
+
+    def set_adaptation(self, enabled: bool) -> str: ...
+
+
+# Settings every controller declares the same way.
+def decimation_setting():
+    return setting(
+        1, 'The controller runs every decimation plant samples (control period decimation h)',
+        low=1, high=1000,
+    )
+
+
+def on_nonfinite_setting():
+    return setting(
+        'error',
+        'error: stop on a non-finite value; hold: keep the last state and u',
+        choices=NONFINITE_POLICIES,
+    )
+
+
+def saturation_setting():
+    return setting(False, 'Clip the control force to force_limit_n')
+
+
+def force_limit_setting():
+    return setting(
+        1000.0, 'Limit of the control force magnitude', unit='N', low=0.0, low_open=True
+    )

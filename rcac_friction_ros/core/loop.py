@@ -1,0 +1,131 @@
+"""The closed-loop sample semantics, one definition for the offline engine and the ROS nodes.
+
+Sample k, t_k = k h (h = plant.sample_period_s, stamps on the integer nanosecond grid
+k round(h 1e9)):
+
+- r(k) = command at t_k,
+- y(k) = position of the performance mass, z(k) = r(k) - y(k) (Eq. (18)/(33)),
+- w(k) = r(k) (exogenous_signal 'command', Eq. (19)) or the position of mass 1
+  ('first_position', Eq. (34)) or of the actuated mass ('actuated_position'),
+- at update instants, k % decimation == 0, u(k) = controller(z(k), w(k), r(k)); held in
+  between (zero-order hold over the control period decimation h),
+- a non-finite controller value stops the run (on_nonfinite 'error') or holds u ('hold').
+
+:func:`sample_signals` is the compiled form the engine's loop calls; :class:`SampleSemantics`
+is the same arithmetic for the nodes, which receive positions and r(k) as messages.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+from numba import njit
+
+from .commands import command_sample
+from .controllers.registry import CODE_OF
+
+NS_PER_S = 1_000_000_000
+COMMAND_EXOGENOUS = -1  # exogenous state index meaning w = r
+
+
+def sample_period_ns(sample_period_s: float) -> int:
+    """round(h 1e9): the integer nanoseconds between two samples."""
+    return int(round(sample_period_s * 1e9))
+
+
+def stamp_ns(k: int, period_ns: int) -> int:
+    """The stamp (ns) of sample k."""
+    return k * period_ns
+
+
+def sample_of_ns(nanoseconds: int, period_ns: int) -> int:
+    """The sample k whose stamp is nearest to ``nanoseconds``."""
+    return (nanoseconds + period_ns // 2) // period_ns
+
+
+def split_ns(nanoseconds: int) -> tuple[int, int]:
+    """(sec, nanosec) of a stamp, as builtin_interfaces/Time holds it."""
+    return nanoseconds // NS_PER_S, nanoseconds % NS_PER_S
+
+
+class LoopSettings(NamedTuple):
+    """What the compiled loop needs to know of a scenario's loop."""
+
+    sample_period_s: float  # h
+    decimation: int  # the controller updates at k % decimation == 0
+    performance_index: int  # state index of y: 2 (performance mass - 1)
+    exogenous_index: int  # state index of w, or COMMAND_EXOGENOUS for w = r
+    controller_code: int  # controllers.registry code of the active controller
+    stop_on_nonfinite: bool  # on_nonfinite 'error'
+    record_every: int  # the controller's record is taken at k % record_every == 0
+
+
+def exogenous_mass_index(scenario) -> int | None:
+    """0-based mass whose position is w, or None when w = r."""
+    choice = scenario.controller.exogenous_signal
+    if choice == 'first_position':
+        return 0
+    if choice == 'actuated_position':
+        return scenario.plant.actuated_index
+    return None
+
+
+def record_every(scenario) -> int:
+    """Samples between two controller records: round(theta_record_period_s / h), >= 1."""
+    return max(1, int(round(scenario.theta_record_period_s / scenario.plant.sample_period_s)))
+
+
+def loop_settings(scenario) -> LoopSettings:
+    exogenous = exogenous_mass_index(scenario)
+    return LoopSettings(
+        sample_period_s=scenario.plant.sample_period_s,
+        decimation=scenario.controller.decimation,
+        performance_index=2 * scenario.plant.performance_index,
+        exogenous_index=COMMAND_EXOGENOUS if exogenous is None else 2 * exogenous,
+        controller_code=CODE_OF[scenario.controller.controller_type],
+        stop_on_nonfinite=scenario.controller.on_nonfinite == 'error',
+        record_every=record_every(scenario),
+    )
+
+
+@njit(cache=True)
+def sample_signals(settings, command_coeffs, state, k):
+    """(r(k), z(k), w(k)) from the command and the plant state at sample k."""
+    command = command_sample(command_coeffs, k, settings.sample_period_s)
+    performance = command - state[settings.performance_index]
+    if settings.exogenous_index == COMMAND_EXOGENOUS:
+        exogenous = command
+    else:
+        exogenous = state[settings.exogenous_index]
+    return command, performance, exogenous
+
+
+@dataclass(frozen=True)
+class SampleSemantics:
+    """The loop of a scenario as the controller node applies it to received messages."""
+
+    decimation: int
+    performance_mass_index: int  # 0-based
+    exogenous_mass_index: int | None  # 0-based, None: w = r
+    n_masses: int
+
+    @classmethod
+    def of(cls, scenario) -> SampleSemantics:
+        return cls(
+            decimation=scenario.controller.decimation,
+            performance_mass_index=scenario.plant.performance_index,
+            exogenous_mass_index=exogenous_mass_index(scenario),
+            n_masses=scenario.plant.n_masses,
+        )
+
+    def updates_at(self, k: int) -> bool:
+        """Whether the controller computes a new u at sample k (else u is held)."""
+        return k % self.decimation == 0
+
+    def signals(self, reference_m: float, positions_m) -> tuple[float, float]:
+        """(z(k), w(k)) from r(k) and the measured positions (same arithmetic as offline)."""
+        performance = reference_m - positions_m[self.performance_mass_index]
+        if self.exogenous_mass_index is None:
+            return performance, reference_m
+        return performance, positions_m[self.exogenous_mass_index]

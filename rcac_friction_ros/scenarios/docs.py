@@ -1,0 +1,73 @@
+"""``docs/scenario_schema.md``, generated from :func:`~.schema.parameter_schema`."""
+
+from __future__ import annotations
+
+from .schema import ParameterSpec, parameter_schema
+
+
+def _markdown_value(value) -> str:
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, list):
+        return '[' + ', '.join(_markdown_value(item) for item in value) + ']'
+    if value == '':
+        return "''"
+    return str(value)
+
+
+def _markdown_cell(text: str) -> str:
+    return text.replace('|', '\\|')
+
+
+def _markdown_row(spec: ParameterSpec) -> str:
+    if spec.required:
+        default = 'required' if spec.required == 'always' else f'required {spec.required}'
+        if spec.default_note:
+            default += f'; else {spec.default_note}'
+    elif spec.default is None:
+        default = spec.default_note
+    else:
+        default = f'`{_markdown_value(spec.default)}`'
+    meaning = spec.description
+    if spec.symbol:
+        meaning += f' [{spec.symbol}]'
+    if spec.models:
+        meaning += f' (used by: {", ".join(spec.models)})'
+    key = spec.name.replace('mass_1', 'mass_<i>')
+    cells = (f'`{key}`', spec.type, spec.unit or '-', default, spec.allowed, meaning)
+    return '| ' + ' | '.join(_markdown_cell(cell) for cell in cells) + ' |'
+
+
+_DOCS_HEADER = """\
+# Scenario file schema
+
+<!-- Generated from rcac_friction_ros.scenarios.parameter_schema() by schema_markdown(), which
+     reads the setting specs of the core's configs; do not edit by hand. A test fails when this
+     file and the schema disagree. -->
+
+A scenario file is a ROS 2 parameter file: a top-level key `/**` (or a node name such as
+`plant_simulator`), then `ros__parameters`, then the sections below. Parameter names are the
+dotted paths (`controller.alpha`), which is also how the ROS 2 nodes declare them. Missing keys
+take the defaults listed; floats are written with a decimal point (`1.0`, `1.0e+5`), because
+YAML 1.1 reads `1e5` as a string and ROS 2 nodes refuse an integer for a double parameter.
+The friction section holds one block per mass, `mass_1` .. `mass_<N>`; a block may only hold
+the parameters of its `model`, and the controller section only those of its `type`. Empty
+lists are left out of files.
+"""
+
+
+def schema_markdown() -> str:
+    """``docs/scenario_schema.md``: one table per section, generated from the schema."""
+    lines = [_DOCS_HEADER.rstrip('\n')]
+    current = None
+    for spec in parameter_schema(n_masses=1).values():
+        section = spec.name.rpartition('.')[0].replace('mass_1', 'mass_<i>')
+        if section != current:
+            current = section
+            lines += [
+                f'\n## `{section}`\n',
+                '| Key | Type | Unit | Default | Allowed | Meaning |',
+                '|---|---|---|---|---|---|',
+            ]
+        lines.append(_markdown_row(spec))
+    return '\n'.join(lines) + '\n'
