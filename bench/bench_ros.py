@@ -614,9 +614,9 @@ def worker_compute(params_file: Path, samples: int) -> int:
     from sensor_msgs.msg import JointState
 
     from rcac_friction_ros.core.engine import build_controller, simulate
-    from rcac_friction_ros.scenarios import load_scenario
     from rcac_friction_ros.nodes import common
     from rcac_friction_ros.nodes.controller_node import ControllerNode
+    from rcac_friction_ros.scenarios import load_scenario
 
     scenario = load_scenario(params_file)
     h = scenario.plant.sample_period_s

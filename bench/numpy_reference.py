@@ -7,7 +7,7 @@ cross-checked (``test/test_numpy_reference.py``) and timed against each other
 - plant: x <- A_d x + B_d f over each of ``substeps`` sub-steps, f = u e_1 - Ff held over the
   sub-step, with (A_d, B_d) taken from :class:`~rcac_friction_ros.core.plant.Plant`;
 - friction: the per-step formulas of Section II re-implemented in Python from the
-  :class:`~rcac_friction_ros.core.friction.FrictionConfig` fields (Dahl exact update along a
+  :mod:`~rcac_friction_ros.core.friction` config fields (Dahl exact update along a
   monotone increment, LuGre exponential bristle update, Maxwell-slip play operators, static map);
 - command r(k) = offset + sum_i A_i sin(omega_i k h + phi_i) (or a step);
 - RCAC with *conventional* recursive least squares on P (not Potter's square root):
@@ -31,19 +31,18 @@ import numpy as np
 
 from rcac_friction_ros.core.config import Scenario
 from rcac_friction_ros.core.controllers.rcac import nominal_filter
-from rcac_friction_ros.core.friction import friction_config
 from rcac_friction_ros.core.plant import Plant
 
 
 class ReferenceFriction:
     """One friction model of Section II, stepped by the displacement over one sub-step."""
 
-    def __init__(self, config: FrictionConfig):
+    def __init__(self, config):
         self.config = config
         self.force_n = 0.0  # Dahl state F (N)
         self.deflection_m = 0.0  # LuGre bristle state m (m)
         self.position_m = 0.0  # Maxwell-slip: q and the element positions q_i (m)
-        self.elements_m = np.zeros(len(config.element_stiffness_n_per_m))
+        self.elements_m = np.zeros(len(getattr(config, 'element_stiffness_n_per_m', ())))
 
     def update(self, dq_m: float, dt_s: float) -> float:
         """Advance by ``dq_m`` over ``dt_s``; return the force (N) at the end of the interval."""
@@ -238,6 +237,8 @@ def simulate_reference(scenario: Scenario, duration_s: float) -> dict[str, np.nd
     controller = ReferenceRcac(scenario)
     decimation = scenario.controller.decimation
     exogenous_is_command = scenario.controller.exogenous_signal == 'command'
+    actuated_index = scenario.plant.actuated_index
+    performance_index = scenario.plant.performance_index
 
     h = scenario.plant.sample_period_s
     n = int(round(duration_s / h))
@@ -252,7 +253,7 @@ def simulate_reference(scenario: Scenario, duration_s: float) -> dict[str, np.nd
     for k in range(n):
         command = _command(scenario, k)
         positions = state[0::2]
-        performance = command - positions[-1]  # z = r - y, Eq. (18)/(33)
+        performance = command - positions[performance_index]  # z = r - y, Eq. (18)/(33)
         exogenous = command if exogenous_is_command else positions[0]
         if k % decimation == 0:
             control = controller.step(performance, exogenous)
@@ -262,7 +263,7 @@ def simulate_reference(scenario: Scenario, duration_s: float) -> dict[str, np.nd
         out_performance[k] = performance
         for _ in range(substeps):  # x <- A_d x + B_d (u e_1 - Ff), Ff advanced by dq
             net_force = -friction_n
-            net_force[0] += control
+            net_force[actuated_index] += control
             previous = state
             state = a_d @ previous + b_d @ net_force
             for j in range(n_masses):

@@ -11,8 +11,8 @@ from pathlib import Path
 
 from rcac_friction_ros.core.analysis import analyse
 from rcac_friction_ros.core.engine import simulate
-from rcac_friction_ros.scenarios import list_examples, load_scenario, resolve_scenario
 from rcac_friction_ros.plotting import plot_result
+from rcac_friction_ros.scenarios import list_examples, load_scenario, resolve_scenario
 
 DOCS = Path(__file__).resolve().parents[1] / 'docs'
 

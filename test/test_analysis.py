@@ -27,11 +27,11 @@ from rcac_friction_ros.core.analysis import (
     wrap_deg,
 )
 from rcac_friction_ros.core.commands import CommandConfig
-from rcac_friction_ros.core.engine import SimulationResult, simulate
 from rcac_friction_ros.core.config import Scenario
+from rcac_friction_ros.core.controllers.rcac import RcacConfig
+from rcac_friction_ros.core.engine import SimulationResult, simulate
 from rcac_friction_ros.core.friction import friction_config
 from rcac_friction_ros.core.plant import PlantConfig
-from rcac_friction_ros.core.controllers.rcac import RcacConfig
 
 SAMPLE_S = 1.0e-3
 PERIOD_S = 20.0  # Examples 5.x: r = 5 sin(pi/10 t)
@@ -73,10 +73,12 @@ def synthetic_result(
         friction_n=np.zeros((n, 1)),
         control_n=np.asarray(control_n, dtype=float),
         performance_m=np.asarray(command_m, dtype=float) - positions[:, 0],
-        theta_times_s=theta_times_s,
-        theta=np.tile(theta, (theta_times_s.size, 1)),
-        covariance_trace=np.zeros(theta_times_s.size),
-        final_theta=np.asarray(theta, float),
+        record_times_s=theta_times_s,
+        record=np.column_stack(
+            [np.zeros(theta_times_s.size), np.tile(theta, (theta_times_s.size, 1))]
+        ),
+        final_record=np.r_[0.0, np.asarray(theta, float)],
+        record_labels=scenario.controller.record_labels(),
     )
 
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from rcac_friction_ros.core.commands import command_sample
+from rcac_friction_ros.core.controllers.rcac import RcacNumericalError
 from rcac_friction_ros.core.engine import build_controller, simulate
 from rcac_friction_ros.core.plant import Plant
-from rcac_friction_ros.core.controllers.rcac import RcacNumericalError
 from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 
 

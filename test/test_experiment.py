@@ -24,9 +24,9 @@ from ros_harness import START_TIMEOUT_S, Graph, Launcher
 
 from rcac_friction_ros.core.analysis import analyse
 from rcac_friction_ros.core.engine import simulate
-from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 from rcac_friction_ros.nodes import common
 from rcac_friction_ros.recording import load_run
+from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 
 REPO = Path(__file__).resolve().parents[1]
 SCRIPT = REPO / 'scripts' / 'run_experiment.sh'

@@ -15,7 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from rcac_friction_ros.core.friction import FrictionModel, friction_config
+from rcac_friction_ros.core.friction import FrictionConfigBase, FrictionModel, friction_config
 
 # Deterministic hypothesis runs: no example database, derandomized search.
 PROPERTY_SETTINGS = settings(max_examples=60, deadline=None, derandomize=True, database=None)
@@ -28,7 +28,7 @@ PAPER_STATIC = friction_config(model='static')
 ROUNDING_N = 1e-12  # absolute tolerance for O(1) N forces after O(1e4) float operations
 
 
-def drive(config: FrictionConfig, times_s, positions_m) -> np.ndarray:
+def drive(config: FrictionConfigBase, times_s, positions_m) -> np.ndarray:
     """Force at every sample of a piecewise-linear motion, from the relaxed state at q(0)."""
     positions_m = np.asarray(positions_m, dtype=float)
     model = FrictionModel(config, position_m=float(positions_m[0]))
@@ -46,7 +46,7 @@ def loop_work_j(positions_m: np.ndarray, forces_n: np.ndarray) -> float:
     return float(np.sum(0.5 * (forces_n[1:] + forces_n[:-1]) * np.diff(positions_m)))
 
 
-def stribeck_curve_force_n(config: FrictionConfig, velocity_mps: float) -> float:
+def stribeck_curve_force_n(config: FrictionConfigBase, velocity_mps: float) -> float:
     """sgn(v) (fC + (fs - fC) exp(-(v/vs)^2)) + sigma3 v: the static map, and the steady LuGre
     force (Eqs. (7)-(9) with mdot = 0: sgn(v) sigma1 rho(v) + sigma3 v)."""
     ratio = velocity_mps / config.stribeck_velocity_mps
@@ -111,7 +111,7 @@ def test_dahl_unit_exponent_matches_closed_form_on_monotone_motion(direction):
     np.testing.assert_allclose(forces_n, expected_n, rtol=0.0, atol=ROUNDING_N)
 
 
-def dahl_reference_force_n(config: FrictionConfig, positions_m: np.ndarray) -> np.ndarray:
+def dahl_reference_force_n(config: FrictionConfigBase, positions_m: np.ndarray) -> np.ndarray:
     """Integrate dF/dq = sigma |w|^eps sgn(w), w = 1 - F sgn(dq) / fC, with DOP853 leg by leg.
 
     Within each monotone interval sgn(dq) is constant, so the right-hand side is smooth in q.
@@ -270,7 +270,7 @@ def test_lugre_steady_force_is_stribeck_curve(speed_mps, direction):
     )
 
 
-def lugre_force_bound_n(config: FrictionConfig, speed_mps: float) -> float:
+def lugre_force_bound_n(config: FrictionConfigBase, speed_mps: float) -> float:
     """|F| bound at |v| <= speed: the steady-curve ceiling plus the sigma2 transient.
 
     The exponential update keeps |m| <= rho_max = max(fC, fs) / sigma1 (m is a convex
@@ -300,7 +300,7 @@ def test_lugre_stable_at_one_millisecond_up_to_ten_meters_per_second(velocities_
         assert abs(model.state[0]) <= rho_max_m * (1.0 + 1e-12)
 
 
-def explicit_euler_lugre(config: FrictionConfig, times_s, positions_m) -> np.ndarray:
+def explicit_euler_lugre(config: FrictionConfigBase, times_s, positions_m) -> np.ndarray:
     """Eq. (7) by forward Euler, m(k+1) = m(k) + h mdot(k), force from Eq. (8): the naive way."""
     sigma1 = config.bristle_stiffness_n_per_m
     sigma2 = config.bristle_damping_n_s_per_m
@@ -379,7 +379,7 @@ def test_none_model_returns_zero():
 # --------------------------------------------------------------------------------------------
 
 
-def dahl_leg_work_j(config: FrictionConfig, start_force_n: float, travel_m: float, direction):
+def dahl_leg_work_j(config: FrictionConfigBase, start_force_n: float, travel_m: float, direction):
     """Work of F along one monotone eps = 1 Dahl leg and the force at its end (closed form)."""
     coulomb = config.coulomb_force_n
     rate = config.dahl_stiffness_n_per_m / coulomb
@@ -475,7 +475,7 @@ N_LEVELS = 5
 
 
 def refined_runs(
-    config: FrictionConfig,
+    config: FrictionConfigBase,
     amplitude_m: float,
     refinement: int,
     coarse_step_s: float = COARSE_STEP_S,
@@ -496,7 +496,7 @@ def measured_orders(errors: np.ndarray, refinement: int) -> np.ndarray:
     return np.log(errors[:-1] / errors[1:]) / math.log(refinement)
 
 
-def continuous_dahl_force_n(config: FrictionConfig, amplitude_m: float, times_s: np.ndarray):
+def continuous_dahl_force_n(config: FrictionConfigBase, amplitude_m: float, times_s: np.ndarray):
     """eps = 1 Dahl force for continuous q = A sin(w t) from rest, leg by leg in closed form."""
     rate = config.dahl_stiffness_n_per_m / config.coulomb_force_n
     positions_m = amplitude_m * np.sin(2.0 * math.pi * times_s / PERIOD_S)

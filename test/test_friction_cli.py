@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import csv
-import dataclasses
 import math
 
 import numpy as np
 import pytest
 
-from rcac_friction_ros.cli.friction_tool import MODEL_PARAMETER_KEYS, main
-from rcac_friction_ros.core.friction import friction_config
+from rcac_friction_ros.cli.friction_tool import MODEL_SETTINGS, main
+from rcac_friction_ros.core.friction import CONFIG_CLASSES, friction_config
+from rcac_friction_ros.core.spec import field_specs
 
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
 
@@ -114,17 +114,21 @@ def test_maxwell_slip_element_lists_and_rate_dependent_sign(tmp_path, capsys):
 
 
 def test_cli_keys_match_the_parameters_each_model_reads():
-    # Guards MODEL_PARAMETER_KEYS against FrictionConfig: a key belongs to a model exactly when
-    # changing it changes the kernel parameters of that model.
-    fields = {field.name for field in dataclasses.fields(FrictionConfig)} - {'model'}
-    assert set().union(*MODEL_PARAMETER_KEYS.values()) == fields
-    for model, keys in MODEL_PARAMETER_KEYS.items():
+    # The tool's keys are the declared settings of each model, and each of them reaches the
+    # kernel: changing it changes the model's parameter vector.
+    assert set(MODEL_SETTINGS) == {m for m, c in CONFIG_CLASSES.items() if field_specs(c)}
+    for model, settings in MODEL_SETTINGS.items():
         baseline = friction_config(model=model).params()
-        for name in fields:
-            value = getattr(friction_config(), name)
-            changed = tuple(2.0 * v for v in value) if isinstance(value, tuple) else 2.0 * value
+        for name in settings:
+            value = getattr(friction_config(model=model), name)
+            if isinstance(value, tuple):  # fractions must keep summing to 1: scale and renorm
+                changed = tuple(v * (i + 2.0) for i, v in enumerate(value))
+                if name == 'gms_element_fraction':
+                    changed = tuple(v / sum(changed) for v in changed)
+            else:
+                changed = 2.0 * value
             params = friction_config(model=model, **{name: changed}).params()
-            assert (not np.array_equal(params, baseline)) == (name in keys), (model, name)
+            assert not np.array_equal(params, baseline), (model, name)
 
 
 # --------------------------------------------------------------------------------------------
@@ -203,7 +207,7 @@ BAD_PARAMS = {
     'key_of_several_models': (
         'maxwell_slip',
         'coulomb_force_n: 1.0\n',
-        "'coulomb_force_n' belongs to dahl, lugre, static, not to maxwell_slip",
+        "'coulomb_force_n' belongs to dahl, lugre, static, gms, not to maxwell_slip",
     ),
     'model_key': ('dahl', 'model: lugre\n', "'model' cannot be set in the parameter file"),
     'string_value': (

@@ -26,8 +26,8 @@ from std_srvs.srv import SetBool, Trigger
 
 from rcac_friction_ros.core.engine import simulate
 from rcac_friction_ros.core.plant import Plant
-from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 from rcac_friction_ros.nodes import common
+from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 
 
 def _domain_id() -> int:

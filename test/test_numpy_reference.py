@@ -151,7 +151,7 @@ def test_tolerance_detects_a_small_change():
         friction_config(model='static'),
         friction_config(model='none'),
     ],
-    ids=lambda config: f'{config.model}_eps{config.dahl_shape_exponent}',
+    ids=lambda config: f'{config.model}_eps{getattr(config, "dahl_shape_exponent", "")}',
 )
 def test_friction_formulas_match_kernels_open_loop(config):
     # Reversals, slow and fast segments and rests (dq = 0) at h = 1 ms; each formula is a few

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from rcac_friction_ros.core.friction import friction_config
+from rcac_friction_ros.core.friction import FrictionConfigBase, friction_config
 from rcac_friction_ros.core.plant import (
     Plant,
     PlantConfig,
@@ -267,7 +267,7 @@ def test_control_period_model_is_the_plant_composed_decimation_times(config_make
 # ---------------------------------------------------------------- friction coupling
 
 
-def sine_force_run(friction: FrictionConfig, substeps: int, duration_s: float) -> np.ndarray:
+def sine_force_run(friction: FrictionConfigBase, substeps: int, duration_s: float) -> np.ndarray:
     """[q, Ff] at every sample of the 1-DOF paper plant (C = 2) under F = 3 sin(t) N."""
     plant = Plant(one_dof(2.0, substeps=substeps, friction=(friction,)))
     n_steps = int(round(duration_s / H_S))
@@ -329,24 +329,18 @@ def test_plant_step_is_the_kernel_and_deterministic():
     plant = Plant(config)
     twin = Plant(config)
     # the kernel on independent copies of the arrays
-    state = np.zeros(4)
-    kinds = plant.friction_kinds.copy()
-    params = plant.friction_params.copy()
-    friction_states = plant.friction_states.copy()
-    friction_forces = np.zeros(2)
+    copies = {
+        name: value.copy() if isinstance(value, np.ndarray) else value
+        for name, value in plant.kernel_arrays._asdict().items()
+    }
+    arrays = type(plant.kernel_arrays)(**copies)
+    state, friction_states = arrays.state, arrays.friction_states
+    friction_forces = arrays.friction_forces_n
+    assert arrays.sub_step_s == H_S / 3 and arrays.substeps == config.substeps
     for force in forces:
         positions = plant.step(force)
         twin.step(force)
-        arrays = (
-            plant.a_d.copy(),
-            plant.b_d.copy(),
-            state,
-            kinds,
-            params,
-            friction_states,
-            friction_forces,
-        )
-        plant_step(arrays, config.substeps, H_S / 3, float(force))
+        plant_step(arrays, float(force))
         assert np.array_equal(positions, state[0::2])
     assert np.array_equal(plant.state, state)
     assert np.array_equal(plant.friction_forces_n, friction_forces)
@@ -371,11 +365,16 @@ def test_reset_restores_the_rest_state():
 @pytest.mark.parametrize(
     ('overrides', 'pattern'),
     [
-        ({'masses_kg': (-1.0,)}, r'masses_kg = \(-1\.0,\) is invalid: allowed > 0'),
-        ({'masses_kg': (0.0,)}, r'masses_kg .* allowed > 0'),
-        ({'masses_kg': (1.0, 1.0, 1.0)}, r'masses_kg .* allowed 1 or 2 masses'),
-        ({'masses_kg': (1.0, 1.0)}, r'friction has 1 models: allowed one per mass \(2\)'),
-        ({'friction': (NO_FRICTION, NO_FRICTION)}, r'friction has 2 .* one per mass \(1\)'),
+        ({'masses_kg': (-1.0,)}, r'masses_kg = \(-1\.0,\) is invalid: allowed .*each > 0'),
+        ({'masses_kg': (0.0,)}, r'masses_kg .* allowed 1\.\.100 values, each > 0'),
+        ({'masses_kg': (1.0,) * 101}, r'masses_kg .* allowed 1\.\.100 values'),
+        ({'masses_kg': (1.0, 1.0)}, r'friction is invalid, 1 models: allowed one per mass \(2\)'),
+        ({'friction': (NO_FRICTION, NO_FRICTION)}, r'friction .* 2 models: .*one per mass \(1\)'),
+        (
+            {'actuated_mass': 2},
+            r'actuated_mass = 2 is invalid: allowed 1\.\.1 \(one of the masses',
+        ),
+        ({'performance_mass': -1}, r'performance_mass = -1 is invalid: allowed integer 0\.\.1000'),
         ({'substeps': 0}, r'substeps = 0 is invalid: allowed integer 1\.\.100000'),
         ({'substeps': 2.5}, r'substeps = 2\.5 is invalid: allowed integer 1\.\.100000'),
         ({'substeps': True}, r'substeps = True is invalid: allowed integer'),

@@ -23,7 +23,7 @@ def _drive(controller, performance, exogenous):
     """Step the controller; return the regressors Phi(k) it used and its outputs u(k)."""
     regressors, controls = [], []
     for z, w in zip(performance, exogenous, strict=True):
-        regressors.append(controller.regressor.copy())
+        regressors.append(controller.kernel_arrays.regressor.copy())
         controls.append(controller.step(z, w))
     return np.array(regressors), np.array(controls)
 

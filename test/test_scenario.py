@@ -15,12 +15,12 @@ import rclpy.node
 from rclpy.parameter import Parameter
 
 from rcac_friction_ros.core.commands import CommandConfig
-from rcac_friction_ros.core.config import Scenario
-from rcac_friction_ros.core.friction import MODEL_NAMES, friction_config
-from rcac_friction_ros.core.plant import PlantConfig
+from rcac_friction_ros.core.config import CONTROLLER_CLASSES, Scenario
 from rcac_friction_ros.core.controllers.rcac import RcacConfig
+from rcac_friction_ros.core.friction import CONFIG_CLASSES as FRICTION_CLASSES
+from rcac_friction_ros.core.friction import friction_config
+from rcac_friction_ros.core.plant import PlantConfig
 from rcac_friction_ros.scenarios import (
-    FRICTION_MODEL_FIELDS,
     ScenarioError,
     dump_scenario,
     list_examples,
@@ -135,9 +135,9 @@ def test_bundled_example_loads_with_the_paper_values(name):
 def test_bundled_friction_and_command_are_as_printed(name):
     scenario = load_scenario(resolve_scenario(name))
     for index, friction in enumerate(scenario.plant.friction):
-        # FrictionConfig's defaults are the paper's Section II values; 6.1 has sigma_3 = 1 on M2.
-        viscous = 1.0 if (name, index) == ('example_6_1', 1) else 0.4
-        printed = friction_config(model=friction.model, viscous_n_s_per_m=viscous)
+        # the models' defaults are the paper's Section II values; 6.1 has sigma_3 = 1 on M2.
+        overrides = {'viscous_n_s_per_m': 1.0} if (name, index) == ('example_6_1', 1) else {}
+        printed = friction_config(model=friction.model, **overrides)
         assert friction == printed
     command = scenario.command
     if name.startswith('example_5'):  # r = 5 sin(pi/10 t)
@@ -276,12 +276,12 @@ BAD_PARAMETERS = [
     (
         'negative mass',
         {'plant.masses_kg': [-1.0]},
-        ['plant.masses_kg = (-1.0,) is invalid: allowed > 0'],
+        ['plant.masses_kg = (-1.0,) is invalid: allowed 1..100 values, each > 0'],
     ),
     (
-        'three masses',
+        'three masses, two friction blocks',
         {'plant.masses_kg': [1.0, 1.0, 1.0]},
-        ['plant.masses_kg = [1.0, 1.0, 1.0] is invalid: allowed 1 or 2 masses'],
+        ['friction.mass_2.model is required (one per mass; plant.masses_kg has 3 masses)'],
     ),
     (
         'unknown friction model',
@@ -327,12 +327,12 @@ BAD_PARAMETERS = [
     (
         'q1 regressor on a 1-DOF plant',
         {'controller.exogenous_signal': 'first_position'},
-        ["controller.exogenous_signal = 'first_position' is invalid for a 1-DOF plant"],
+        ["controller.exogenous_signal = 'first_position' is invalid: allowed 'command'"],
     ),
     (
         'tones of different lengths',
         {'command.frequencies_rad_s': [1.0, 2.0]},
-        ['command.frequencies_rad_s has 2 values: allowed 1 (one per amplitude)'],
+        ['command.frequencies_rad_s is invalid, 2 values: allowed 1 (one per amplitude)'],
     ),
     (
         'a section given a value',
@@ -478,28 +478,31 @@ def _field_names(config_class, excluded=()) -> set[str]:
 
 
 @pytest.mark.parametrize(
-    ('prefix', 'config_class', 'excluded'),
+    ('prefix', 'config_classes', 'excluded'),
     [
-        ('scenario', Scenario, ('plant', 'command', 'controller')),
-        ('plant', PlantConfig, ('friction',)),
-        ('friction.mass_1', FrictionConfig, ()),
-        ('friction.mass_2', FrictionConfig, ()),
-        ('command', CommandConfig, ()),
-        ('controller', RcacConfig, ()),
+        ('scenario', (Scenario,), ('plant', 'command', 'controller')),
+        ('plant', (PlantConfig,), ('friction',)),
+        ('friction.mass_1', tuple(FRICTION_CLASSES.values()), ()),
+        ('friction.mass_2', tuple(FRICTION_CLASSES.values()), ()),
+        ('command', (CommandConfig,), ()),
+        ('controller', tuple(CONTROLLER_CLASSES.values()), ()),
     ],
 )
-def test_schema_covers_every_dataclass_field(prefix, config_class, excluded):
+def test_schema_covers_every_dataclass_field(prefix, config_classes, excluded):
     schema = parameter_schema()
     in_schema = {key[len(prefix) + 1 :] for key in schema if key.rpartition('.')[0] == prefix}
-    assert in_schema == _field_names(config_class, excluded)
+    fields = set().union(*(_field_names(c, excluded) for c in config_classes))
+    selector = {'friction.mass_1': {'model'}, 'friction.mass_2': {'model'}}
+    selector['controller'] = {'type'}
+    assert in_schema == fields | selector.get(prefix, set())
 
 
-def test_friction_model_fields_match_the_kernel_layouts():
-    assert set(FRICTION_MODEL_FIELDS) == set(MODEL_KINDS)
-    used = set().union(*FRICTION_MODEL_FIELDS.values())
-    assert used == _field_names(FrictionConfig, ('model',))
-    for model in ('dahl', 'lugre', 'static'):
-        assert len(friction_config(model=model).params()) == len(FRICTION_MODEL_FIELDS[model])
+def test_friction_keys_name_the_models_that_use_them():
+    schema = parameter_schema()
+    for model, config_class in FRICTION_CLASSES.items():
+        for name in _field_names(config_class):
+            assert model in schema[f'friction.mass_1.{name}'].models, (model, name)
+    assert schema['friction.mass_1.coulomb_force_n'].models == ('dahl', 'lugre', 'static', 'gms')
 
 
 def test_schema_entries_are_complete():

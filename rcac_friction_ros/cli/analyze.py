@@ -26,8 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from ..core.engine import SimulationResult, simulate
-from ..scenarios import ScenarioError
 from ..recording import RecordingError, load_run
+from ..scenarios import ScenarioError
 from .report import EXIT_USAGE, output_paths, report
 
 PROGRAM = 'rcac-analyze'

@@ -13,9 +13,10 @@ static) sees the velocity of the interval that ends at the sample. The model sta
 q(0): zero force, zero bristle deflection, Maxwell-slip elements at q(0).
 
 ``--params`` names a YAML mapping of the setting names of the chosen model (its config in
-:mod:`~rcac_friction_ros.core.friction`) to values; without it the paper's values are used. Errors in
-the arguments, the parameter file or the motion file print one line on stderr and return 2;
-the output files are written to temporary files and renamed only once everything succeeded.
+:mod:`~rcac_friction_ros.core.friction`) to values; without it the paper's values are used.
+Errors in the arguments, the parameter file or the motion file print one line on stderr and
+return 2; the output files are written to temporary files and renamed only once everything
+succeeded.
 """
 
 from __future__ import annotations
@@ -31,7 +32,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.friction import CONFIG_CLASSES, FrictionConfigBase, FrictionModel, friction_config
+from ..core.friction import (
+    CONFIG_CLASSES,
+    TITLES,
+    FrictionConfigBase,
+    FrictionModel,
+    friction_config,
+)
 from ..core.spec import field_specs
 
 PROGRAM = 'rcac-friction'
@@ -44,13 +51,8 @@ MODEL_SETTINGS = {
 }
 """The models the tool drives and their declared settings (``none`` has nothing to drive)."""
 
-MODEL_TITLES = {
-    'dahl': 'Dahl',
-    'lugre': 'LuGre',
-    'maxwell_slip': 'Maxwell-slip',
-    'static': 'Static (Coulomb-Stribeck-viscous)',
-    'gms': 'Generalized Maxwell-slip',
-}
+MODEL_TITLES = TITLES
+"""Plot titles, from each model's module."""
 
 MOTION_COLUMNS = ('t', 'q')
 

@@ -18,8 +18,8 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from ..core.engine import simulate
 from ..core.config import Scenario
+from ..core.engine import simulate
 from ..scenarios import ScenarioError, list_examples, load_scenario, resolve_scenario
 from .report import EXIT_USAGE, output_paths, report
 

@@ -156,7 +156,10 @@ def control_period_model(config: PlantConfig, decimation: int = 1):
     )
     n_fine = config.substeps * decimation
     a_step = np.linalg.matrix_power(a_sub, n_fine)
-    b_step = sum(np.linalg.matrix_power(a_sub, i) for i in range(n_fine)) @ b_sub[:, config.actuated_index : config.actuated_index + 1]
+    b_step = (
+        sum(np.linalg.matrix_power(a_sub, i) for i in range(n_fine))
+        @ b_sub[:, config.actuated_index : config.actuated_index + 1]
+    )
     c_out = np.zeros((1, a_c.shape[0]))
     c_out[0, 2 * config.performance_index] = 1.0
     return a_step, b_step, c_out

@@ -36,14 +36,14 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.time import Time as RosTime
 
 from ..core.config import Scenario
+from ..recording import topics as run_topics
+from ..recording.topics import CLOCK_QOS_DEPTH, DATA_QOS_DEPTH
 from ..scenarios import (
     ScenarioError,
     allowed_values_text,
     parameter_schema,
     scenario_from_parameters,
 )
-from ..recording import topics as run_topics
-from ..recording.topics import CLOCK_QOS_DEPTH, DATA_QOS_DEPTH
 from . import wire
 
 # ---------------------------------------------------------------------------- topics, QoS

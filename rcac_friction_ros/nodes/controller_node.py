@@ -30,8 +30,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool, Trigger
 
-from ..core.engine import build_controller
 from ..core.controllers.rcac import RcacNumericalError
+from ..core.engine import build_controller
 from . import common, wire
 
 NODE_NAME = 'rcac_controller'

@@ -45,7 +45,6 @@ from rclpy.signals import SignalHandlerOptions
 
 from .. import __version__
 from ..core.config import Scenario
-from ..scenarios import ScenarioError, scenario_from_parameters
 from ..recording.cdr import STAMP_FIRST_TYPES, leading_time_ns
 from ..recording.integrity import SampleTracker
 from ..recording.metadata import (
@@ -66,6 +65,7 @@ from ..recording.topics import (
     qos_dict,
 )
 from ..recording.writer import COMPRESSION, DEFAULT_CHUNK_SIZE_BYTES, RunWriter
+from ..scenarios import ScenarioError, scenario_from_parameters
 from . import common, wire
 
 NODE_NAME = 'mcap_recorder'

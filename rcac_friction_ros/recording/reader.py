@@ -35,8 +35,8 @@ from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
-from ..core.engine import SimulationResult
 from ..core.config import Scenario
+from ..core.engine import SimulationResult
 from .cdr import CdrError, decode_columns
 from .integrity import SampleTracker, TopicIntegrity
 from .metadata import (

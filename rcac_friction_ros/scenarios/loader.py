@@ -499,4 +499,3 @@ def dump_scenario(scenario: Scenario, path: str | os.PathLike) -> None:
     Floats are written the way PyYAML reads them back exactly (``1.0e-10``, never ``1e-10``).
     """
     Path(path).write_text(scenario_yaml(scenario), encoding='utf-8')
-

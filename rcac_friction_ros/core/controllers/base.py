@@ -67,8 +67,10 @@ class Controller(Protocol):
 # Settings every controller declares the same way.
 def decimation_setting():
     return setting(
-        1, 'The controller runs every decimation plant samples (control period decimation h)',
-        low=1, high=1000,
+        1,
+        'The controller runs every decimation plant samples (control period decimation h)',
+        low=1,
+        high=1000,
     )
 
 

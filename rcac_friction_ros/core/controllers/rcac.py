@@ -413,9 +413,7 @@ class RcacConfig(ControllerConfigBase):
         high=20,
         note='0: from the Markov parameters',
     )
-    filter_terms: int = setting(
-        1, 'Markov parameters in G_f, from H_d on', low=1, high=20
-    )
+    filter_terms: int = setting(1, 'Markov parameters in G_f, from H_d on', low=1, high=20)
     filter_mode: str = setting(
         'markov',
         'markov: G_f = sum_i H_i q^-i; numerator: sampled numerator of u -> z',

@@ -1,7 +1,8 @@
 """Contact friction models of Section II, one module each, behind one registry.
 
 Dahl (:mod:`.dahl`, Eq. (6)), LuGre (:mod:`.lugre`, Eqs. (7)-(9)), Maxwell-slip
-(:mod:`.maxwell_slip`, Eqs. (10)-(11)), a static map (:mod:`.static`) and none. The per-step
+(:mod:`.maxwell_slip`, Eqs. (10)-(11)), the generalized Maxwell-slip model (:mod:`.gms`,
+not in the paper), a static map (:mod:`.static`) and none. The per-step
 math lives in numba kernels on flat ``float64`` vectors (``params``, ``state``) so that the
 offline engine and the ROS nodes run the same code; :class:`FrictionModel` is the stateful
 Python face of one model, :func:`friction_config` builds a model's config by name.
@@ -16,7 +17,14 @@ from numba import njit
 
 from ..spec import ConfigError, field_specs
 from .base import FrictionConfigBase
-from .registry import CONFIG_CLASSES, KIND_OF, MODEL_NAMES, friction_at_rest, friction_update
+from .registry import (
+    CONFIG_CLASSES,
+    KIND_OF,
+    MODEL_NAMES,
+    TITLES,
+    friction_at_rest,
+    friction_update,
+)
 
 
 def friction_config(model: str = 'none', **settings) -> FrictionConfigBase:
@@ -105,6 +113,7 @@ __all__ = [
     'FrictionConfigBase',
     'FrictionModel',
     'MODEL_NAMES',
+    'TITLES',
     'friction_config',
     'friction_response',
     'friction_update',

@@ -12,6 +12,7 @@ from ..spec import setting, validate
 from .base import FrictionConfigBase, coulomb_force_n
 
 NAME = 'dahl'
+TITLE = 'Dahl'
 
 
 @dataclass(frozen=True)
@@ -83,3 +84,7 @@ def update(params, state, dq_m, dt_s):
 @njit(cache=True)
 def at_rest(params, state):
     return state[0]
+
+
+CONFIG = DahlConfig
+"""The config class of this model (the registry reads it)."""

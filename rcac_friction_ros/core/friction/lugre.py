@@ -18,6 +18,7 @@ from .base import (
 )
 
 NAME = 'lugre'
+TITLE = 'LuGre'
 
 
 @dataclass(frozen=True)
@@ -98,3 +99,7 @@ def update(params, state, dq_m, dt_s):
 @njit(cache=True)
 def at_rest(params, state):
     return params[0] * state[0]
+
+
+CONFIG = LugreConfig
+"""The config class of this model (the registry reads it)."""

@@ -11,6 +11,7 @@ from ..spec import ConfigError, setting, validate
 from .base import FrictionConfigBase
 
 NAME = 'maxwell_slip'
+TITLE = 'Maxwell-slip'
 
 
 @dataclass(frozen=True)
@@ -97,3 +98,7 @@ def at_rest(params, state):
     for i in range(n_elements):
         force += params[1 + i] * (state[0] - state[1 + i])
     return force
+
+
+CONFIG = MaxwellSlipConfig
+"""The config class of this model (the registry reads it)."""

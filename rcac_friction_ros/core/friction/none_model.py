@@ -11,6 +11,7 @@ from ..spec import validate
 from .base import FrictionConfigBase
 
 NAME = 'none'
+TITLE = 'No friction'
 
 
 @dataclass(frozen=True)
@@ -37,3 +38,7 @@ def update(params, state, dq_m, dt_s):
 @njit(cache=True)
 def at_rest(params, state):
     return 0.0
+
+
+CONFIG = NoFrictionConfig
+"""The config class of this model (the registry reads it)."""

@@ -8,25 +8,16 @@ from __future__ import annotations
 
 from numba import njit
 
-from . import dahl, lugre, maxwell_slip, none_model, static
+from . import dahl, gms, lugre, maxwell_slip, none_model, static
 
-MODELS = (none_model, dahl, lugre, maxwell_slip, static)
+MODELS = (none_model, dahl, lugre, maxwell_slip, static, gms)
 """The model modules; a model's kind code is its index here."""
 
-NONE, DAHL, LUGRE, MAXWELL_SLIP, STATIC = range(5)
-CONFIG_CLASSES = {module.NAME: config for module, config in zip(
-    MODELS,
-    (
-        none_model.NoFrictionConfig,
-        dahl.DahlConfig,
-        lugre.LugreConfig,
-        maxwell_slip.MaxwellSlipConfig,
-        static.StaticConfig,
-    ),
-    strict=True,
-)}
+NONE, DAHL, LUGRE, MAXWELL_SLIP, STATIC, GMS = range(len(MODELS))
+CONFIG_CLASSES = {module.NAME: module.CONFIG for module in MODELS}
 MODEL_NAMES = tuple(CONFIG_CLASSES)
 KIND_OF = {name: kind for kind, name in enumerate(MODEL_NAMES)}
+TITLES = {module.NAME: module.TITLE for module in MODELS}
 
 
 @njit(cache=True)
@@ -40,6 +31,8 @@ def friction_update(kind, params, state, dq_m, dt_s):
         return maxwell_slip.update(params, state, dq_m, dt_s)
     if kind == STATIC:
         return static.update(params, state, dq_m, dt_s)
+    if kind == GMS:
+        return gms.update(params, state, dq_m, dt_s)
     return 0.0
 
 
@@ -52,4 +45,6 @@ def friction_at_rest(kind, params, state):
         return lugre.at_rest(params, state)
     if kind == MAXWELL_SLIP:
         return maxwell_slip.at_rest(params, state)
+    if kind == GMS:
+        return gms.at_rest(params, state)
     return 0.0

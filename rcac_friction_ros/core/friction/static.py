@@ -18,6 +18,7 @@ from .base import (
 )
 
 NAME = 'static'
+TITLE = 'Static (Coulomb-Stribeck-viscous)'
 
 
 @dataclass(frozen=True)
@@ -59,3 +60,7 @@ def update(params, state, dq_m, dt_s):
 @njit(cache=True)
 def at_rest(params, state):
     return 0.0
+
+
+CONFIG = StaticConfig
+"""The config class of this model (the registry reads it)."""
