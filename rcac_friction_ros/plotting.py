@@ -163,6 +163,30 @@ def _plot_control(ax, result: SimulationResult) -> None:
     ax.set_title('(d) control force', loc='left', fontsize=10)
 
 
+_PID_PANELS = (
+    ('p_term_n', 'proportional term (N)', 'tab:blue'),
+    ('i_term_n', 'integral term (N)', 'tab:orange'),
+    ('d_term_n', 'derivative term (N)', 'tab:green'),
+)
+
+
+def _plot_record(axes, result: SimulationResult) -> None:
+    """Panel (e): RCAC's theta blocks, or the PID's three terms, each on its own scale."""
+    if result.adapts:
+        _plot_theta(axes, result)
+        return
+    times = result.record_times_s
+    for b, (ax, (label, title, color)) in enumerate(zip(axes, _PID_PANELS, strict=True)):
+        values = result.record[:, result.record_labels.index(label)]
+        if values.size:
+            ax.plot(times, values, color=color, lw=0.8)
+            _clip_start_up(ax, times, values)
+        ax.set_title(f'(e{b + 1}) PID {title}', loc='left', fontsize=10)
+        ax.set_xlabel('time t (s)')
+        ax.grid(True, alpha=0.3)
+    axes[0].set_ylabel('term of u (N)')
+
+
 def _plot_theta(axes, result: SimulationResult) -> None:
     """Panel (e), one axis per block of theta = [M, N, Q], Eq. (19)/(34), each on its own scale."""
     n_blocks = len(_BLOCK_STYLES)
@@ -271,7 +295,7 @@ def plot_result(result: SimulationResult, analysis: dict, path: str | Path) -> P
     for ax in time_axes[:-1]:
         ax.tick_params(labelbottom=False)
     time_axes[-1].set_xlabel('time t (s)')
-    _plot_theta([left.add_subplot(grid[4, b]) for b in range(3)], result)
+    _plot_record([left.add_subplot(grid[4, b]) for b in range(3)], result)
     right_grid = right.add_gridspec(3, 1, height_ratios=(1.0, 1.0, 0.42))
     _plot_lissajous(right.add_subplot(right_grid[0]), right.add_subplot(right_grid[1]), result)
     text_ax = right.add_subplot(right_grid[2])

@@ -164,7 +164,7 @@ BAD_PARAMETERS = [
         'plant_node',
         _set('plant', 'masses_kg', [-1.0]),
         (),
-        'plant.masses_kg = (-1.0,) is invalid: allowed > 0',
+        'plant.masses_kg = (-1.0,) is invalid: allowed 1..100 values, each > 0',
     ),
     (
         'plant_node',

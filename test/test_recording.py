@@ -43,6 +43,7 @@ from rcac_friction_ros.cli.analyze import main as analyze_main
 from rcac_friction_ros.core.analysis import analyse
 from rcac_friction_ros.core.config import Scenario
 from rcac_friction_ros.core.engine import simulate
+from rcac_friction_ros.interface.topics import DEFAULT_TOPICS, message_definition
 from rcac_friction_ros.recording import (
     RecordingError,
     RunWriter,
@@ -53,7 +54,6 @@ from rcac_friction_ros.recording import (
 from rcac_friction_ros.recording.cdr import decode_columns, encode_columns
 from rcac_friction_ros.recording.metadata import scenario_from_record
 from rcac_friction_ros.recording.offline import result_messages
-from rcac_friction_ros.recording.topics import DEFAULT_TOPICS, message_definition
 from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 
 REPO = Path(__file__).resolve().parents[1]

@@ -66,7 +66,7 @@ def _load(args: argparse.Namespace) -> Scenario:
     if args.duration is not None:
         if not args.duration > 0.0 or args.duration == float('inf'):
             raise ScenarioError(f'--duration {args.duration!r} is invalid: allowed > 0 (finite)')
-        scenario = Scenario(**{**scenario.__dict__, 'duration_s': args.duration})
+        scenario = scenario.with_duration(args.duration)
     return scenario
 
 

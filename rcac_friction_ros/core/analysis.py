@@ -25,6 +25,7 @@ import math
 
 import numpy as np
 
+from .controllers import pid
 from .engine import SimulationResult
 
 INTERNAL_MODEL_THRESHOLD = 1.0e-2
@@ -390,11 +391,31 @@ def _tone_entry(result: SimulationResult, window: slice | None, omega_rad_s: flo
             tone_phasor(signal[window][instants], t[instants], omega_rad_s)
             for signal in (result.control_n, result.performance_m, _exogenous(result))
         )
-        entry['controller_residual'] = controller_residual(
-            result.final_theta, omega_per_sample, *phasors
-        )
-    entry.update(controller_response(result.final_theta, omega_per_sample))
+        if result.adapts:
+            entry['controller_residual'] = controller_residual(
+                result.final_theta, omega_per_sample, *phasors
+            )
+        else:
+            entry['controller_residual'] = None
+    entry.update(_controller_tone(result, omega_per_sample, control_period_s))
     return entry
+
+
+def _controller_tone(result: SimulationResult, omega_per_sample: float, period_s: float) -> dict:
+    """The controller's own response at the tone: RCAC's from its final theta, PID's from its
+    gains (its U/W is the direct path from r; it has no poles to report)."""
+    if result.adapts:
+        return controller_response(result.final_theta, omega_per_sample)
+    u_over_z, u_over_r = pid.frequency_response(
+        result.scenario.controller, period_s, omega_per_sample
+    )
+    response = dict.fromkeys(CONTROLLER_RESPONSE_KEYS)
+    response['controller_gain_uz'] = abs(u_over_z)
+    response['controller_phase_uz_deg'] = _angle_deg(u_over_z)
+    if u_over_r != 0.0:
+        response['controller_gain_uw'] = abs(u_over_r)
+        response['controller_phase_uw_deg'] = _angle_deg(u_over_r)
+    return response
 
 
 def _rms(values: np.ndarray) -> float:
@@ -407,7 +428,7 @@ def _relative(value: float | None, scale: float) -> float | None:
 
 def _theta_change_last_period(result: SimulationResult, period_s: float | None) -> float | None:
     """||theta(end) - theta(end - T)|| / ||theta(end)|| over the last command period."""
-    if period_s is None or result.theta_times_s.size == 0:
+    if period_s is None or not result.adapts or result.theta_times_s.size == 0:
         return None
     end_s = result.theta_times_s[-1]
     if end_s - result.theta_times_s[0] < period_s:

@@ -1,9 +1,9 @@
 """What the ROS 2 nodes share: topics, QoS, stamps, parameters, the spin loop, main().
 
 The nodes are wiring only (docs/ros_interface.md): they declare their parameters here, build
-the scenario with :func:`~rcac_friction_ros.core.scenario.scenario_from_parameters`, own one core
-object and convert messages. Everything about time that a node needs is here too: stamps are
-exact integer nanoseconds ``k * round(h * 1e9)``, so offline and recorded times agree.
+the scenario with :func:`~rcac_friction_ros.scenarios.scenario_from_parameters`, own one core
+object and convert messages. Stamps are exact integer nanoseconds ``k * round(h * 1e9)``
+(:mod:`rcac_friction_ros.core.loop`), so offline and recorded times agree.
 """
 
 from __future__ import annotations
@@ -12,7 +12,6 @@ import ctypes
 import importlib
 import math
 import os
-import re
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -21,7 +20,7 @@ from dataclasses import dataclass
 import rclpy
 import rclpy.logging
 from builtin_interfaces.msg import Time
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock_type import ClockType
 from rclpy.exceptions import (
     InvalidParameterTypeException,
@@ -35,15 +34,18 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time as RosTime
 
+from ..core import loop
 from ..core.config import Scenario
-from ..recording import topics as run_topics
-from ..recording.topics import CLOCK_QOS_DEPTH, DATA_QOS_DEPTH
+from ..core.spec import field_specs
+from ..interface import topics as run_topics
+from ..interface.topics import CLOCK_QOS_DEPTH, DATA_QOS_DEPTH
 from ..scenarios import (
     ScenarioError,
     allowed_values_text,
     parameter_schema,
     scenario_from_parameters,
 )
+from ..scenarios.schema import section_variants
 from . import wire
 
 # ---------------------------------------------------------------------------- topics, QoS
@@ -92,9 +94,7 @@ EXIT_FAILURE = 1
 # ---------------------------------------------------------------------------------- stamps
 
 
-def sample_period_ns(sample_period_s: float) -> int:
-    """round(h * 1e9): the integer nanoseconds between two samples."""
-    return int(round(sample_period_s * 1e9))
+sample_period_ns = loop.sample_period_ns
 
 
 def stamp_at(k: int, period_ns: int) -> Time:
@@ -153,7 +153,6 @@ _TYPE_OF = {
     'string': Parameter.Type.STRING,
     'double_array': Parameter.Type.DOUBLE_ARRAY,
 }
-_INTEGER_RANGE = re.compile(r'^integer (-?\d+)\.\.(-?\d+)')
 
 
 def _parameter_overrides(node: Node) -> Mapping[str, Parameter]:
@@ -165,7 +164,17 @@ def _parameter_overrides(node: Node) -> Mapping[str, Parameter]:
     return getattr(node, '_parameter_overrides', {})
 
 
-def _descriptor(name: str, type_name: str, description: str, allowed: str) -> ParameterDescriptor:
+def _descriptor(
+    name: str,
+    type_name: str,
+    description: str,
+    allowed: str,
+    low: float | None = None,
+    high: float | None = None,
+) -> ParameterDescriptor:
+    """Typed, read-only, the allowed values in words, and the range where ROS can hold it:
+    IntegerRange for an integer with both bounds, FloatingPointRange for a bounded double
+    (an open bound such as '> 0' is given closed: the core's check refuses the bound itself)."""
     descriptor = ParameterDescriptor(
         name=name,
         type=_TYPE_OF[type_name].value,
@@ -173,10 +182,14 @@ def _descriptor(name: str, type_name: str, description: str, allowed: str) -> Pa
         additional_constraints=f'allowed: {allowed}',
         read_only=True,
     )
-    match = _INTEGER_RANGE.match(allowed) if type_name == 'integer' else None
-    if match:
-        low, high = int(match.group(1)), int(match.group(2))
-        descriptor.integer_range = [IntegerRange(from_value=low, to_value=high, step=1)]
+    if type_name == 'integer' and low is not None and high is not None:
+        descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
+    elif type_name == 'double' and (low is not None or high is not None):
+        low_value = -math.inf if low is None else float(low)
+        high_value = math.inf if high is None else float(high)
+        descriptor.floating_point_range = [
+            FloatingPointRange(from_value=low_value, to_value=high_value, step=0.0)
+        ]
     return descriptor
 
 
@@ -202,32 +215,60 @@ def _is_scenario_key(name: str) -> bool:
     return '.' in name and name.partition('.')[0] in sections
 
 
+def _given(overrides: Mapping[str, Parameter], key: str, default=None):
+    given = overrides.get(key)
+    return default if given is None else given.value
+
+
+def _selected_default(key: str, overrides: Mapping[str, Parameter]):
+    """The default of a key of a section selected by ``model`` / ``type``: that of the selected
+    variant's setting, or None when the selected variant does not have the key."""
+    for prefix, (selector, classes) in section_variants().items():
+        if not key.startswith(prefix):
+            continue
+        section, _, leaf = key.rpartition('.')
+        chosen = _given(overrides, f'{section}.{selector}')
+        if chosen is None and section == 'controller':
+            chosen = 'rcac'
+        declared = field_specs(classes[chosen]).get(leaf) if chosen in classes else None
+        return None if declared is None else declared.default
+    return parameter_schema()[key].default if key in parameter_schema() else None
+
+
 def declare_scenario_parameters(node: Node) -> dict[str, object]:
     """Declare every scenario key (typed, read-only, described); return the ones that are set.
 
-    Keys with a fixed default are declared with it; required and conditional keys, the
-    friction keys (which depend on the model) and empty lists are declared by type only and
-    are left out of the result when not given, so the core applies its own defaults.
+    The friction blocks follow the length of ``plant.masses_kg``. A key with a fixed default
+    is declared with it, if its section's selected model (controller type) has it; required
+    and conditional keys, keys of the other models and empty lists are declared by type only
+    and are left out of the result when not given, so the core applies its own defaults.
 
     Raises
     ------
     NodeParameterError, ScenarioError
-        On a wrong type, an integer out of range, or an unknown scenario key (misspelt).
+        On a wrong type, a value outside a declared range, or an unknown scenario key.
     """
     source = node.get_name()
-    for name, given in _parameter_overrides(node).items():
-        if _is_scenario_key(name) and name not in parameter_schema():
-            scenario_from_parameters({name: given.value}, source)  # raises: unknown key
+    overrides = _parameter_overrides(node)
+    masses = _given(overrides, 'plant.masses_kg', [])
+    n_masses = len(masses) if not isinstance(masses, (str, int, float, bool)) else 1
+    schema = parameter_schema(max(1, n_masses))
+    for name, given in overrides.items():
+        if _is_scenario_key(name) and name not in schema:
+            scenario_from_parameters({'plant.masses_kg': masses, name: given.value}, source)
     declared = []
-    for key, spec in parameter_schema().items():
+    for key, spec in schema.items():
         allowed = allowed_values_text(spec)
-        description = spec.description
+        description = spec.description + (f' ({spec.unit})' if spec.unit else '')
         if spec.models:
             description += f' (used by: {", ".join(spec.models)})'
-        descriptor = _descriptor(key, spec.type, description, allowed)
-        typed_only = key.startswith('friction.') or spec.default in (None, [])
-        default = _TYPE_OF[spec.type] if typed_only else spec.default
-        _declare(node, key, default, descriptor, allowed)
+        low, high = spec.bounds
+        descriptor = _descriptor(key, spec.type, description, allowed, low, high)
+        default = _selected_default(key, overrides) if not spec.required else None
+        if isinstance(default, tuple):
+            default = list(default)
+        typed_only = default in (None, [])
+        _declare(node, key, _TYPE_OF[spec.type] if typed_only else default, descriptor, allowed)
         declared.append(key)
     values = {}
     for key in declared:
@@ -242,7 +283,7 @@ def declare_scenario(node: Node, duration_s: float = 0.0) -> Scenario:
     """The node's scenario from its parameters; ``duration_s`` > 0 overrides the file's."""
     scenario = scenario_from_parameters(declare_scenario_parameters(node), node.get_name())
     if duration_s > 0.0:
-        scenario = Scenario(**{**scenario.__dict__, 'duration_s': float(duration_s)})
+        scenario = scenario.with_duration(duration_s)
     return scenario
 
 
@@ -255,6 +296,8 @@ class NodeParameter:
     description: str
     allowed: str  # the whole phrase, type included: 'a number > 0'
     valid: Callable[[object], bool] = lambda value: True
+    low: float | None = None  # the range in the descriptor (integer: both needed)
+    high: float | None = None
 
 
 def parameter_type_name(default) -> str:
@@ -282,7 +325,14 @@ def declare_node_parameters(node: Node, parameters: Sequence[NodeParameter]) -> 
     for parameter in parameters:
         type_name = parameter_type_name(parameter.default)
         allowed = parameter.allowed
-        descriptor = _descriptor(parameter.name, type_name, parameter.description, allowed)
+        descriptor = _descriptor(
+            parameter.name,
+            type_name,
+            parameter.description,
+            allowed,
+            parameter.low,
+            parameter.high,
+        )
         value = _declare(node, parameter.name, parameter.default, descriptor, allowed).value
         if not parameter.valid(value):
             raise NodeParameterError(
@@ -319,7 +369,9 @@ def duration_parameter() -> NodeParameter:
 
 
 def count_parameter(name: str, default: int, description: str) -> NodeParameter:
-    return NodeParameter(name, default, description, 'integer 0..100', lambda v: 0 <= v <= 100)
+    return NodeParameter(
+        name, default, description, 'integer 0..100', lambda v: 0 <= v <= 100, low=0, high=100
+    )
 
 
 def positive_parameter(name: str, default: float, description: str) -> NodeParameter:
@@ -427,6 +479,8 @@ def realtime_priority_parameter() -> NodeParameter:
         'logs a warning and runs on',
         'integer 0..99',
         lambda value: 0 <= value <= 99,
+        low=0,
+        high=99,
     )
 
 

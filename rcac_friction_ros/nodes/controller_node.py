@@ -1,20 +1,22 @@
-"""``rcac_controller``: retrospective cost adaptive control as a ROS 2 node.
+"""``rcac_controller``: the scenario's controller (RCAC, or the PID baseline) as a ROS 2 node.
 
 Answers every measurement (``/plant/measurement``, stamp k h) with a force
-(``/controller/force``, the same stamp), computed by
-:class:`~rcac_friction_ros.core.controllers.rcac.RcacController` from z(k) = r(k) - y(k) and w(k)
-(r(k), or q1(k) for ``controller.exogenous_signal: first_position``); r(k) comes from
-``/command/reference``. With ``controller.decimation`` d the controller updates at k % d == 0
-and repeats its last force in between (one force message per sample either way).
+(``/controller/force``, the same stamp), computed by the controller of ``controller.type``
+(:mod:`rcac_friction_ros.core.controllers`) from z(k) = r(k) - y(k), w(k) and r(k) as
+:mod:`rcac_friction_ros.core.loop` defines them (y the performance mass, w r(k) or a mass
+position); r(k) comes from ``/command/reference``. With ``controller.decimation`` d the
+controller updates at k % d == 0 and repeats its last force in between (one force message per
+sample either way).
 
 - ``lockstep``: r(k) is buffered by stamp and measurement(k) is answered once r(k) is held,
   so the loop computes exactly what the offline engine computes.
 - ``realtime``: measurement(k) is answered at once with the latest reference received.
 
 Hardware-agnostic: topic names, ``force_sign`` and ``measurement_sign`` are parameters; force
-limits and Markov parameters are the scenario's ``controller.*`` keys. The adaptation state
-(k, trace P, theta) goes to ``/controller/adaptation``. Services: ``~/reset`` (std_srvs/Trigger:
-theta and P back to their initial values) and ``~/set_adaptation`` (std_srvs/SetBool). A
+limits and Markov parameters are the scenario's ``controller.*`` keys. The controller's record
+(RCAC: k, trace P, theta; PID: k and its terms) goes to ``/controller/adaptation``. Services:
+``~/reset`` (std_srvs/Trigger: the controller back to its initial state) and
+``~/set_adaptation`` (std_srvs/SetBool; a PID does not adapt, and the answer says so). A
 non-finite controller value is logged and the last finite force is held: the node never
 publishes a non-finite force.
 """
@@ -30,8 +32,10 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool, Trigger
 
-from ..core.controllers.rcac import RcacNumericalError
+from ..core.controllers.base import ControllerNumericalError
 from ..core.engine import build_controller
+from ..core.loop import SampleSemantics
+from ..interface.layouts import adaptation_dimensions
 from . import common, wire
 
 NODE_NAME = 'rcac_controller'
@@ -76,12 +80,14 @@ PARAMETERS = (
     common.topic_parameter('measurement_topic', common.MEASUREMENT_TOPIC, 'measured positions'),
     common.topic_parameter('reference_topic', common.REFERENCE_TOPIC, 'the reference r(k)'),
     common.topic_parameter('force_topic', common.FORCE_TOPIC, 'the control force (output)'),
-    common.topic_parameter('adaptation_topic', common.ADAPTATION_TOPIC, 'theta and trace P'),
+    common.topic_parameter(
+        'adaptation_topic', common.ADAPTATION_TOPIC, 'the controller record (RCAC: theta, trace P)'
+    ),
 )
 
 
 class ControllerNode(Node):
-    """The RCAC controller node; :meth:`run` spins it until SIGINT / SIGTERM."""
+    """The controller node; :meth:`run` spins it until SIGINT / SIGTERM."""
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
@@ -92,11 +98,10 @@ class ControllerNode(Node):
         self._lockstep = params['mode'] == common.LOCKSTEP
         self._wants_priority = not self._lockstep and params['realtime_priority'] > 0
         self._controller = build_controller(scenario)
-        build_controller(scenario).step(0.0, 0.0)  # load the compiled kernel before the run
+        build_controller(scenario).step(0.0, 0.0, 0.0)  # load the compiled kernel before the run
         self._period_ns = common.sample_period_ns(scenario.plant.sample_period_s)
         self._n = scenario.n_samples
-        self._decimation = scenario.controller.decimation
-        self._exogenous_is_command = scenario.controller.exogenous_signal == 'command'
+        self._loop = SampleSemantics.of(scenario)
         self._n_masses = scenario.plant.n_masses
         self._force_sign = params['force_sign']
         self._measurement_sign = params['measurement_sign']
@@ -132,16 +137,16 @@ class ControllerNode(Node):
         self._noticed_waiting = False
         self._errors = 0
         self._force_wire = wire.WrenchStampedEncoder()
-        n_theta = scenario.controller.n_theta
         self._adaptation = Float64MultiArray()
         self._adaptation.layout.dim = [
-            MultiArrayDimension(label='sample', size=1, stride=1),
-            MultiArrayDimension(label='covariance_trace', size=1, stride=1),
-            MultiArrayDimension(label='theta', size=n_theta, stride=n_theta),
+            MultiArrayDimension(label=label, size=size, stride=size)
+            for label, size in adaptation_dimensions(self._controller.record_labels())
         ]
+        kind = scenario.controller.controller_type
+        detail = f' n_c = {scenario.controller.order},' if kind == 'rcac' else ''
         self.get_logger().info(
-            f'{scenario.name}: RCAC n_c = {scenario.controller.order}, decimation '
-            f'{self._decimation}, {params["mode"]}'
+            f'{scenario.name}: {kind.upper()}{detail} decimation '
+            f'{self._loop.decimation}, {params["mode"]}'
         )
 
     def run(self) -> int:
@@ -212,7 +217,7 @@ class ControllerNode(Node):
         """Answer the pending measurements, in order, whose inputs are all there."""
         while self._pending:
             k, sec, nanosec, positions = self._pending[0]
-            updates = k % self._decimation == 0
+            updates = self._loop.updates_at(k)
             reference = None
             if updates:
                 if self._lockstep:
@@ -261,13 +266,11 @@ class ControllerNode(Node):
                 throttle_duration_sec=1.0,
             )
             return
-        output_m = self._measurement_sign * positions[-1]
-        exogenous = reference
-        if not self._exogenous_is_command:
-            exogenous = self._measurement_sign * positions[0]
+        sign = self._measurement_sign
+        performance, exogenous = self._loop.signals(reference, [sign * q for q in positions])
         try:
-            force_n = self._controller.step(reference - output_m, exogenous)
-        except RcacNumericalError as error:
+            force_n = self._controller.step(performance, exogenous, reference)
+        except ControllerNumericalError as error:
             self._errors += 1
             self.get_logger().error(
                 f'sample {k}: {error}; holding the last finite force {self._force_n!r} N',
@@ -288,9 +291,7 @@ class ControllerNode(Node):
         force_n = self._force_sign * self._force_n
         self._force_pub.publish(self._force_wire.encode(sec, nanosec, force_n))
         if k % self._adaptation_every == 0 or k == self._n - 1:
-            controller = self._controller
-            theta = controller.theta.tolist()
-            self._adaptation.data = [float(k), controller.covariance_trace(), *theta]
+            self._adaptation.data = [float(k), *self._controller.record().tolist()]
             self._adaptation_pub.publish(self._adaptation)
 
     # ------------------------------------------------------------------------- services
@@ -298,16 +299,19 @@ class ControllerNode(Node):
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response):
         self._controller.reset()
         response.success = True
-        response.message = (
-            'theta = theta0, P = alpha I, regressor histories cleared, adaptation enabled'
-        )
+        if self._scenario.controller.controller_type == 'rcac':
+            response.message = (
+                'theta = theta0, P = alpha I, regressor histories cleared, adaptation enabled'
+            )
+        else:
+            response.message = 'integral, derivative filter and last output cleared'
+
         self.get_logger().info(f'reset: {response.message}')
         return response
 
     def _on_set_adaptation(self, request: SetBool.Request, response: SetBool.Response):
-        self._controller.adaptation_enabled = bool(request.data)
-        response.success = True
-        response.message = 'adaptation ' + ('enabled' if request.data else 'disabled')
+        response.message = self._controller.set_adaptation(bool(request.data))
+        response.success = self._controller.adaptation_enabled == bool(request.data)
         self.get_logger().info(response.message)
         return response
 

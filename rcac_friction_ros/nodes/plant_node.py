@@ -32,6 +32,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from ..core.plant import Plant
+from ..interface.layouts import mass_names
 from . import common, wire
 
 NODE_NAME = 'plant_simulator'
@@ -121,7 +122,7 @@ class PlantNode(Node):
         self._n = self._scenario.n_samples
 
         n_masses = self._scenario.plant.n_masses
-        names = [f'mass_{i + 1}' for i in range(n_masses)]
+        names = mass_names(n_masses)
         # per-sample messages as byte templates, the force read raw (see wire.py: the same
         # bytes on the wire, without a Python message object per sample)
         self._measurement_wire = wire.JointStateEncoder(names, n_masses)

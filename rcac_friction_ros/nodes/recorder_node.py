@@ -45,6 +45,15 @@ from rclpy.signals import SignalHandlerOptions
 
 from .. import __version__
 from ..core.config import Scenario
+from ..interface.topics import (
+    CLOCK,
+    DATA_QOS_DEPTH,
+    DEFAULT_TOPIC_NAMES,
+    MEASUREMENT,
+    TopicSpec,
+    parse_topic_entries,
+    qos_dict,
+)
 from ..recording.cdr import STAMP_FIRST_TYPES, leading_time_ns
 from ..recording.integrity import SampleTracker
 from ..recording.metadata import (
@@ -54,15 +63,6 @@ from ..recording.metadata import (
     RecordingError,
     info_record,
     scenario_record,
-)
-from ..recording.topics import (
-    CLOCK,
-    DATA_QOS_DEPTH,
-    DEFAULT_TOPIC_NAMES,
-    MEASUREMENT,
-    TopicSpec,
-    parse_topic_entries,
-    qos_dict,
 )
 from ..recording.writer import COMPRESSION, DEFAULT_CHUNK_SIZE_BYTES, RunWriter
 from ..scenarios import ScenarioError, scenario_from_parameters
@@ -268,7 +268,7 @@ class RecorderNode(Node):
             return None
         scenario = scenario_from_parameters(values, NODE_NAME)
         if duration_s > 0.0:
-            scenario = Scenario(**{**scenario.__dict__, 'duration_s': float(duration_s)})
+            scenario = scenario.with_duration(duration_s)
         return scenario
 
     def _custom_data(self) -> dict[str, str]:

@@ -30,9 +30,9 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from ..interface.topics import CLOCK, CLOCK_QOS_DEPTH, DATA_QOS_DEPTH
 from ..recording.metadata import RecordingError
 from ..recording.reader import iter_messages, recording_topics
-from ..recording.topics import CLOCK, CLOCK_QOS_DEPTH, DATA_QOS_DEPTH
 from . import common
 
 NODE_NAME = 'mcap_replay'

@@ -9,11 +9,11 @@ ROS-free (``mcap`` and ``rosbags`` only), so recordings can be analysed without 
   header stamps, with per-topic gaps and duplicates.
 """
 
+from ..interface.topics import DEFAULT_TOPIC_NAMES, DEFAULT_TOPICS, TopicSpec
 from .integrity import SampleTracker, TopicIntegrity
 from .metadata import RecordingError
 from .offline import write_result_to_mcap
 from .reader import LoadedRun, load_run, mcap_files, read_raw, read_run
-from .topics import DEFAULT_TOPIC_NAMES, DEFAULT_TOPICS, TopicSpec
 from .writer import BagSummary, RunWriter
 
 __all__ = [

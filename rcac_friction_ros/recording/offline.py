@@ -19,15 +19,8 @@ import time
 import numpy as np
 
 from ..core.engine import SimulationResult
-from .cdr import encode_columns
-from .metadata import (
-    INFO_RECORD,
-    RESULT_RECORD,
-    SCENARIO_RECORD,
-    info_record,
-    scenario_record,
-)
-from .topics import (
+from ..interface.layouts import adaptation_dimensions, adaptation_size, mass_names
+from ..interface.topics import (
     ADAPTATION,
     CLOCK,
     DEFAULT_TOPICS,
@@ -37,18 +30,18 @@ from .topics import (
     REFERENCE,
     typestore,
 )
+from .cdr import encode_columns
+from .metadata import (
+    INFO_RECORD,
+    RESULT_RECORD,
+    SCENARIO_RECORD,
+    info_record,
+    scenario_record,
+)
 from .writer import BagSummary, RunWriter
 
-ADAPTATION_LABELS = ('sample', 'covariance_trace', 'theta')
-"""Float64MultiArray layout of /controller/adaptation: data = [k, trace P, theta_1..]."""
 
-
-def mass_names(n_masses: int) -> list[str]:
-    """JointState names: ``mass_1`` (, ``mass_2``)."""
-    return [f'mass_{j + 1}' for j in range(n_masses)]
-
-
-def _templates(n_masses: int, n_theta: int) -> dict[str, bytes]:
+def _templates(n_masses: int, record_labels: tuple[str, ...]) -> dict[str, bytes]:
     """One zero-valued message per topic with the run's names and array lengths."""
     store = typestore()
     types = store.types
@@ -57,10 +50,9 @@ def _templates(n_masses: int, n_theta: int) -> dict[str, bytes]:
     zeros = np.zeros(n_masses)
     vector = types['geometry_msgs/msg/Vector3']
     dimension = types['std_msgs/msg/MultiArrayDimension']
-    sizes = (1, 1, n_theta)  # three consecutive 1-D segments of data
     dims = [
         dimension(label=label, size=size, stride=size)
-        for label, size in zip(ADAPTATION_LABELS, sizes, strict=True)
+        for label, size in adaptation_dimensions(record_labels)
     ]
     messages = {
         CLOCK: types['rosgraph_msgs/msg/Clock'](clock=time_zero),
@@ -85,7 +77,7 @@ def _templates(n_masses: int, n_theta: int) -> dict[str, bytes]:
         ),
         ADAPTATION: types['std_msgs/msg/Float64MultiArray'](
             layout=types['std_msgs/msg/MultiArrayLayout'](dim=dims, data_offset=0),
-            data=np.zeros(2 + n_theta),
+            data=np.zeros(adaptation_size(record_labels)),
         ),
     }
     return {
@@ -106,8 +98,7 @@ def result_messages(result: SimulationResult) -> dict[str, tuple[np.ndarray, lis
     scenario = result.scenario
     h_ns = int(round(scenario.plant.sample_period_s * 1e9))
     n, n_masses = result.positions_m.shape
-    n_theta = result.theta.shape[1] if result.theta.ndim == 2 else result.final_theta.size
-    templates = _templates(n_masses, n_theta)
+    templates = _templates(n_masses, result.record_labels)
     k = np.arange(n, dtype=np.int64)
     stamps = _stamp_columns(k * h_ns)
     messages = {
@@ -141,18 +132,18 @@ def result_messages(result: SimulationResult) -> dict[str, tuple[np.ndarray, lis
         ),
     }
     samples = {topic: k for topic in messages}
-    # adaptation: the recorded theta rows, then the final theta at the last sample unless the
-    # last row is already there (what the controller node publishes)
-    theta_k = np.rint(result.theta_times_s / scenario.plant.sample_period_s).astype(np.int64)
-    rows = np.column_stack([theta_k.astype(np.float64), result.covariance_trace, result.theta])
-    if n and (theta_k.size == 0 or theta_k[-1] != n - 1):
-        final = np.concatenate([[float(n - 1), np.nan], result.final_theta])
+    # adaptation: the recorded rows [k, record], then the final record at the last sample
+    # unless the last row is already there (what the controller node publishes)
+    record_k = np.rint(result.record_times_s / scenario.plant.sample_period_s).astype(np.int64)
+    rows = np.column_stack([record_k.astype(np.float64), result.record])
+    if n and (record_k.size == 0 or record_k[-1] != n - 1):
+        final = np.concatenate([[float(n - 1)], result.final_record])
         rows = np.vstack([rows, final]) if rows.size else final[np.newaxis, :]
-        theta_k = np.append(theta_k, n - 1)
+        record_k = np.append(record_k, n - 1)
     messages[ADAPTATION] = encode_columns(
         'std_msgs/msg/Float64MultiArray', templates[ADAPTATION], {'data': rows}
     )
-    samples[ADAPTATION] = theta_k
+    samples[ADAPTATION] = record_k
     return {topic: (samples[topic], messages[topic]) for topic in messages}
 
 
@@ -206,4 +197,4 @@ def write_result_to_mcap(
     return writer.finish()
 
 
-__all__ = ['ADAPTATION_LABELS', 'mass_names', 'result_messages', 'write_result_to_mcap']
+__all__ = ['result_messages', 'write_result_to_mcap']

@@ -11,9 +11,10 @@ the samples 0 .. last k of /plant/measurement. Per sample k:
 - control u(k): /controller/force ``wrench.force.x``
 - z(k) = r(k) - q_last(k), as the engine computes it
 
-theta: /controller/adaptation, data = [k, trace P, theta_1 .. theta_3nc]; the history keeps the
-messages on the engine's record grid (k a multiple of round(theta_record_period_s / h); all
-messages if none is), the final theta is that of the last message (largest k). A sample without
+controller record: /controller/adaptation, data = [k, record] (RCAC: trace P, theta_1 ..
+theta_3nc; see interface/layouts.py); the history keeps the messages on the engine's record
+grid (k a multiple of round(theta_record_period_s / h); all messages if none is), the final
+record is that of the last message (largest k). A sample without
 a message is NaN and reported; of duplicates the first is kept.
 """
 
@@ -37,6 +38,17 @@ from mcap.stream_reader import StreamReader
 
 from ..core.config import Scenario
 from ..core.engine import SimulationResult
+from ..core.loop import record_every
+from ..interface.layouts import adaptation_dimensions, adaptation_size
+from ..interface.topics import (
+    ADAPTATION,
+    CLOCK,
+    FORCE,
+    GROUND_TRUTH,
+    MEASUREMENT,
+    REFERENCE,
+    RUN_TOPICS,
+)
 from .cdr import CdrError, decode_columns
 from .integrity import SampleTracker, TopicIntegrity
 from .metadata import (
@@ -47,15 +59,6 @@ from .metadata import (
     SUMMARY_RECORD,
     RecordingError,
     scenario_from_record,
-)
-from .topics import (
-    ADAPTATION,
-    CLOCK,
-    FORCE,
-    GROUND_TRUTH,
-    MEASUREMENT,
-    REFERENCE,
-    RUN_TOPICS,
 )
 from .writer import METADATA_FILE
 
@@ -386,7 +389,7 @@ def reconstruct(raw: RawRecording) -> LoadedRun:
                 )
             signals[name] = _column(values, samples, messages, n)
 
-    theta_times_s, theta, trace, final_theta = _adaptation(raw, scenario, n)
+    record_times_s, record, final_record = _adaptation(raw, scenario, n)
     command = signals['point'][:, 0]
     positions = signals['position']
     result_record = raw.metadata.get(RESULT_RECORD, {})
@@ -398,11 +401,11 @@ def reconstruct(raw: RawRecording) -> LoadedRun:
         velocities_mps=signals['velocity'],
         friction_n=signals['effort'],
         control_n=signals['force'][:, 0],
-        performance_m=command - positions[:, -1],
-        theta_times_s=theta_times_s,
-        theta=theta,
-        covariance_trace=trace,
-        final_theta=final_theta,
+        performance_m=command - positions[:, scenario.plant.performance_index],
+        record_times_s=record_times_s,
+        record=record,
+        final_record=final_record,
+        record_labels=labels_of(scenario),
         held_samples=int(json.loads(result_record.get('held_samples', '0'))),
         stopped_early=result_record.get('stopped_early', ''),
     )
@@ -427,31 +430,38 @@ def _json_or_text(value: str):
         return value
 
 
+def labels_of(scenario: Scenario) -> tuple[str, ...]:
+    """The record labels of the scenario's controller (what /controller/adaptation holds)."""
+    return scenario.controller.record_labels()
+
+
 def _adaptation(raw: RawRecording, scenario: Scenario, n: int):
-    """(theta_times_s, theta, covariance_trace, final_theta) from /controller/adaptation."""
+    """(record_times_s, record, final_record) from /controller/adaptation, data = [k, record]."""
     messages = raw.topics[ADAPTATION]
     try:
         data = decode_columns(messages.msgtype, messages.data)['data']
     except CdrError as error:
         raise RecordingError(f'{raw.source}: {ADAPTATION}: {error}') from error
-    n_theta = scenario.controller.n_theta
-    if data.shape[1] != 2 + n_theta:
+    labels = labels_of(scenario)
+    size = adaptation_size(labels)
+    if data.shape[1] != size:
+        parts = ', '.join(label for label, _ in adaptation_dimensions(labels))
         raise RecordingError(
-            f'{raw.source}: {ADAPTATION} holds {data.shape[1]} values: allowed 2 + 3 n_c = '
-            f'{2 + n_theta} ([k, trace P, theta])'
+            f'{raw.source}: {ADAPTATION} holds {data.shape[1]} values: allowed {size} '
+            f'([{parts}] of the {scenario.controller.controller_type} controller)'
         )
     k = np.rint(data[:, 0])
     if not np.all(np.isfinite(k) & (k == data[:, 0]) & (k >= 0)):
         raise RecordingError(f'{raw.source}: {ADAPTATION}: data[0] is not a sample index k')
     k = k.astype(np.int64)
-    final_theta = data[np.flatnonzero(k == k.max())[-1], 2:].copy()
-    h = scenario.plant.sample_period_s
-    theta_every = max(1, int(round(scenario.theta_record_period_s / h)))
-    on_grid = (k % theta_every == 0) & (k < n)
+    final_record = data[np.flatnonzero(k == k.max())[-1], 1:].copy()
+    every = record_every(scenario)
+    on_grid = (k % every == 0) & (k < n)
     keep = on_grid if np.any(on_grid) else (k < n)
     samples, first = np.unique(k[keep], return_index=True)
     rows = np.flatnonzero(keep)[first]
-    return samples * h, data[rows, 2:].copy(), data[rows, 1].copy(), final_theta
+    h = scenario.plant.sample_period_s
+    return samples * h, data[rows, 1:].copy(), final_record
 
 
 # ------------------------------------------------------------------------------- replay

@@ -23,6 +23,7 @@ import yaml
 from mcap.writer import CompressionType, Writer
 
 from .. import __version__
+from ..interface.topics import TopicSpec, default_qos, message_definition, type_hash
 from .metadata import (
     MESSAGE_ENCODING,
     PROFILE,
@@ -32,7 +33,6 @@ from .metadata import (
     SCHEMA_ENCODING,
     RecordingError,
 )
-from .topics import TopicSpec, default_qos, message_definition, type_hash
 
 METADATA_FILE = 'metadata.yaml'
 DEFAULT_CHUNK_SIZE_BYTES = 1024 * 1024

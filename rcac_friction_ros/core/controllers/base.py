@@ -35,6 +35,10 @@ STATUS_TEXT = {
 NONFINITE_POLICIES = ('error', 'hold')
 
 
+class ControllerNumericalError(ArithmeticError):
+    """A non-finite value would have left a controller (policy 'error')."""
+
+
 class ControllerConfigBase:
     """What the loop reads of every controller config."""
 

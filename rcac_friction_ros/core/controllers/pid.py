@@ -59,6 +59,7 @@ from .base import (
     STATUS_OK,
     STATUS_TEXT,
     ControllerConfigBase,
+    ControllerNumericalError,
     decimation_setting,
     force_limit_setting,
     on_nonfinite_setting,
@@ -84,7 +85,7 @@ With derivative_source 'measurement' the rate is that of -y."""
 RECORD_SIZE = len(RECORD_LABELS)
 
 
-class PidNumericalError(ArithmeticError):
+class PidNumericalError(ControllerNumericalError):
     """A non-finite input or output under policy 'error' (the state was left unchanged)."""
 
 
@@ -360,3 +361,27 @@ def build(config: PidConfig, plant: PlantConfig) -> PidController:
 def placeholder_arrays() -> PidArrays:
     """Arrays of the right types, for the slot of an inactive PID."""
     return PidController(PidConfig(), 1.0).kernel_arrays
+
+
+def frequency_response(
+    config: PidConfig, control_period_s: float, omega_per_sample_rad: float
+) -> tuple[complex, complex]:
+    """(U/Z, U/R beyond Z) of the unsaturated PID at the tone W = Omega h_c (rad per sample).
+
+    With q = e^{jW}: I = K_i h_c q^-1 / (1 - q^-1) e (integral of the errors up to k-1),
+    D(q) = (1 - a_f)(1 - q^-1) / (h_c (1 - a_f q^-1)), so U/Z = K_p + I + K_d D and the
+    direct path from r is K_ff (minus K_d D when the derivative acts on -y = e - r).
+    """
+    h_c = control_period_s
+    delay = np.exp(-1j * omega_per_sample_rad)
+    pole = 0.0
+    if config.derivative_filter_time_s > 0.0:
+        pole = math.exp(-h_c / config.derivative_filter_time_s)
+    derivative = (1.0 - pole) * (1.0 - delay) / (h_c * (1.0 - pole * delay))
+    integral = config.integral_gain_n_per_m_s * h_c * delay / (1.0 - delay)
+    d_path = config.derivative_gain_n_s_per_m * derivative
+    u_over_z = config.proportional_gain_n_per_m + integral + d_path
+    u_over_r = complex(config.feedforward_gain_n_per_m)
+    if config.derivative_source == 'measurement':
+        u_over_r -= d_path
+    return complex(u_over_z), u_over_r

@@ -43,6 +43,7 @@ from .base import (
     STATUS_OK,
     STATUS_TEXT,
     ControllerConfigBase,
+    ControllerNumericalError,
     decimation_setting,
     force_limit_setting,
     on_nonfinite_setting,
@@ -89,7 +90,7 @@ class RcacArrays(NamedTuple):
     theta_backup: np.ndarray  # (n,) theta before the update (restored on a non-finite step)
 
 
-class RcacNumericalError(ArithmeticError):
+class RcacNumericalError(ControllerNumericalError):
     """A non-finite value would have left the controller (policy 'error')."""
 
 

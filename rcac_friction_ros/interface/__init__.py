@@ -1,0 +1,3 @@
+"""The message contract of a run, ROS-free (no rclpy): the topic table (:mod:`.topics`), the
+layouts of the messages' contents (:mod:`.layouts`) and the CDR bytes (:mod:`.cdr`). Nodes,
+recorder, reader, offline writer and benchmarks all take them from here."""
