@@ -71,6 +71,10 @@ def table(rows: list[tuple[str, dict]]) -> str:
         lines.append(
             f'| {example} | {metrics["controller_type"]} | ' + ' | '.join(cells) + f' | {ratio} |'
         )
+    lines.append(
+        '\n1 % settling 0.000: |z| never left the band (z(0) = 0). Last column: RMS z / A of '
+        'RCAC over that of PID.'
+    )
     return '\n'.join(lines)
 
 

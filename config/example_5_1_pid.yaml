@@ -5,14 +5,14 @@
 # Sweep, 100 s runs: p in {2, 3, 5, 7, 10, 15, 20, 30, 50, 70, 100, 150} rad/s, T_f in {1, 2, 5,
 # 10} ms. Criterion: least RMS z / A (last period) with the 1 % band reached, peak |u| <= 389.7 N
 # and peak |u| after 1 s <= 52.3 N (the RCAC run's), nominal phase margin >= 45 deg; ties within
-# 1%: the larger margin.
-# Chosen: p = 70 rad/s, T_f = 1 ms: RMS z / A 5.393e-07, t 1 % 0.000 s, peak |u| 317.8 N, peak |u|
-# after 1 s 6.49 N, RMS u 4.696 N, phase margin 53.5 deg.
+# 1 %: the larger margin.
+# Chosen: p = 70 rad/s, T_f = 1 ms: RMS z / A 5.393e-07, t 1 % 0.000 s, peak |u| 317.8 N, peak
+# |u| after 1 s 6.49 N, RMS u 4.696 N, phase margin 53.5 deg.
 /**:
   ros__parameters:
     scenario:
       name: example_5_1_pid
-      description: PID baseline for Example 5.1, 1-DOF oscillator with Dahl friction (Fig. 4)
+      description: PID baseline for Example 5.1 with Dahl friction (Fig. 4)
       duration_s: 100.0  # not printed in the paper: five command periods
     plant:
       masses_kg: [1.0]  # M

@@ -5,14 +5,14 @@
 # Sweep, 100 s runs: p in {2, 3, 5, 7, 10, 15, 20, 30, 50, 70, 100, 150} rad/s, T_f in {1, 2, 5,
 # 10} ms. Criterion: least RMS z / A (last period) with the 1 % band reached, peak |u| <= 429.0 N
 # and peak |u| after 1 s <= 19.0 N (the RCAC run's), nominal phase margin >= 45 deg; ties within
-# 1%: the larger margin.
-# Chosen: p = 70 rad/s, T_f = 1 ms: RMS z / A 1.452e-06, t 1 % 0.000 s, peak |u| 317.8 N, peak |u|
-# after 1 s 6.88 N, RMS u 4.804 N, phase margin 53.5 deg.
+# 1 %: the larger margin.
+# Chosen: p = 70 rad/s, T_f = 1 ms: RMS z / A 1.452e-06, t 1 % 0.000 s, peak |u| 317.8 N, peak
+# |u| after 1 s 6.88 N, RMS u 4.804 N, phase margin 53.5 deg.
 /**:
   ros__parameters:
     scenario:
       name: example_5_2_pid
-      description: PID baseline for Example 5.2, 1-DOF oscillator with LuGre friction (Fig. 5)
+      description: PID baseline for Example 5.2 with LuGre friction (Fig. 5)
       duration_s: 100.0  # not printed in the paper: five command periods
     plant:
       masses_kg: [1.0]  # M

@@ -5,14 +5,14 @@
 # Sweep, 100 s runs: p in {2, 3, 5, 7, 10, 15, 20, 30, 50, 70, 100, 150} rad/s, T_f in {1, 2, 5,
 # 10} ms. Criterion: least RMS z / A (last period) with the 1 % band reached, peak |u| <= 563.0 N
 # and peak |u| after 1 s <= 179.4 N (the RCAC run's), nominal phase margin >= 45 deg; ties within
-# 1%: the larger margin.
-# Chosen: p = 100 rad/s, T_f = 1 ms: RMS z / A 1.416e-07, t 1 % 0.000 s, peak |u| 464.3 N, peak |u|
-# after 1 s 5.82 N, RMS u 4.110 N, phase margin 45.4 deg.
+# 1 %: the larger margin.
+# Chosen: p = 100 rad/s, T_f = 1 ms: RMS z / A 1.416e-07, t 1 % 0.000 s, peak |u| 464.3 N, peak
+# |u| after 1 s 5.82 N, RMS u 4.110 N, phase margin 45.4 deg.
 /**:
   ros__parameters:
     scenario:
       name: example_5_3_pid
-      description: PID baseline for Example 5.3, 1-DOF oscillator with Maxwell-slip friction (Fig. 6)
+      description: PID baseline for Example 5.3 with Maxwell-slip friction (Fig. 6)
       duration_s: 100.0  # not printed in the paper: five command periods
     plant:
       masses_kg: [1.0]  # M

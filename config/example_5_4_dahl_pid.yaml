@@ -1,18 +1,18 @@
-# PID baseline for Example 5.4, Dahl case: example_5_4_dahl.yaml with only the controller replaced
-# (same plant, friction, command, duration). Written by bench/tune_pid.py --write.
+# PID baseline for Example 5.4, Dahl case: example_5_4_dahl.yaml with only the controller
+# replaced (same plant, friction, command, duration). Written by bench/tune_pid.py --write.
 # Rule: triple closed-loop pole at -p for the nominal plant M s^2 + C s + K (friction is the
 # disturbance the integral rejects): K_d = 3 p M - C, K_p = 3 p^2 M - K, K_i = p^3 M, K_ff = K.
 # Sweep, 100 s runs: p in {2, 3, 5, 7, 10, 15, 20, 30, 50, 70, 100, 150} rad/s, T_f in {1, 2, 5,
 # 10} ms. Criterion: least RMS z / A (last period) with the 1 % band reached, peak |u| <= 398.8 N
 # and peak |u| after 1 s <= 84.1 N (the RCAC run's), nominal phase margin >= 45 deg; ties within
-# 1%: the larger margin.
-# Chosen: p = 70 rad/s, T_f = 1 ms: RMS z / A 3.427e-07, t 1 % 0.000 s, peak |u| 318.7 N, peak |u|
-# after 1 s 10.63 N, RMS u 7.455 N, phase margin 53.3 deg.
+# 1 %: the larger margin.
+# Chosen: p = 70 rad/s, T_f = 1 ms: RMS z / A 3.427e-07, t 1 % 0.000 s, peak |u| 318.7 N, peak
+# |u| after 1 s 10.63 N, RMS u 7.455 N, phase margin 53.3 deg.
 /**:
   ros__parameters:
     scenario:
       name: example_5_4_dahl_pid
-      description: PID baseline for Example 5.4, 1-DOF oscillator (C = 1, K = 2) with Dahl friction (Fig. 7)
+      description: PID baseline for Example 5.4 (C = 1, K = 2) with Dahl friction (Fig. 7)
       duration_s: 100.0  # not printed in the paper: five command periods
     plant:
       masses_kg: [1.0]  # M

@@ -5,14 +5,14 @@
 # Sweep, 100 s runs: p in {2, 3, 5, 7, 10, 15, 20, 30, 50, 70, 100, 150} rad/s, T_f in {1, 2, 5,
 # 10} ms. Criterion: least RMS z / A (last period) with the 1 % band reached, peak |u| <= 393.8 N
 # and peak |u| after 1 s <= 64.8 N (the RCAC run's), nominal phase margin >= 45 deg; ties within
-# 1%: the larger margin.
-# Chosen: p = 70 rad/s, T_f = 1 ms: RMS z / A 1.373e-06, t 1 % 0.000 s, peak |u| 318.7 N, peak |u|
-# after 1 s 10.76 N, RMS u 7.172 N, phase margin 53.3 deg.
+# 1 %: the larger margin.
+# Chosen: p = 70 rad/s, T_f = 1 ms: RMS z / A 1.373e-06, t 1 % 0.000 s, peak |u| 318.7 N, peak
+# |u| after 1 s 10.76 N, RMS u 7.172 N, phase margin 53.3 deg.
 /**:
   ros__parameters:
     scenario:
       name: example_5_4_lugre_pid
-      description: PID baseline for Example 5.4, 1-DOF oscillator (C = 1, K = 2) with LuGre friction (Fig. 7)
+      description: PID baseline for Example 5.4 (C = 1, K = 2) with LuGre friction (Fig. 7)
       duration_s: 100.0  # not printed in the paper: five command periods
     plant:
       masses_kg: [1.0]  # M

@@ -5,6 +5,7 @@ Usage: .venv/bin/python scripts/reproduce_paper.py
 """
 
 import json
+import re
 import sys
 import time
 from pathlib import Path
@@ -13,6 +14,14 @@ from rcac_friction_ros.core.analysis import analyse
 from rcac_friction_ros.core.engine import simulate
 from rcac_friction_ros.plotting import plot_result
 from rcac_friction_ros.scenarios import list_examples, load_scenario, resolve_scenario
+
+PAPER_EXAMPLE = re.compile(r'example_\d_\d(_dahl|_lugre)?')
+
+
+def paper_examples() -> list[str]:
+    """The bundled files of the paper's examples (not the PID baselines or other extensions)."""
+    return [name for name in list_examples() if PAPER_EXAMPLE.fullmatch(name)]
+
 
 DOCS = Path(__file__).resolve().parents[1] / 'docs'
 
@@ -44,7 +53,7 @@ def main() -> int:
     )
     print('|---|---|---|---|---|---|---|---|---|---|---|---|')
     everything = {}
-    for name in list_examples():
+    for name in paper_examples():
         print(f'running {name}', file=sys.stderr, flush=True)
         start = time.perf_counter()
         result = simulate(load_scenario(resolve_scenario(name)))

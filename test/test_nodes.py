@@ -24,7 +24,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from rcac_friction_ros.core.engine import simulate
+from rcac_friction_ros.core.engine import build_controller, simulate
 from rcac_friction_ros.core.plant import Plant
 from rcac_friction_ros.nodes import common
 from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
@@ -143,6 +143,32 @@ def test_lockstep_2dof_run_equals_the_offline_engine_to_the_last_bit(ros):
     assert scenario.controller.decimation > 1 and positions.shape == (1000, 2)
     assert np.array_equal(control, offline.control_n)
     assert np.array_equal(positions, offline.positions_m)
+
+
+def test_lockstep_pid_run_equals_the_offline_engine_to_the_last_bit(ros):
+    scenario, control, positions, raw = _lockstep_run(ros, 'example_5_1_pid', 1.0)
+    offline = simulate(scenario, duration_s=1.0)
+    assert scenario.controller.controller_type == 'pid'
+    assert np.array_equal(control, offline.control_n)
+    assert np.array_equal(positions, offline.positions_m)
+    last = _messages(raw[common.ADAPTATION_TOPIC], Float64MultiArray)[-1]
+    labels = [dim.label for dim in last.layout.dim]
+    assert labels == ['sample', *offline.record_labels]  # one value each: p, i, d terms, ...
+    assert last.data[0] == 999.0
+    assert np.array_equal(last.data[1:], offline.final_record)
+
+
+def test_lockstep_chain_of_three_gms_masses_equals_the_offline_engine_to_the_last_bit(ros):
+    scenario, control, positions, raw = _lockstep_run(ros, 'chain_3_gms', 1.0)
+    offline = simulate(scenario, duration_s=1.0)
+    assert positions.shape == (1000, 3)
+    assert {friction.model for friction in scenario.plant.friction} == {'gms'}
+    assert np.array_equal(control, offline.control_n)
+    assert np.array_equal(positions, offline.positions_m)
+    period_ns = common.sample_period_ns(scenario.plant.sample_period_s)
+    truth = _by_sample(_messages(raw[common.GROUND_TRUTH_TOPIC], JointState), period_ns)
+    assert list(truth[0].name) == ['mass_1', 'mass_2', 'mass_3']
+    assert np.array_equal([list(truth[k].effort) for k in range(1000)], offline.friction_n)
 
 
 # --------------------------------------------------------------------------- bad parameters
@@ -405,6 +431,60 @@ def test_controller_services_and_holding_the_last_finite_force(ros):
         'the logged numerical error and rejected measurements',
     )
     assert controller.poll() is None  # still running
+
+
+def test_pid_controller_node_answers_and_says_it_does_not_adapt(ros):
+    launcher, graph = ros
+    path = resolve_scenario('example_5_1_pid')
+    scenario = load_scenario(path)
+    period_ns = common.sample_period_ns(scenario.plant.sample_period_s)
+    node = graph.node
+    reference_pub = node.create_publisher(PointStamped, common.REFERENCE_TOPIC, common.DATA_QOS)
+    measurement_pub = node.create_publisher(JointState, common.MEASUREMENT_TOPIC, common.DATA_QOS)
+    forces = graph.collect(common.FORCE_TOPIC)
+    reset = node.create_client(Trigger, '/rcac_controller/reset')
+    set_adaptation = node.create_client(SetBool, '/rcac_controller/set_adaptation')
+    launcher.start(
+        'controller_node',
+        path,
+        'expected_force_subscribers:=1',
+        'expected_adaptation_subscribers:=0',
+    )
+    graph.spin_until(
+        lambda: (
+            reset.service_is_ready()
+            and set_adaptation.service_is_ready()
+            and measurement_pub.get_subscription_count() == 1
+        ),
+        START_TIMEOUT_S,
+        'the controller',
+    )
+    twin = build_controller(scenario)
+
+    def drive(k: int, position_m: float) -> float:
+        reference = PointStamped()
+        reference.header.stamp = common.stamp_at(k, period_ns)
+        reference.point.x = 1.0
+        reference_pub.publish(reference)
+        measurement = JointState(name=['mass_1'], position=[position_m])
+        measurement.header.stamp = reference.header.stamp
+        measurement_pub.publish(measurement)
+        graph.spin_until(lambda: len(forces) > k, 10.0, f'sample {k}')
+        return deserialize_message(forces[k], WrenchStamped).wrench.force.x
+
+    def call(client, request):
+        future = client.call_async(request)
+        graph.spin_until(future.done, 10.0, f'{client.srv_name}')
+        return future.result()
+
+    for k in range(5):  # the node's PID is the core's PID: same forces to the bit
+        assert drive(k, 0.1 * k) == twin.step(1.0 - 0.1 * k, 1.0, 1.0)
+    answer = call(set_adaptation, SetBool.Request(data=True))
+    assert not answer.success and 'PID does not adapt' in answer.message
+    assert call(set_adaptation, SetBool.Request(data=False)).success  # nothing to disable
+    assert call(reset, Trigger.Request()).success
+    twin.reset()
+    assert drive(5, 0.5) == twin.step(0.5, 1.0, 1.0)
 
 
 def test_node_parameter_docs_match_the_declarations():

@@ -113,8 +113,19 @@ def rich_scenario() -> Scenario:
 # ------------------------------------------------------------------------ bundled examples
 
 
-def test_list_examples_names_every_paper_example():
-    assert list_examples() == EXAMPLES
+BEYOND_THE_PAPER = sorted([*(f'{name}_pid' for name in EXAMPLES if '_5_' in name), 'chain_3_gms'])
+
+
+def test_list_examples_names_every_paper_example_and_the_extensions():
+    assert list_examples() == sorted(EXAMPLES + BEYOND_THE_PAPER)
+
+
+@pytest.mark.parametrize('name', [n for n in BEYOND_THE_PAPER if n.endswith('_pid')])
+def test_each_pid_baseline_is_its_rcac_example_with_another_controller(name):
+    pid = load_scenario(resolve_scenario(name))
+    rcac = load_scenario(resolve_scenario(name.removesuffix('_pid')))
+    assert pid.controller.controller_type == 'pid' and rcac.controller.controller_type == 'rcac'
+    assert (pid.plant, pid.command, pid.duration_s) == (rcac.plant, rcac.command, rcac.duration_s)
 
 
 @pytest.mark.parametrize('name', EXAMPLES)
@@ -459,7 +470,7 @@ def test_resolve_tolerates_ament_index_absent_or_raising(monkeypatch):
         raise LookupError(package)
 
     _fake_ament_index(monkeypatch, not_installed)
-    assert list_examples() == EXAMPLES
+    assert list_examples() == sorted(EXAMPLES + BEYOND_THE_PAPER)
 
 
 def test_resolve_finds_examples_installed_in_share(monkeypatch, tmp_path):

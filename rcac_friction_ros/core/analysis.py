@@ -468,8 +468,8 @@ def analyse(result: SimulationResult) -> dict:
     Returns
     -------
     dict
-        Scalars: ``scenario``, ``duration_s`` (simulated, s), ``sample_period_s``,
-        ``control_period_s``, ``period_s`` (None for a step), ``metric_window_s``,
+        Scalars: ``scenario``, ``controller`` (its type), ``duration_s`` (simulated, s),
+        ``sample_period_s``, ``control_period_s``, ``period_s`` (None for a step), ``metric_window_s``,
         ``amplitude_m``, ``rms_z_over_amplitude_last_period``,
         ``max_abs_z_over_amplitude_last_period``, ``t_5pct_s``, ``t_1pct_s`` (s; None if
         |z| does not then stay within 5 % / 1 % of the amplitude for ``settling_hold_s``
@@ -490,6 +490,7 @@ def analyse(result: SimulationResult) -> dict:
     after_1s = u[t >= 1.0]
     analysis = {
         'scenario': scenario.name,
+        'controller': scenario.controller.controller_type,
         'duration_s': t.size * h_s,
         'sample_period_s': h_s,
         'control_period_s': scenario.controller.decimation * h_s,
@@ -608,11 +609,14 @@ def format_table(analysis: dict) -> str:
             'Measured at each tone, last period (Eqs. (23)-(30); tracking: sum 0, gain prod 1)',
         ]
         lines += _format_rows(tones, _MEASURED_COLUMNS)
-        lines += [
-            '',
-            'Final-theta controller, U = (N Z + Q W) / (1 - M) (Eq. (19)/(34); '
-            f'internal model: |1-M| < {analysis.get("internal_model_threshold")})',
-        ]
+        if analysis.get('controller', 'rcac') == 'rcac':
+            heading = (
+                'Final-theta controller, U = (N Z + Q W) / (1 - M) (Eq. (19)/(34); '
+                f'internal model: |1-M| < {analysis.get("internal_model_threshold")})'
+            )
+        else:
+            heading = 'PID controller, U = C(q) Z + (direct path from r) W, W = r (its gains)'
+        lines += ['', heading]
         lines += _format_rows(tones, _CONTROLLER_COLUMNS)
     return '\n'.join(lines)
 

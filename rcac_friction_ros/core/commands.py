@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -11,6 +12,18 @@ from numba import njit
 from .spec import ConfigError, setting, validate
 
 COMMAND_KINDS = ('harmonic', 'step')
+
+
+class CommandArrays(NamedTuple):
+    """What :func:`command_sample` reads."""
+
+    is_step: bool
+    offset_m: float
+    step_height_m: float
+    step_time_s: float
+    amplitudes_m: np.ndarray  # A_i (m)
+    frequencies_rad_s: np.ndarray  # omega_i (rad/s)
+    phases_rad: np.ndarray  # phi_i (rad)
 
 
 @dataclass(frozen=True)
@@ -93,19 +106,16 @@ class CommandConfig:
             r = r + amplitude * np.sin(omega * t + phase)
         return r
 
-    def coefficients(self) -> np.ndarray:
-        """Flat vector for :func:`command_sample`: [kind, offset, height, t_step, A, w, phi]."""
-        return np.array(
-            [
-                COMMAND_KINDS.index(self.kind),
-                self.offset_m,
-                self.step_height_m,
-                self.step_time_s,
-                *self.amplitudes_m,
-                *self.frequencies_rad_s,
-                *self.phases_rad,
-            ],
-            dtype=np.float64,
+    def coefficients(self) -> CommandArrays:
+        """The named arrays :func:`command_sample` reads."""
+        return CommandArrays(
+            is_step=self.kind == 'step',
+            offset_m=self.offset_m,
+            step_height_m=self.step_height_m,
+            step_time_s=self.step_time_s,
+            amplitudes_m=np.array(self.amplitudes_m, dtype=np.float64),
+            frequencies_rad_s=np.array(self.frequencies_rad_s, dtype=np.float64),
+            phases_rad=np.array(self.phases_rad, dtype=np.float64),
         )
 
     def at_sample(self, k: int, sample_period_s: float) -> float:
@@ -114,19 +124,21 @@ class CommandConfig:
 
 
 @njit(cache=True)
-def command_sample(coefficients, k, sample_period_s):
+def command_sample(command, k, sample_period_s):
     """r(k h) from :meth:`CommandConfig.coefficients` (scalar libm sin: bit-reproducible)."""
     t = k * sample_period_s
-    value = coefficients[1]
-    if coefficients[0] == 1.0:
-        if t >= coefficients[3]:
-            value += coefficients[2]
+    value = command.offset_m
+    if command.is_step:
+        if t >= command.step_time_s:
+            value += command.step_height_m
         return value
-    n_tones = (coefficients.shape[0] - 4) // 3
-    for i in range(n_tones):
-        value += coefficients[4 + i] * math.sin(
-            coefficients[4 + n_tones + i] * t + coefficients[4 + 2 * n_tones + i]
-        )
+    amplitudes, frequencies, phases = (
+        command.amplitudes_m,
+        command.frequencies_rad_s,
+        command.phases_rad,
+    )
+    for i in range(amplitudes.shape[0]):
+        value += amplitudes[i] * math.sin(frequencies[i] * t + phases[i])
     return value
 
 
