@@ -469,8 +469,8 @@ def analyse(result: SimulationResult) -> dict:
     -------
     dict
         Scalars: ``scenario``, ``controller`` (its type), ``duration_s`` (simulated, s),
-        ``sample_period_s``, ``control_period_s``, ``period_s`` (None for a step), ``metric_window_s``,
-        ``amplitude_m``, ``rms_z_over_amplitude_last_period``,
+        ``sample_period_s``, ``control_period_s``, ``period_s`` (None for a step),
+        ``metric_window_s``, ``amplitude_m``, ``rms_z_over_amplitude_last_period``,
         ``max_abs_z_over_amplitude_last_period``, ``t_5pct_s``, ``t_1pct_s`` (s; None if
         |z| does not then stay within 5 % / 1 % of the amplitude for ``settling_hold_s``
         until the end), ``settling_hold_s``, ``peak_abs_u_n``, ``peak_abs_u_after_1s_n``,
