@@ -14,6 +14,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import rclpy
+import rclpy.context
+import rclpy.node
 import yaml
 from conftest import allocate_domain_id
 from geometry_msgs.msg import PointStamped, WrenchStamped
@@ -485,6 +488,36 @@ def test_pid_controller_node_answers_and_says_it_does_not_adapt(ros):
     assert call(reset, Trigger.Request()).success
     twin.reset()
     assert drive(5, 0.5) == twin.step(0.5, 1.0, 1.0)
+
+
+def test_scenario_descriptors_carry_the_ranges_of_the_specs():
+    context = rclpy.context.Context()
+    path = resolve_scenario('chain_3_gms')
+    rclpy.init(args=['--ros-args', '--params-file', str(path)], context=context)
+    try:
+        node = rclpy.node.Node('plant_simulator', context=context)
+        try:
+            values = common.declare_scenario_parameters(node)
+
+            def described(name):
+                return node.describe_parameter(name)
+
+            order = described('controller.order').integer_range[0]
+            assert (order.from_value, order.to_value, order.step) == (1, 200, 1)
+            forgetting = described('controller.forgetting_factor').floating_point_range[0]
+            assert (forgetting.from_value, forgetting.to_value) == (0.0, 1.0)
+            mass = described('plant.spring_stiffness_n_per_m').floating_point_range[0]
+            assert (mass.from_value, mass.to_value) == (0.0, math.inf)
+            assert (
+                'allowed: '
+                in described('friction.mass_3.gms_attraction_n_per_s').additional_constraints
+            )
+            assert values['friction.mass_3.model'] == 'gms'  # one block per mass: three here
+            assert 'controller.proportional_gain_n_per_m' not in values  # not of type rcac
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
 
 
 def test_node_parameter_docs_match_the_declarations():

@@ -600,8 +600,9 @@ def _ros_parameters(path: Path) -> dict[str, Parameter]:
 
 def _check_ros_reading(path: Path) -> None:
     """A ROS 2 node reads every value of ``path`` with the schema's type and our value."""
-    ours = scenario_to_parameters(load_scenario(path))
-    schema = parameter_schema()
+    scenario = load_scenario(path)
+    ours = scenario_to_parameters(scenario)
+    schema = parameter_schema(scenario.plant.n_masses)
     received = {k: v for k, v in _ros_parameters(path).items() if k in schema}
     assert received and set(received) <= set(ours)
     for key, parameter in received.items():
@@ -610,12 +611,12 @@ def _check_ros_reading(path: Path) -> None:
         assert value == ours[key], f'{path.name}: {key}'
 
 
-@pytest.mark.parametrize('name', EXAMPLES)
+@pytest.mark.parametrize('name', EXAMPLES + BEYOND_THE_PAPER)
 def test_ros2_parameter_parser_reads_bundled_files_with_our_types(name):
     _check_ros_reading(CONFIG / f'{name}.yaml')
 
 
-@pytest.mark.parametrize('name', EXAMPLES)
+@pytest.mark.parametrize('name', EXAMPLES + BEYOND_THE_PAPER)
 def test_ros2_parameter_parser_reads_dumped_files_with_our_types(name, tmp_path):
     dump_scenario(load_scenario(CONFIG / f'{name}.yaml'), tmp_path / f'{name}.yaml')
     _check_ros_reading(tmp_path / f'{name}.yaml')
