@@ -11,9 +11,11 @@ omega_f, alpha, control weight R_u, order n_c and the exogenous signal.
 Criterion. Least RMS z / A over the last command period of a 60 s run among the settings that
 run to the end (no non-finite stop, finite metrics) with peak |u| after 1 s <= 200 N.
 
-Why staged and not the product. The full product of the lists below is several thousand runs,
-and one-at-a-time search alone gets stuck: the response is rugged (one step of R_u or omega_f
-moves RMS z / A by 2x or makes the loop diverge), and the settings come in coupled groups.
+Why staged and not the product. The product of the lists below is 2160 runs (stages 1 x 2) to
+61740 (the stage 3 lists), and one-at-a-time search alone gets stuck: the response is rugged
+(one step of R_u or omega_f moves RMS z / A by 2x or makes the loop diverge) and the settings
+come in coupled groups; coordinate search from the start point on the stage 3 lists stops after
+51 runs at decimation 24, omega_f 3, R_u 2e-6 (RMS z / A 2.24e-2, against 7.77e-3 below).
 Stage 1 grids the group that sets the loop: the control period (decimation), the target poles
 (omega_f; p = exp(-omega_f h_c) couples it to the decimation) and the force/error trade-off
 R_u, which is where the 200 N bound binds. Stage 2 takes the best few distinct feasible
@@ -26,12 +28,17 @@ setting is never simulated twice. Last, the best ``LONG_CHECKS`` feasible settin
 2-DOF starting point are re-run for 120 s: does the tracking keep improving or hold, and does
 the force stay bounded? The chosen setting is the best 60 s one whose 120 s run is feasible too.
 
-One simulation at a time (no pool): about 0.1-0.2 s per 60 s run here, the full sweep about
-400 runs and a minute or two, ``--quick`` about 50 runs.
+One simulation at a time (no pool): 0.05-0.2 s per 60 s run here (2 cores), the full sweep
+262 runs of 60 s plus 6 of 120 s in about 20 s wall, ``--quick`` 36 + 3 runs in about 4 s.
+Result (full sweep): decimation 60, omega_f 1.5 rad/s, R_u 1e-6, alpha 1e13, n_c 8, exogenous
+r: RMS z / A 7.77e-3 at 60 s (peak u after 1 s 184.8 N), 7.42e-3 at 120 s; the start point
+2.99e-2 / 2.94e-2.
 
 Usage::
 
-    .venv/bin/python bench/tune_chain.py [--quick] [--top N]
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/tune_chain.py [--quick] [--top N]
+
+(the variable keeps numpy's BLAS, used by the analysis, on one core; the result is the same.)
 
 One line per run goes to stderr; the summary table (sorted by RMS z / A) and the 120 s check
 go to stdout.
