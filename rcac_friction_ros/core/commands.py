@@ -123,7 +123,7 @@ class CommandConfig:
         return command_sample(self.coefficients(), k, sample_period_s)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def command_sample(command, k, sample_period_s):
     """r(k h) from :meth:`CommandConfig.coefficients` (scalar libm sin: bit-reproducible)."""
     t = k * sample_period_s

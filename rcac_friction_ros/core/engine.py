@@ -115,28 +115,35 @@ class _Histories(NamedTuple):
 def _run_chunk(k_start, n_steps, settings, command_coeffs, plant, controllers, out):
     """Run samples k_start .. k_start + n_steps - 1; returns (samples done, status)."""
     state, friction_forces = plant.state, plant.friction_forces_n
+    out_command, out_control, out_performance = out.command, out.control, out.performance
+    out_positions, out_velocities, out_friction = out.positions, out.velocities, out.friction
+    out_record, last_control = out.record, out.last_control
     n_masses = friction_forces.shape[0]
-    code = settings.controller_code
+    code, decimation, record_every = (
+        settings.controller_code,
+        settings.decimation,
+        settings.record_every,
+    )
     for s in range(n_steps):
         k = k_start + s
         command, performance, exogenous = sample_signals(settings, command_coeffs, state, k)
-        if k % settings.decimation == 0:
+        if k % decimation == 0:
             control, status = controller_step(code, controllers, performance, exogenous, command)
             if status != STATUS_OK:
                 if settings.stop_on_nonfinite:
                     return s, status
                 out.held_samples[0] += 1
-            out.last_control[0] = control
-        out.command[k] = command
-        out.control[k] = out.last_control[0]
-        out.performance[k] = performance
+            last_control[0] = control
+        out_command[k] = command
+        out_control[k] = last_control[0]
+        out_performance[k] = performance
         for j in range(n_masses):
-            out.positions[k, j] = state[2 * j]
-            out.velocities[k, j] = state[2 * j + 1]
-            out.friction[k, j] = friction_forces[j]
-        if k % settings.record_every == 0:
-            controller_record(code, controllers, out.record[k // settings.record_every])
-        plant_step(plant, out.last_control[0])
+            out_positions[k, j] = state[2 * j]
+            out_velocities[k, j] = state[2 * j + 1]
+            out_friction[k, j] = friction_forces[j]
+        if k % record_every == 0:
+            controller_record(code, controllers, out_record[k // record_every])
+        plant_step(plant, last_control[0])
     return n_steps, STATUS_OK
 
 

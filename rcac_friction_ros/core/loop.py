@@ -89,7 +89,7 @@ def loop_settings(scenario) -> LoopSettings:
     )
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def sample_signals(settings, command_coeffs, state, k):
     """(r(k), z(k), w(k)) from the command and the plant state at sample k."""
     command = command_sample(command_coeffs, k, settings.sample_period_s)

@@ -205,14 +205,16 @@ def plant_step(arrays, control_force_n):
     with the values at its end; the state is overwritten in place. No allocation.
     """
     a_d, b_d, state = arrays.a_d, arrays.b_d, arrays.state
+    kinds, params, states = arrays.friction_kinds, arrays.friction_params, arrays.friction_states
     friction_forces = arrays.friction_forces_n
     net_force, previous = arrays.net_force_n, arrays.previous_state
+    actuated, sub_step_s = arrays.actuated_index, arrays.sub_step_s
     n_state = state.shape[0]
     n_masses = friction_forces.shape[0]
     for _ in range(arrays.substeps):
         for j in range(n_masses):
             net_force[j] = -friction_forces[j]
-        net_force[arrays.actuated_index] += control_force_n
+        net_force[actuated] += control_force_n
         for i in range(n_state):
             previous[i] = state[i]
         for i in range(n_state):
@@ -224,13 +226,14 @@ def plant_step(arrays, control_force_n):
             state[i] = total
         for j in range(n_masses):
             dq = state[2 * j] - previous[2 * j]
-            friction_forces[j] = friction_update(
-                arrays.friction_kinds[j],
-                arrays.friction_params[j],
-                arrays.friction_states[j],
-                dq,
-                arrays.sub_step_s,
-            )
+            friction_forces[j] = friction_update(kinds[j], params[j], states[j], dq, sub_step_s)
+
+
+@njit(cache=True)
+def _plant_step_from_python(fields, control_force_n):
+    """:func:`plant_step` for a call from Python, with the arrays as a plain tuple: numba
+    types a plain tuple argument in C, a NamedTuple in Python (about 2 us more per call)."""
+    plant_step(PlantArrays(*fields), control_force_n)
 
 
 def _pack_rows(rows: list[np.ndarray]) -> np.ndarray:
@@ -252,6 +255,7 @@ class Plant:
 
     config: PlantConfig
     kernel_arrays: PlantArrays = field(init=False, repr=False)
+    _fields: tuple = field(init=False, repr=False)
 
     def __post_init__(self):
         self.reset()
@@ -280,6 +284,7 @@ class Plant:
             substeps=config.substeps,
             sub_step_s=self.sub_step_s,
         )
+        self._fields = tuple(self.kernel_arrays)
 
     @property
     def state(self) -> np.ndarray:
@@ -315,5 +320,5 @@ class Plant:
 
     def step(self, control_force_n: float) -> np.ndarray:
         """Apply ``control_force_n`` (N) on the actuated mass for one sample; return positions."""
-        plant_step(self.kernel_arrays, float(control_force_n))
+        _plant_step_from_python(self._fields, float(control_force_n))
         return self.positions_m

@@ -175,6 +175,14 @@ def pid_step(arrays, performance_m, exogenous, reference_m):
 
 
 @njit(cache=True)
+def _pid_step_from_python(settings_fields, array_fields, performance_m, exogenous, reference_m):
+    """:func:`pid_step` for a call from Python, with plain tuples: numba types a plain tuple
+    argument in C, a NamedTuple in Python (about 2 us more per call)."""
+    arrays = PidArrays(PidSettings(*settings_fields), *array_fields)
+    return pid_step(arrays, performance_m, exogenous, reference_m)
+
+
+@njit(cache=True)
 def pid_record(arrays, out):
     """The record (:data:`RECORD_LABELS`, in that order) into ``out[0:RECORD_SIZE]``."""
     out[0] = arrays.p_term_n[0]
@@ -307,6 +315,7 @@ class PidController:
         state = {name: np.zeros(1) for name in _STATE_FIELDS}
         state['has_previous_input'] = np.zeros(1, dtype=np.bool_)
         self.kernel_arrays = PidArrays(settings=settings, **state)
+        self._fields = (tuple(settings), tuple(self.kernel_arrays)[1:])
 
     def reset(self) -> None:
         """Zero integral, rate, terms and last output; no previous sample (in place)."""
@@ -341,8 +350,8 @@ class PidController:
             Under policy 'error', for a non-finite z or r or an overflowing output; the state
             is unchanged (under 'hold' the last output is returned and counted).
         """
-        control, status = pid_step(
-            self.kernel_arrays, float(performance_m), float(exogenous), float(reference_m)
+        control, status = _pid_step_from_python(
+            *self._fields, float(performance_m), float(exogenous), float(reference_m)
         )
         if status != STATUS_OK:
             if self.config.on_nonfinite == 'error':

@@ -497,6 +497,14 @@ def relative_degree(markov: np.ndarray, rtol: float = 1e-9) -> int:
     return int(np.argmax(markov > rtol * markov.max())) + 1
 
 
+@njit(cache=True)
+def _rcac_step_from_python(settings_fields, array_fields, performance, exogenous):
+    """:func:`rcac_step` for a call from Python, with plain tuples: numba types a plain tuple
+    argument in C, a NamedTuple in Python (about 2 us more per call)."""
+    arrays = RcacArrays(RcacSettings(*settings_fields), *array_fields)
+    return rcac_step(arrays, performance, exogenous)
+
+
 def _scratch(n: int) -> dict[str, np.ndarray]:
     names = ('f1', 'g', 's_f1', 's_g', 'row1', 'row2', 'theta_backup')
     return {name: np.zeros(n) for name in names}
@@ -562,6 +570,7 @@ class RcacController:
             u_history=np.zeros(n_taps),
             **_scratch(n),
         )
+        self._fields = (tuple(self._settings), tuple(self.kernel_arrays)[1:])
         self.held_samples = 0
 
     @property
@@ -611,7 +620,9 @@ class RcacController:
         ``reference_m`` (r(k)) is not used by RCAC: r enters through z and, for
         exogenous_signal 'command', w.
         """
-        control, status = rcac_step(self.kernel_arrays, float(performance_m), float(exogenous))
+        control, status = _rcac_step_from_python(
+            *self._fields, float(performance_m), float(exogenous)
+        )
         if status != STATUS_OK:
             if self.config.on_nonfinite == 'error':
                 raise RcacNumericalError(

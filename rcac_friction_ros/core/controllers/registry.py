@@ -45,7 +45,7 @@ def controller_set(controller) -> ControllerSet:
     return ControllerSet(**slots)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def controller_step(code, controllers, performance, exogenous, reference):
     """u(k) and a status from controller ``code`` (see each module's step kernel)."""
     if code == PID:
@@ -53,7 +53,7 @@ def controller_step(code, controllers, performance, exogenous, reference):
     return rcac.rcac_step(controllers.rcac, performance, exogenous)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def controller_record(code, controllers, out):
     """The record of controller ``code`` into ``out``."""
     if code == PID:

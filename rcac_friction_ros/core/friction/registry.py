@@ -20,7 +20,7 @@ KIND_OF = {name: kind for kind, name in enumerate(MODEL_NAMES)}
 TITLES = {module.NAME: module.TITLE for module in MODELS}
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def friction_update(kind, params, state, dq_m, dt_s):
     """Advance model ``kind`` by ``dq_m`` (m) over ``dt_s`` (s); the force (N) at the end."""
     if kind == DAHL:
