@@ -38,7 +38,6 @@ import platform
 import re
 import shutil
 import signal
-import struct
 import subprocess
 import sys
 import tempfile
@@ -49,6 +48,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import LoadWatch, cpu_name, print_load  # noqa: E402
+
+from rcac_friction_ros.interface import summary  # noqa: E402
+from rcac_friction_ros.interface.topics import CLOCK, DEFAULT_TOPICS, MEASUREMENT  # noqa: E402
 
 SCENARIO = 'example_5_1'
 TARGET_LOCKSTEP_PROCESSES = 2_000.0  # steps/s
@@ -61,27 +63,9 @@ STOP_TIMEOUT_S = 10.0
 PROGRESS_EVERY_S = 5.0
 WARM_UP_SAMPLES = 2_000  # (d): calls before the timed ones
 
-RUN_TOPICS = (  # (topic, one message per sample)
-    ('/clock', True),
-    ('/plant/measurement', True),
-    ('/plant/ground_truth', True),
-    ('/command/reference', True),
-    ('/controller/force', True),
-    ('/controller/adaptation', False),
-    ('/plant/timing', False),
-)
+_RECORDED = tuple((spec.name, spec.per_sample) for spec in DEFAULT_TOPICS)
+"""(topic, one message per sample) of every topic the recorder stand-in takes."""
 
-_SUMMARY = re.compile(
-    r'(?P<mode>lockstep|realtime) run of \S+ done: (?P<samples>\d+) samples in '
-    r'(?P<wall_s>[\d.]+) s \(first step after (?P<first_step_s>[\d.]+) s, then '
-    r'(?P<steps_per_s>\d+) steps/s\), rejected forces (?P<rejected>\d+)'
-)
-_LOCKSTEP_TAIL = re.compile(r'force timeouts (?P<timeouts>\d+), stray forces (?P<stray>\d+)')
-_REALTIME_TAIL = re.compile(
-    r'period p50 (?P<p50_ms>[\d.]+) ms p99 (?P<p99_ms>[\d.]+) ms max (?P<max_ms>[\d.]+) ms, '
-    r'deadline misses (?P<misses>\d+), late forces (?P<late>\d+), '
-    r'missing forces (?P<missing>\d+)'
-)
 _RECORDER_TOPIC = re.compile(
     r'\]: (?P<topic>/\S+): (?P<messages>\d+) messages, (?P<missing>\d+) missing, '
     r'(?P<duplicates>\d+) duplicates'
@@ -197,15 +181,10 @@ def _wait_for(children: Children, name: str, timeout_s: float, label: str, repor
 
 
 def _parse_plant(text: str) -> dict:
-    match = _SUMMARY.search(text)
-    if match is None:
+    """The plant's ``summary: {json}`` line (keys of rcac_friction_ros/interface/summary.py)."""
+    result = summary.parse_summary(text)
+    if result is None:
         raise RuntimeError('no summary line in the plant log:\n' + text[-2000:])
-    result = {key: float(value) for key, value in match.groupdict().items() if key != 'mode'}
-    result['mode'] = match.group('mode')
-    tail = _LOCKSTEP_TAIL if result['mode'] == 'lockstep' else _REALTIME_TAIL
-    extra = tail.search(text)
-    if extra:
-        result.update({key: float(value) for key, value in extra.groupdict().items()})
     return result
 
 
@@ -240,9 +219,9 @@ def _recorder_result(children: Children, kind: str, samples: int) -> dict:
             'kind': kind,
             'ok': children.returncode('recorder') == 0,
             'messages': int(match.group('messages')),
-            'missing': sum(entry['missing'] for name, entry in topics.items() if name != '/clock'),
+            'missing': sum(entry['missing'] for name, entry in topics.items() if name != CLOCK),
             'duplicates': sum(
-                entry['duplicates'] for name, entry in topics.items() if name != '/clock'
+                entry['duplicates'] for name, entry in topics.items() if name != CLOCK
             ),
             'recorder_missing_total': int(match.group('missing')),
             'topics': topics,
@@ -258,7 +237,7 @@ def _recorder_result(children: Children, kind: str, samples: int) -> dict:
 def _standin_drops(counts: dict, samples: int) -> dict:
     missing = sum(
         max(0, samples - counts[topic]['samples'])
-        for topic, per_sample in RUN_TOPICS
+        for topic, per_sample in _RECORDED
         if per_sample and topic in counts
     )
     return {
@@ -375,17 +354,17 @@ def realtime_processes(params_file, work, env, duration_s, recorder, priority=0)
     result['realtime_priority'] = priority
     plant = result['plant']
     h_ms = _sample_period_s(params_file) * 1e3
-    samples = plant['samples']
+    samples = plant[summary.SAMPLES]
     windows = result['timing_topic']
     result['derived'] = {
-        'achieved_hz': samples / plant['wall_s'] if plant['wall_s'] > 0 else 0.0,
-        'jitter_p99_ms': plant['p99_ms'] - h_ms,
+        'achieved_hz': samples / plant[summary.WALL_S] if plant[summary.WALL_S] > 0 else 0.0,
+        'jitter_p99_ms': plant[summary.PERIOD_P99_MS] - h_ms,
         'worst_window_jitter_p99_ms': (
             max(w['period_p99_ms'] for w in windows) - h_ms if windows else math.nan
         ),
-        'deadline_miss_fraction': plant['misses'] / samples,
-        'missing_force_fraction': plant['missing'] / samples,
-        'late_force_fraction': plant['late'] / samples,
+        'deadline_miss_fraction': plant[summary.DEADLINE_MISSES] / samples,
+        'missing_force_fraction': plant[summary.MISSING_FORCES] / samples,
+        'late_force_fraction': plant[summary.LATE_FORCES] / samples,
         'timing_messages': len(windows),
     }
     return result
@@ -452,7 +431,7 @@ class _StandIn:
         from rcac_friction_ros.nodes import common
 
         self.received: dict[str, list[bytes]] = {}
-        for topic, _ in RUN_TOPICS:
+        for topic, _ in _RECORDED:
             buffer = self.received.setdefault(topic, [])
             node.create_subscription(
                 common.run_topic_class(topic), topic, buffer.append, common.DATA_QOS, raw=True
@@ -460,18 +439,20 @@ class _StandIn:
 
     def complete(self) -> bool:
         """Every per-sample topic has as many messages as /plant/measurement (at least 1)."""
-        samples = len(self.received['/plant/measurement'])
+        samples = len(self.received[MEASUREMENT])
         return samples > 0 and all(
-            len(self.received[topic]) >= samples for topic, per_sample in RUN_TOPICS if per_sample
+            len(self.received[topic]) >= samples for topic, per_sample in _RECORDED if per_sample
         )
 
     def counts(self) -> dict:
+        from rcac_friction_ros.interface.cdr import leading_time_ns
+
         result = {}
-        for topic, per_sample in RUN_TOPICS:
+        for topic, per_sample in _RECORDED:
             messages = self.received[topic]
             entry = {'messages': len(messages)}
-            if per_sample:  # header stamp first: int32 sec, uint32 nanosec after 4 bytes
-                stamps = [struct.unpack_from('<iI', data, 4) for data in messages]
+            if per_sample:  # a Header or a Time first
+                stamps = [leading_time_ns(data) for data in messages]
                 entry['samples'] = len(set(stamps))
                 entry['duplicates'] = len(stamps) - len(set(stamps))
             result[topic] = entry
@@ -747,7 +728,7 @@ def _rows(report: dict) -> list[tuple[str, str, str, str]]:
     rows = []
     a = report.get('lockstep_processes')
     if a:
-        rate = a['plant']['steps_per_s']
+        rate = a['plant'][summary.STEPS_PER_S]
         recorder = a['recorder']
         rows.append(
             (
@@ -760,7 +741,7 @@ def _rows(report: dict) -> list[tuple[str, str, str, str]]:
         rows.append(_drops_row('    recorder drops', recorder))
     b = report.get('lockstep_composed')
     if b:
-        rate = b['plant']['steps_per_s']
+        rate = b['plant'][summary.STEPS_PER_S]
         rows.append(
             (
                 '(b) lockstep, composed, 1 EventsExecutor',
@@ -786,7 +767,8 @@ def _rows(report: dict) -> list[tuple[str, str, str, str]]:
         rows.append(
             (
                 '    period p50 / p99 / max',
-                f'{plant["p50_ms"]:.3f} / {plant["p99_ms"]:.3f} / {plant["max_ms"]:.2f} ms',
+                f'{plant[summary.PERIOD_P50_MS]:.3f} / {plant[summary.PERIOD_P99_MS]:.3f} / '
+                f'{plant[summary.PERIOD_MAX_MS]:.2f} ms',
                 '',
                 '',
             )
@@ -809,8 +791,8 @@ def _rows(report: dict) -> list[tuple[str, str, str, str]]:
             )
         )
         for key, label, count in (
-            ('deadline_miss_fraction', '    plant deadline misses', 'misses'),
-            ('missing_force_fraction', '    control deadline misses', 'missing'),
+            ('deadline_miss_fraction', '    plant deadline misses', summary.DEADLINE_MISSES),
+            ('missing_force_fraction', '    control deadline misses', summary.MISSING_FORCES),
         ):
             fraction = derived[key]
             rows.append(
@@ -872,9 +854,10 @@ def _print_report(report: dict) -> None:
         if entry:
             plant = entry['plant']
             print(
-                f'{key}: {plant["samples"]:.0f} samples, first step after '
-                f'{plant["first_step_s"]:.2f} s, {plant["wall_s"]:.2f} s in all; force timeouts '
-                f'{plant.get("timeouts", 0):.0f}, stray forces {plant.get("stray", 0):.0f}'
+                f'{key}: {plant[summary.SAMPLES]} samples, first step after '
+                f'{plant[summary.FIRST_STEP_S]:.2f} s, {plant[summary.WALL_S]:.2f} s in all; '
+                f'force timeouts {plant[summary.FORCE_TIMEOUTS]}, stray forces '
+                f'{plant[summary.STRAY_FORCES]}'
             )
     error = (report.get('lockstep_processes') or {}).get('mcap_recorder_error')
     if error:

@@ -43,6 +43,7 @@ from rcac_friction_ros.cli.analyze import main as analyze_main
 from rcac_friction_ros.core.analysis import analyse
 from rcac_friction_ros.core.config import Scenario
 from rcac_friction_ros.core.engine import simulate
+from rcac_friction_ros.interface.cdr import decode_columns, encode_columns, walk
 from rcac_friction_ros.interface.topics import DEFAULT_TOPICS, message_definition
 from rcac_friction_ros.recording import (
     RecordingError,
@@ -51,7 +52,6 @@ from rcac_friction_ros.recording import (
     read_run,
     write_result_to_mcap,
 )
-from rcac_friction_ros.recording.cdr import decode_columns, encode_columns
 from rcac_friction_ros.recording.metadata import scenario_from_record
 from rcac_friction_ros.recording.offline import result_messages
 from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
@@ -496,10 +496,8 @@ def test_cdr_columns_match_rclpy_serialisation_both_ways():
     assert decode_columns('sensor_msgs/msg/JointState', [serialize_message(measurement)])[
         'position'
     ].tolist() == [[7.0]]
-    template = serialize_message(truth)
-    encoded = encode_columns(
-        'sensor_msgs/msg/JointState', template, {'position': np.array([[9.0, 8.0]])}
-    )
+    template = walk('sensor_msgs/msg/JointState', serialize_message(truth))
+    encoded = encode_columns(template, {'position': np.array([[9.0, 8.0]])})
     assert list(deserialize_message(encoded[0], JointState).position) == [9.0, 8.0]
 
 

@@ -21,8 +21,10 @@ from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
+from ..core import loop
 from ..core.commands import command_sample
-from . import common, wire
+from ..interface import cdr
+from . import common, messages
 
 NODE_NAME = 'command_generator'
 WAITING_NOTICE_S = 5.0
@@ -74,7 +76,7 @@ class CommandNode(Node):
             )
             # this subscription also drives the node clock (common.own_sim_clock)
             self._set_sim_time = common.own_sim_clock(self)
-        self._reference_wire = wire.PointStampedEncoder()  # see wire.py
+        self._reference_wire = cdr.PointStampedEncoder()  # see interface/cdr.py
         self._next_k = 0  # the next sample to publish
         self._horizon = self._lead - 1  # lockstep: publish up to this sample
         self._ready = False
@@ -118,10 +120,10 @@ class CommandNode(Node):
 
     def _on_clock(self, data: bytes) -> None:
         """A rosgraph_msgs/Clock as CDR bytes (raw subscription)."""
-        sec, nanosec = wire.read_clock(data)
+        sec, nanosec = messages.read_clock(data)
         if self._set_sim_time is not None:
             self._set_sim_time(sec, nanosec)
-        k = wire.sample_of_parts(sec, nanosec, self._period_ns)
+        k = loop.sample_of_ns(sec * loop.NS_PER_S + nanosec, self._period_ns)
         self._horizon = max(self._horizon, k + self._lead)
         if self._ready:
             self._publish_until(self._horizon)
@@ -138,7 +140,7 @@ class CommandNode(Node):
         encode, publish = self._reference_wire.encode, self._publisher.publish
         coefficients, h, period_ns = self._coefficients, self._h, self._period_ns
         for k in range(self._next_k, min(last_k, self._n - 1) + 1):
-            sec, nanosec = wire.stamp_parts(k, period_ns)
+            sec, nanosec = loop.split_ns(loop.stamp_ns(k, period_ns))
             publish(encode(sec, nanosec, command_sample(coefficients, k, h)))
             self._next_k = k + 1
 

@@ -46,7 +46,6 @@ from ..scenarios import (
     scenario_from_parameters,
 )
 from ..scenarios.schema import section_variants
-from . import wire
 
 # ---------------------------------------------------------------------------- topics, QoS
 
@@ -99,13 +98,13 @@ sample_period_ns = loop.sample_period_ns
 
 def stamp_at(k: int, period_ns: int) -> Time:
     """builtin_interfaces/Time of sample k: exactly k * period_ns nanoseconds."""
-    sec, nanosec = wire.stamp_parts(k, period_ns)
+    sec, nanosec = loop.split_ns(loop.stamp_ns(k, period_ns))
     return Time(sec=sec, nanosec=nanosec)
 
 
 def sample_of(stamp: Time, period_ns: int) -> int:
     """The sample index k a stamp k * period_ns stands for (nearest sample)."""
-    return wire.sample_of_parts(stamp.sec, stamp.nanosec, period_ns)
+    return loop.sample_of_ns(stamp.sec * loop.NS_PER_S + stamp.nanosec, period_ns)
 
 
 def own_sim_clock(node: Node) -> Callable[[int, int], None] | None:

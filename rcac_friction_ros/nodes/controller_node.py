@@ -32,11 +32,13 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool, Trigger
 
+from ..core import loop
 from ..core.controllers.base import ControllerNumericalError
 from ..core.engine import build_controller
 from ..core.loop import SampleSemantics
+from ..interface import cdr
 from ..interface.layouts import adaptation_dimensions
-from . import common, wire
+from . import common, messages
 
 NODE_NAME = 'rcac_controller'
 WAITING_NOTICE_S = 5.0  # log once if the expected subscribers are still missing by then
@@ -113,7 +115,8 @@ class ControllerNode(Node):
             Float64MultiArray, params['adaptation_topic'], qos
         )
         # measurement and reference read raw, the force written from a byte template (see
-        # wire.py: the same bytes on the wire, without a Python message object per sample)
+        # interface/cdr.py: the same bytes on the wire, without a Python message object per
+        # sample)
         self.create_subscription(
             JointState, params['measurement_topic'], self._on_measurement, qos, raw=True
         )
@@ -136,7 +139,7 @@ class ControllerNode(Node):
         self._waiting = common.Deadline(WAITING_NOTICE_S)
         self._noticed_waiting = False
         self._errors = 0
-        self._force_wire = wire.WrenchStampedEncoder()
+        self._force_wire = cdr.WrenchStampedEncoder()
         self._adaptation = Float64MultiArray()
         self._adaptation.layout.dim = [
             MultiArrayDimension(label=label, size=size, stride=size)
@@ -167,8 +170,8 @@ class ControllerNode(Node):
 
     def _on_measurement(self, data: bytes) -> None:
         """A sensor_msgs/JointState as CDR bytes (raw subscription)."""
-        sec, nanosec, positions = wire.read_joint_positions(data)
-        k = wire.sample_of_parts(sec, nanosec, self._period_ns)
+        sec, nanosec, positions = messages.read_joint_positions(data)
+        k = loop.sample_of_ns(sec * loop.NS_PER_S + nanosec, self._period_ns)
         if self._wants_priority:  # the run has started: the first measurement
             self._wants_priority = False
             common.apply_realtime_priority(self, self._params['realtime_priority'])
@@ -179,9 +182,9 @@ class ControllerNode(Node):
 
     def _on_reference(self, data: bytes) -> None:
         """A geometry_msgs/PointStamped as CDR bytes (raw subscription)."""
-        sec, nanosec, reference = wire.read_point_x(data)
+        sec, nanosec, reference = messages.read_point_x(data)
         if self._lockstep:
-            k = wire.sample_of_parts(sec, nanosec, self._period_ns)
+            k = loop.sample_of_ns(sec * loop.NS_PER_S + nanosec, self._period_ns)
             last = self._last_reference_k
             if last is not None and k <= last:
                 self._references_in_order = False

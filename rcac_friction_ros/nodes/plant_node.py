@@ -15,7 +15,8 @@ A NaN or infinite force is rejected and logged; in lockstep the plant keeps wait
 force for that step until ``force_timeout_s`` (sample 0: ``discovery_timeout_s``, since the
 first force also waits for the rest of the graph), then applies the last valid one and counts
 it.
-The node exits 0 after its last sample with a one-line summary.
+The node exits 0 after its last sample with a one-line summary, then the same numbers as
+``summary: {json}`` (interface/summary.py).
 """
 
 from __future__ import annotations
@@ -31,9 +32,11 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from ..core import loop
 from ..core.plant import Plant
+from ..interface import cdr, summary
 from ..interface.layouts import mass_names
-from . import common, wire
+from . import common, messages
 
 NODE_NAME = 'plant_simulator'
 ACK_TIMEOUT_S = 2.0  # at the end: wait this long in all for the last samples to be acked
@@ -123,11 +126,11 @@ class PlantNode(Node):
 
         n_masses = self._scenario.plant.n_masses
         names = mass_names(n_masses)
-        # per-sample messages as byte templates, the force read raw (see wire.py: the same
-        # bytes on the wire, without a Python message object per sample)
-        self._measurement_wire = wire.JointStateEncoder(names, n_masses)
-        self._ground_truth_wire = wire.JointStateEncoder(names, n_masses, n_masses, n_masses)
-        self._clock_wire = wire.ClockEncoder()
+        # per-sample messages as byte templates, the force read raw (see interface/cdr.py: the
+        # same bytes on the wire, without a Python message object per sample)
+        self._measurement_wire = cdr.JointStateEncoder(names, n_masses)
+        self._ground_truth_wire = cdr.JointStateEncoder(names, n_masses, n_masses, n_masses)
+        self._clock_wire = cdr.ClockEncoder()
         qos = common.DATA_QOS
         self._measurement_pub = self.create_publisher(JointState, params['measurement_topic'], qos)
         self._ground_truth_pub = self.create_publisher(
@@ -207,7 +210,9 @@ class PlantNode(Node):
         for publisher in (self._measurement_pub, self._ground_truth_pub):
             if not publisher.wait_for_all_acked(Duration(seconds=max(0.0, acks.remaining_s()))):
                 self.get_logger().debug(f'{publisher.topic_name}: not acknowledged in time')
-        self.get_logger().info(self._summary())
+        values = self._summary_values()
+        self.get_logger().info(self._summary(values))
+        self.get_logger().info(summary.summary_line(values))  # the same, for tools
         return common.EXIT_OK
 
     def done(self) -> bool:
@@ -280,7 +285,7 @@ class PlantNode(Node):
 
     def _publish_sample(self, k: int) -> None:
         """Publish /clock (lockstep), measurement(k) and ground truth(k)."""
-        sec, nanosec = wire.stamp_parts(k, self._period_ns)
+        sec, nanosec = loop.split_ns(loop.stamp_ns(k, self._period_ns))
         self._k = k
         if self._clock_pub is not None:
             self._clock_pub.publish(self._clock_wire.encode(sec, nanosec))
@@ -317,8 +322,8 @@ class PlantNode(Node):
 
     def _on_force(self, data: bytes) -> None:
         """A geometry_msgs/WrenchStamped as CDR bytes (raw subscription)."""
-        sec, nanosec, force_n = wire.read_force_x(data)
-        k = wire.sample_of_parts(sec, nanosec, self._period_ns)
+        sec, nanosec, force_n = messages.read_force_x(data)
+        k = loop.sample_of_ns(sec * loop.NS_PER_S + nanosec, self._period_ns)
         if not math.isfinite(force_n):
             self._rejected += 1
             self.get_logger().warning(
@@ -414,22 +419,51 @@ class PlantNode(Node):
 
     # --------------------------------------------------------------------------- summary
 
-    def _summary(self) -> str:
-        wall_s = self._run_end_s - self._run_start_s
+    def _summary_values(self) -> dict:
+        """The run's numbers under the keys of interface/summary.py."""
         steady_s = max(self._run_end_s - self._first_step_s, 1e-9)
-        text = (
-            f'{self._mode} run of {self._scenario.name} done: {self._n} samples in '
-            f'{wall_s:.2f} s (first step after {self._first_step_s - self._run_start_s:.3f} s, '
-            f'then {(self._n - 1) / steady_s:.0f} steps/s), rejected forces {self._rejected}'
-        )
+        values = {
+            summary.MODE: self._mode,
+            summary.SCENARIO: self._scenario.name,
+            summary.SAMPLES: self._n,
+            summary.WALL_S: self._run_end_s - self._run_start_s,
+            summary.FIRST_STEP_S: self._first_step_s - self._run_start_s,
+            summary.STEPS_PER_S: (self._n - 1) / steady_s,
+            summary.REJECTED_FORCES: self._rejected,
+        }
         if self._mode == common.LOCKSTEP:
-            return text + f', force timeouts {self._timeouts}, stray forces {self._stale}'
+            values[summary.FORCE_TIMEOUTS] = self._timeouts
+            values[summary.STRAY_FORCES] = self._stale
+            return values
         p50, p99, peak, misses, late, missing, _ = self._timing_values(
             self._periods_ms(1, self._k)
         )
+        values[summary.PERIOD_P50_MS] = p50
+        values[summary.PERIOD_P99_MS] = p99
+        values[summary.PERIOD_MAX_MS] = peak
+        values[summary.DEADLINE_MISSES] = int(misses)
+        values[summary.LATE_FORCES] = int(late)
+        values[summary.MISSING_FORCES] = int(missing)
+        return values
+
+    def _summary(self, values: dict) -> str:
+        """The human-readable summary line of :meth:`_summary_values`."""
+        text = (
+            f'{self._mode} run of {self._scenario.name} done: {values[summary.SAMPLES]} samples '
+            f'in {values[summary.WALL_S]:.2f} s (first step after '
+            f'{values[summary.FIRST_STEP_S]:.3f} s, then {values[summary.STEPS_PER_S]:.0f} '
+            f'steps/s), rejected forces {values[summary.REJECTED_FORCES]}'
+        )
+        if self._mode == common.LOCKSTEP:
+            return text + (
+                f', force timeouts {values[summary.FORCE_TIMEOUTS]}, stray forces '
+                f'{values[summary.STRAY_FORCES]}'
+            )
         return text + (
-            f', period p50 {p50:.3f} ms p99 {p99:.3f} ms max {peak:.3f} ms, deadline misses '
-            f'{misses:.0f}, late forces {late:.0f}, missing forces {missing:.0f}'
+            f', period p50 {values[summary.PERIOD_P50_MS]:.3f} ms p99 '
+            f'{values[summary.PERIOD_P99_MS]:.3f} ms max {values[summary.PERIOD_MAX_MS]:.3f} ms, '
+            f'deadline misses {values[summary.DEADLINE_MISSES]}, late forces '
+            f'{values[summary.LATE_FORCES]}, missing forces {values[summary.MISSING_FORCES]}'
         )
 
 

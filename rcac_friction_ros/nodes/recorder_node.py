@@ -45,6 +45,8 @@ from rclpy.signals import SignalHandlerOptions
 
 from .. import __version__
 from ..core.config import Scenario
+from ..core.loop import NS_PER_S
+from ..interface.cdr import STAMP_FIRST_TYPES, leading_time_ns
 from ..interface.topics import (
     CLOCK,
     DATA_QOS_DEPTH,
@@ -54,7 +56,6 @@ from ..interface.topics import (
     parse_topic_entries,
     qos_dict,
 )
-from ..recording.cdr import STAMP_FIRST_TYPES, leading_time_ns
 from ..recording.integrity import SampleTracker
 from ..recording.metadata import (
     INFO_RECORD,
@@ -66,7 +67,7 @@ from ..recording.metadata import (
 )
 from ..recording.writer import COMPRESSION, DEFAULT_CHUNK_SIZE_BYTES, RunWriter
 from ..scenarios import ScenarioError, scenario_from_parameters
-from . import common, wire
+from . import common, messages
 
 NODE_NAME = 'mcap_recorder'
 
@@ -282,9 +283,9 @@ class RecorderNode(Node):
     def _on_message(self, index: int, data: bytes) -> None:
         """Raw subscription callback: keep the bytes and the receive time, nothing else."""
         if index == self._clock_index and self._set_sim_time is not None:
-            sec, nanosec = wire.read_clock(data)
+            sec, nanosec = messages.read_clock(data)
             self._set_sim_time(sec, nanosec)
-            self._sim_now_ns = sec * 1_000_000_000 + nanosec
+            self._sim_now_ns = sec * NS_PER_S + nanosec
         self._pending.append((index, data, self._receive_ns()))
 
     def _write_pending(self) -> int:

@@ -30,6 +30,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from ..core.loop import split_ns
 from ..interface.topics import CLOCK, CLOCK_QOS_DEPTH, DATA_QOS_DEPTH
 from ..recording.metadata import RecordingError
 from ..recording.reader import iter_messages, recording_topics
@@ -88,7 +89,7 @@ def replay_qos(offered: tuple[dict, ...], default_depth: int = DATA_QOS_DEPTH) -
 
 
 def _time(nanoseconds: int) -> Time:
-    sec, nanosec = divmod(int(nanoseconds), 1_000_000_000)
+    sec, nanosec = split_ns(int(nanoseconds))
     return Time(sec=sec, nanosec=nanosec)
 
 

@@ -3,11 +3,9 @@
 The messages are those the ROS nodes publish (docs/ros_interface.md), stamped k h with log and
 publish time k h (what the recorder writes under ``use_sim_time`` in lockstep), so a recording
 of a live run and the recording of its offline twin read back alike. Messages are CDR built
-from a rosbags-serialised template with the values patched in (:func:`.cdr.encode_columns`),
-ROS-free and fast: the bytes a subscriber receives from the nodes, up to padding. (Not
-``rclpy.serialization.serialize_message``: for a JointState with empty trailing arrays, the
-measurement, it returns 8 bytes beyond the message, which rosbags refuses to deserialise;
-published messages do not have them.)
+from the codec's templates (:mod:`rcac_friction_ros.interface.cdr`) with the values patched in
+(:func:`~rcac_friction_ros.interface.cdr.encode_columns`), ROS-free and fast: the bytes a
+subscriber receives from the nodes, up to padding.
 """
 
 from __future__ import annotations
@@ -19,7 +17,10 @@ import time
 import numpy as np
 
 from ..core.engine import SimulationResult
-from ..interface.layouts import adaptation_dimensions, adaptation_size, mass_names
+from ..core.loop import sample_period_ns, split_ns
+from ..interface import cdr
+from ..interface.cdr import encode_columns
+from ..interface.layouts import mass_names
 from ..interface.topics import (
     ADAPTATION,
     CLOCK,
@@ -28,9 +29,7 @@ from ..interface.topics import (
     GROUND_TRUTH,
     MEASUREMENT,
     REFERENCE,
-    typestore,
 )
-from .cdr import encode_columns
 from .metadata import (
     INFO_RECORD,
     RESULT_RECORD,
@@ -41,82 +40,50 @@ from .metadata import (
 from .writer import BagSummary, RunWriter
 
 
-def _templates(n_masses: int, record_labels: tuple[str, ...]) -> dict[str, bytes]:
-    """One zero-valued message per topic with the run's names and array lengths."""
-    store = typestore()
-    types = store.types
-    time_zero = types['builtin_interfaces/msg/Time'](sec=0, nanosec=0)
-    header = types['std_msgs/msg/Header'](stamp=time_zero, frame_id='')
-    zeros = np.zeros(n_masses)
-    vector = types['geometry_msgs/msg/Vector3']
-    dimension = types['std_msgs/msg/MultiArrayDimension']
-    dims = [
-        dimension(label=label, size=size, stride=size)
-        for label, size in adaptation_dimensions(record_labels)
-    ]
-    messages = {
-        CLOCK: types['rosgraph_msgs/msg/Clock'](clock=time_zero),
-        REFERENCE: types['geometry_msgs/msg/PointStamped'](
-            header=header, point=types['geometry_msgs/msg/Point'](x=0.0, y=0.0, z=0.0)
-        ),
-        MEASUREMENT: types['sensor_msgs/msg/JointState'](
-            header=header,
-            name=mass_names(n_masses),
-            position=zeros,
-            velocity=np.zeros(0),
-            effort=np.zeros(0),
-        ),
-        GROUND_TRUTH: types['sensor_msgs/msg/JointState'](
-            header=header, name=mass_names(n_masses), position=zeros, velocity=zeros, effort=zeros
-        ),
-        FORCE: types['geometry_msgs/msg/WrenchStamped'](
-            header=header,
-            wrench=types['geometry_msgs/msg/Wrench'](
-                force=vector(x=0.0, y=0.0, z=0.0), torque=vector(x=0.0, y=0.0, z=0.0)
-            ),
-        ),
-        ADAPTATION: types['std_msgs/msg/Float64MultiArray'](
-            layout=types['std_msgs/msg/MultiArrayLayout'](dim=dims, data_offset=0),
-            data=np.zeros(adaptation_size(record_labels)),
-        ),
-    }
+def _templates(n_masses: int, record_labels: tuple[str, ...]) -> dict[str, cdr.MessageLayout]:
+    """One zero-valued message per topic with the run's names and array lengths, as the nodes
+    publish it."""
+    names = mass_names(n_masses)
     return {
-        topic: bytes(store.serialize_cdr(message, message.__msgtype__))
-        for topic, message in messages.items()
+        CLOCK: cdr.message_template(cdr.CLOCK_MSGTYPE),
+        REFERENCE: cdr.message_template(cdr.POINT_STAMPED_MSGTYPE),
+        MEASUREMENT: cdr.message_template(cdr.JOINT_STATE_MSGTYPE, name=names, position=n_masses),
+        GROUND_TRUTH: cdr.message_template(
+            cdr.JOINT_STATE_MSGTYPE,
+            name=names,
+            position=n_masses,
+            velocity=n_masses,
+            effort=n_masses,
+        ),
+        FORCE: cdr.message_template(cdr.WRENCH_STAMPED_MSGTYPE),
+        ADAPTATION: cdr.adaptation_template(record_labels),
     }
 
 
 def _stamp_columns(stamps_ns: np.ndarray, prefix: str = 'stamp') -> dict[str, np.ndarray]:
-    return {
-        f'{prefix}_sec': (stamps_ns // 1_000_000_000).astype(np.int32),
-        f'{prefix}_nanosec': (stamps_ns % 1_000_000_000).astype(np.uint32),
-    }
+    sec, nanosec = split_ns(stamps_ns)
+    return {f'{prefix}_sec': sec.astype(np.int32), f'{prefix}_nanosec': nanosec.astype(np.uint32)}
 
 
 def result_messages(result: SimulationResult) -> dict[str, tuple[np.ndarray, list[bytes]]]:
     """topic -> (sample index k of each message, CDR messages) for ``result``."""
     scenario = result.scenario
-    h_ns = int(round(scenario.plant.sample_period_s * 1e9))
+    h_ns = sample_period_ns(scenario.plant.sample_period_s)
     n, n_masses = result.positions_m.shape
     templates = _templates(n_masses, result.record_labels)
     k = np.arange(n, dtype=np.int64)
     stamps = _stamp_columns(k * h_ns)
     messages = {
-        CLOCK: encode_columns(
-            'rosgraph_msgs/msg/Clock', templates[CLOCK], _stamp_columns(k * h_ns, 'clock')
-        ),
+        CLOCK: encode_columns(templates[CLOCK], _stamp_columns(k * h_ns, 'clock')),
         REFERENCE: encode_columns(
-            'geometry_msgs/msg/PointStamped',
             templates[REFERENCE],
             {**stamps, 'point': np.column_stack([result.command_m, np.zeros((n, 2))])},
         ),
         MEASUREMENT: encode_columns(
-            'sensor_msgs/msg/JointState',
             templates[MEASUREMENT],
             {**stamps, 'position': result.positions_m},
         ),
         GROUND_TRUTH: encode_columns(
-            'sensor_msgs/msg/JointState',
             templates[GROUND_TRUTH],
             {
                 **stamps,
@@ -126,7 +93,6 @@ def result_messages(result: SimulationResult) -> dict[str, tuple[np.ndarray, lis
             },
         ),
         FORCE: encode_columns(
-            'geometry_msgs/msg/WrenchStamped',
             templates[FORCE],
             {**stamps, 'force': np.column_stack([result.control_n, np.zeros((n, 2))])},
         ),
@@ -140,9 +106,7 @@ def result_messages(result: SimulationResult) -> dict[str, tuple[np.ndarray, lis
         final = np.concatenate([[float(n - 1)], result.final_record])
         rows = np.vstack([rows, final]) if rows.size else final[np.newaxis, :]
         record_k = np.append(record_k, n - 1)
-    messages[ADAPTATION] = encode_columns(
-        'std_msgs/msg/Float64MultiArray', templates[ADAPTATION], {'data': rows}
-    )
+    messages[ADAPTATION] = encode_columns(templates[ADAPTATION], {'data': rows})
     samples[ADAPTATION] = record_k
     return {topic: (samples[topic], messages[topic]) for topic in messages}
 
@@ -155,7 +119,7 @@ def write_result_to_mcap(
     scenario and the run's ``held_samples`` / ``stopped_early``."""
     per_topic = result_messages(result)
     specs = {spec.name: spec for spec in DEFAULT_TOPICS}
-    h_ns = int(round(result.scenario.plant.sample_period_s * 1e9))
+    h_ns = sample_period_ns(result.scenario.plant.sample_period_s)
     order = (CLOCK, REFERENCE, MEASUREMENT, GROUND_TRUTH, FORCE, ADAPTATION)
     writer = RunWriter(
         path,

@@ -38,7 +38,8 @@ from mcap.stream_reader import StreamReader
 
 from ..core.config import Scenario
 from ..core.engine import SimulationResult
-from ..core.loop import record_every
+from ..core.loop import NS_PER_S, record_every, sample_of_ns, sample_period_ns
+from ..interface.cdr import CLOCK_MSGTYPE, CdrError, decode_columns
 from ..interface.layouts import adaptation_dimensions, adaptation_size
 from ..interface.topics import (
     ADAPTATION,
@@ -49,7 +50,6 @@ from ..interface.topics import (
     REFERENCE,
     RUN_TOPICS,
 )
-from .cdr import CdrError, decode_columns
 from .integrity import SampleTracker, TopicIntegrity
 from .metadata import (
     INFO_RECORD,
@@ -312,10 +312,10 @@ def _stamped(raw: RawRecording, topic: str, h_ns: int) -> tuple[np.ndarray, np.n
         columns = decode_columns(messages.msgtype, messages.data)
     except CdrError as error:
         raise RecordingError(f'{raw.source}: {topic}: {error}') from error
-    prefix = 'clock' if messages.msgtype == 'rosgraph_msgs/msg/Clock' else 'stamp'
-    stamps = columns[f'{prefix}_sec'].astype(np.int64) * 1_000_000_000
+    prefix = 'clock' if messages.msgtype == CLOCK_MSGTYPE else 'stamp'
+    stamps = columns[f'{prefix}_sec'].astype(np.int64) * NS_PER_S
     stamps += columns[f'{prefix}_nanosec'].astype(np.int64)
-    k = (stamps + h_ns // 2) // h_ns
+    k = sample_of_ns(stamps, h_ns)
     return k, k * h_ns == stamps, columns
 
 
@@ -349,7 +349,7 @@ def reconstruct(raw: RawRecording) -> LoadedRun:
     _check_topics(raw)
     scenario = _scenario(raw)
     h = scenario.plant.sample_period_s
-    h_ns = int(round(h * 1e9))
+    h_ns = sample_period_ns(h)
     n_masses = scenario.plant.n_masses
 
     k_meas, grid_meas, measurement = _stamped(raw, MEASUREMENT, h_ns)

@@ -1,0 +1,53 @@
+"""The readers of the nodes' raw subscriptions: the codec's (interface/cdr.py), and rclpy's
+deserialiser for a payload in any other encapsulation than XCDR1.
+
+No ROS 2 Jazzy rmw writes another one, so the fallback is cold, but a raw subscription hands
+over whatever a matched writer sent, and rclpy reads e.g. XCDR2 (test/test_cdr.py), so a foreign
+publisher is still understood rather than misread.
+"""
+
+from __future__ import annotations
+
+from geometry_msgs.msg import PointStamped, WrenchStamped
+from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from ..interface import cdr
+from ..interface.cdr import EncapsulationError
+
+
+def read_clock(data: bytes) -> tuple[int, int]:
+    """(sec, nanosec) of a rosgraph_msgs/Clock."""
+    try:
+        return cdr.read_clock(data)
+    except EncapsulationError:
+        clock = deserialize_message(data, Clock).clock
+        return clock.sec, clock.nanosec
+
+
+def read_point_x(data: bytes) -> tuple[int, int, float]:
+    """(sec, nanosec, point.x) of a geometry_msgs/PointStamped."""
+    try:
+        return cdr.read_point_x(data)
+    except EncapsulationError:
+        msg = deserialize_message(data, PointStamped)
+        return msg.header.stamp.sec, msg.header.stamp.nanosec, msg.point.x
+
+
+def read_force_x(data: bytes) -> tuple[int, int, float]:
+    """(sec, nanosec, wrench.force.x) of a geometry_msgs/WrenchStamped."""
+    try:
+        return cdr.read_force_x(data)
+    except EncapsulationError:
+        msg = deserialize_message(data, WrenchStamped)
+        return msg.header.stamp.sec, msg.header.stamp.nanosec, msg.wrench.force.x
+
+
+def read_joint_positions(data: bytes) -> tuple[int, int, tuple[float, ...]]:
+    """(sec, nanosec, position) of a sensor_msgs/JointState."""
+    try:
+        return cdr.read_joint_positions(data)
+    except EncapsulationError:
+        msg = deserialize_message(data, JointState)
+        return msg.header.stamp.sec, msg.header.stamp.nanosec, tuple(msg.position)
