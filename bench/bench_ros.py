@@ -510,8 +510,8 @@ def worker_monitor(params_file: Path, overrides: list[str]) -> int:
     import rclpy
     from std_msgs.msg import Float64MultiArray
 
+    from rcac_friction_ros.interface.layouts import TIMING_FIELDS
     from rcac_friction_ros.nodes import common
-    from rcac_friction_ros.nodes.plant_node import TIMING_FIELDS
 
     stop = _worker_init(params_file, overrides)
     node = rclpy.create_node('bench_timing_monitor')

@@ -17,14 +17,8 @@ from numba import njit
 
 from .config import Scenario
 from .controllers.base import STATUS_OK, STATUS_TEXT
-from .controllers.registry import (
-    build_controller as _build,
-)
-from .controllers.registry import (
-    controller_record,
-    controller_set,
-    controller_step,
-)
+from .controllers.registry import build_controller as _build
+from .controllers.registry import controller_record, controller_step
 from .loop import loop_settings, sample_signals
 from .plant import Plant, plant_step
 
@@ -112,23 +106,23 @@ class _Histories(NamedTuple):
 
 
 @njit(cache=True)
-def _run_chunk(k_start, n_steps, settings, command_coeffs, plant, controllers, out):
-    """Run samples k_start .. k_start + n_steps - 1; returns (samples done, status)."""
+def _run_chunk(k_start, n_steps, settings, command_coeffs, plant, controller, out):
+    """Run samples k_start .. k_start + n_steps - 1; returns (samples done, status).
+
+    ``controller`` is the active controller's kernel arrays; their type selects its step
+    (``controllers.registry``), so numba compiles one loop per controller type.
+    """
     state, friction_forces = plant.state, plant.friction_forces_n
     out_command, out_control, out_performance = out.command, out.control, out.performance
     out_positions, out_velocities, out_friction = out.positions, out.velocities, out.friction
     out_record, last_control = out.record, out.last_control
     n_masses = friction_forces.shape[0]
-    code, decimation, record_every = (
-        settings.controller_code,
-        settings.decimation,
-        settings.record_every,
-    )
+    decimation, record_every = settings.decimation, settings.record_every
     for s in range(n_steps):
         k = k_start + s
         command, performance, exogenous = sample_signals(settings, command_coeffs, state, k)
         if k % decimation == 0:
-            control, status = controller_step(code, controllers, performance, exogenous, command)
+            control, status = controller_step(controller, performance, exogenous, command)
             if status != STATUS_OK:
                 if settings.stop_on_nonfinite:
                     return s, status
@@ -142,7 +136,7 @@ def _run_chunk(k_start, n_steps, settings, command_coeffs, plant, controllers, o
             out_velocities[k, j] = state[2 * j + 1]
             out_friction[k, j] = friction_forces[j]
         if k % record_every == 0:
-            controller_record(code, controllers, out_record[k // record_every])
+            controller_record(controller, out_record[k // record_every])
         plant_step(plant, last_control[0])
     return n_steps, STATUS_OK
 
@@ -180,13 +174,18 @@ def simulate(
         held_samples=np.zeros(1, dtype=np.int64),
     )
     command_coeffs = scenario.command.coefficients()
-    controllers = controller_set(controller)
     chunk = max(1, int(round(chunk_s / h)))
     done, stopped = 0, ''
     while done < n:
         steps = min(chunk, n - done)
         ran, status = _run_chunk(
-            done, steps, settings, command_coeffs, plant.kernel_arrays, controllers, out
+            done,
+            steps,
+            settings,
+            command_coeffs,
+            plant.kernel_arrays,
+            controller.kernel_arrays,
+            out,
         )
         done += ran
         if status != STATUS_OK:

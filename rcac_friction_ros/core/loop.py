@@ -23,7 +23,6 @@ from typing import NamedTuple
 from numba import njit
 
 from .commands import command_sample
-from .controllers.registry import CODE_OF
 
 NS_PER_S = 1_000_000_000
 COMMAND_EXOGENOUS = -1  # exogenous state index meaning w = r
@@ -56,7 +55,6 @@ class LoopSettings(NamedTuple):
     decimation: int  # the controller updates at k % decimation == 0
     performance_index: int  # state index of y: 2 (performance mass - 1)
     exogenous_index: int  # state index of w, or COMMAND_EXOGENOUS for w = r
-    controller_code: int  # controllers.registry code of the active controller
     stop_on_nonfinite: bool  # on_nonfinite 'error'
     record_every: int  # the controller's record is taken at k % record_every == 0
 
@@ -83,7 +81,6 @@ def loop_settings(scenario) -> LoopSettings:
         decimation=scenario.controller.decimation,
         performance_index=2 * scenario.plant.performance_index,
         exogenous_index=COMMAND_EXOGENOUS if exogenous is None else 2 * exogenous,
-        controller_code=CODE_OF[scenario.controller.controller_type],
         stop_on_nonfinite=scenario.controller.on_nonfinite == 'error',
         record_every=record_every(scenario),
     )

@@ -5,6 +5,7 @@
   controller's record (RCAC: trace P, theta_1 .. theta_3nc; PID: its terms), described by
   ``layout.dim``: one dimension per record part, labelled as the record labels say, with
   numbered labels (``theta_1`` .. ``theta_60``) grouped into one dimension (``theta``).
+- ``/plant/timing`` (std_msgs/Float64MultiArray, realtime): the values of ``TIMING_FIELDS``.
 """
 
 from __future__ import annotations
@@ -12,6 +13,15 @@ from __future__ import annotations
 import re
 
 SAMPLE_LABEL = 'sample'
+TIMING_FIELDS = (  # /plant/timing (realtime): one value each, in this order
+    'period_p50_ms',
+    'period_p99_ms',
+    'period_max_ms',
+    'deadline_misses',
+    'late_forces',
+    'missing_forces',
+    'samples',
+)
 _NUMBERED = re.compile(r'^(.*)_(\d+)$')
 
 

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 from rosbags.typesys import Stores, get_typestore
 
+from ..core.loop import split_ns
+
 CLOCK = '/clock'
 MEASUREMENT = '/plant/measurement'
 GROUND_TRUTH = '/plant/ground_truth'
@@ -134,7 +136,8 @@ INFINITE_NS = 9223372036854775807
 
 
 def _duration(nanoseconds: int) -> dict[str, int]:
-    return {'sec': int(nanoseconds // 1_000_000_000), 'nsec': int(nanoseconds % 1_000_000_000)}
+    sec, nsec = split_ns(int(nanoseconds))
+    return {'sec': sec, 'nsec': nsec}
 
 
 def qos_dict(

@@ -24,7 +24,6 @@ publishes a non-finite force.
 from __future__ import annotations
 
 import math
-from collections import deque
 
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from rclpy.node import Node
@@ -38,6 +37,7 @@ from ..core.engine import build_controller
 from ..core.loop import SampleSemantics
 from ..interface import cdr
 from ..interface.layouts import adaptation_dimensions
+from ..interface.protocol import ControllerAnswers
 from . import common, messages
 
 NODE_NAME = 'rcac_controller'
@@ -129,11 +129,8 @@ class ControllerNode(Node):
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(SetBool, '~/set_adaptation', self._on_set_adaptation)
 
-        self._pending = deque()  # (k, sec, nanosec, positions) not answered yet
-        self._references = {}  # lockstep: k -> r(k)
-        self._references_in_order = True  # keys inserted increasing: the first is the least
-        self._last_reference_k = None  # the key inserted last
-        self._latest_reference = None  # realtime: the latest r
+        # which measurement is answered when, with which r(k): interface/protocol.py
+        self._answers = ControllerAnswers(self._lockstep, self._loop.updates_at)
         self._force_n = 0.0  # the last finite force (unsigned), held between updates
         self._ready = not self._lockstep
         self._waiting = common.Deadline(WAITING_NOTICE_S)
@@ -161,7 +158,7 @@ class ControllerNode(Node):
         """Until the subscribers are there, re-check them every 10 ms for the measurements
         that wait for them (one may arrive at any time); the time until the next tick (s)."""
         if not self._ready:
-            if self._pending:
+            if self._answers.pending:
                 self._answer()
             return 0.01
         return 0.1
@@ -175,7 +172,7 @@ class ControllerNode(Node):
         if self._wants_priority:  # the run has started: the first measurement
             self._wants_priority = False
             common.apply_realtime_priority(self, self._params['realtime_priority'])
-        self._pending.append((k, sec, nanosec, positions))
+        self._answers.add_measurement(k, (sec, nanosec, positions))
         self._answer()
         if self._set_sim_time is not None:  # after the answer: off the plant's critical path
             self._set_sim_time(sec, nanosec)
@@ -183,17 +180,10 @@ class ControllerNode(Node):
     def _on_reference(self, data: bytes) -> None:
         """A geometry_msgs/PointStamped as CDR bytes (raw subscription)."""
         sec, nanosec, reference = messages.read_point_x(data)
-        if self._lockstep:
-            k = loop.sample_of_ns(sec * loop.NS_PER_S + nanosec, self._period_ns)
-            last = self._last_reference_k
-            if last is not None and k <= last:
-                self._references_in_order = False
-            self._last_reference_k = k
-            self._references[k] = reference
-            if self._pending:
-                self._answer()
-        else:
-            self._latest_reference = reference
+        k = loop.sample_of_ns(sec * loop.NS_PER_S + nanosec, self._period_ns)
+        self._answers.add_reference(k, reference)
+        if self._lockstep and self._answers.pending:
+            self._answer()
 
     def _subscribers_ready(self) -> bool:
         """Lockstep: wait until the force and adaptation topics have their subscribers."""
@@ -218,43 +208,11 @@ class ControllerNode(Node):
 
     def _answer(self) -> None:
         """Answer the pending measurements, in order, whose inputs are all there."""
-        while self._pending:
-            k, sec, nanosec, positions = self._pending[0]
-            updates = self._loop.updates_at(k)
-            reference = None
-            if updates:
-                if self._lockstep:
-                    reference = self._references.get(k)
-                else:
-                    reference = self._latest_reference
-                    if reference is None:
-                        updates = False  # no reference yet: hold the force
-                if self._lockstep and reference is None:
-                    return
-            if not self._subscribers_ready():
-                return
-            self._pending.popleft()
-            if updates:
-                self._update(k, positions, reference)
-            self._publish(k, sec, nanosec)
-            if self._lockstep:
-                self._drop_references_up_to(k)
-
-    def _drop_references_up_to(self, k: int) -> None:
-        """Forget r(j) for every j <= k (answered, or older than an answered sample)."""
-        references = self._references
-        if self._references_in_order:  # insertion order is key order: drop from the front
-            while references:
-                first = next(iter(references))
-                if first > k:
-                    return
-                del references[first]
-            return
-        for old in [j for j in references if j <= k]:
-            del references[old]
-        keys = list(references)
-        self._references_in_order = all(a < b for a, b in zip(keys, keys[1:], strict=False))
-        self._last_reference_k = keys[-1] if keys else None
+        while (answer := self._answers.next_answer(self._subscribers_ready)) is not None:
+            sec, nanosec, positions = answer.measurement
+            if answer.reference_m is not None:  # an update instant with its r(k)
+                self._update(answer.k, positions, answer.reference_m)
+            self._publish(answer.k, sec, nanosec)
 
     # ------------------------------------------------------------------------ the update
 

@@ -35,20 +35,12 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from ..core import loop
 from ..core.plant import Plant
 from ..interface import cdr, summary
-from ..interface.layouts import mass_names
+from ..interface.layouts import TIMING_FIELDS, mass_names
+from ..interface.protocol import LockstepPlant, RealtimePlant
 from . import common, messages
 
 NODE_NAME = 'plant_simulator'
 ACK_TIMEOUT_S = 2.0  # at the end: wait this long in all for the last samples to be acked
-TIMING_FIELDS = (
-    'period_p50_ms',
-    'period_p99_ms',
-    'period_max_ms',
-    'deadline_misses',
-    'late_forces',
-    'missing_forces',
-    'samples',
-)
 
 PARAMETERS = (
     common.mode_parameter(),
@@ -154,22 +146,16 @@ class PlantNode(Node):
             common.request_fine_timer_slack()  # deadlines to the microsecond, not 50 us late
 
         self._started = False
-        self._finished = False
         self._discovery = common.Deadline(params['discovery_timeout_s'])
-        self._k = -1  # last published sample
-        self._last_valid_force = 0.0
-        self._rejected = 0
-        # lockstep
-        self._force_wait = common.Deadline(0.0)
-        self._timeouts = 0
-        self._stale = 0
-        # realtime
-        self._start_s = 0.0
-        self._latest_force_k = -1
-        self._late = 0
-        self._missing = 0
-        self._misses = 0
-        self._publish_s = np.zeros(max(self._n, 1))
+        # which force is applied when: the protocol (interface/protocol.py), ROS-free
+        if self._mode == common.LOCKSTEP:
+            self._protocol = LockstepPlant(
+                self._n, params['force_timeout_s'], params['discovery_timeout_s']
+            )
+        else:
+            self._protocol = RealtimePlant(self._n, self._h, params['deadline_tolerance_s'])
+        self._counts = self._protocol.counts
+        self._publish_s = np.zeros(max(self._n, 1))  # realtime: when each sample went out
         self._timing_from = 1
         self._timing_every = max(1, int(round(params['timing_period_s'] / self._h)))
         self._progress = None  # Deadline of the next progress line, from the start
@@ -195,14 +181,14 @@ class PlantNode(Node):
         For a process that composes this node with others on one executor
         (:func:`~rcac_friction_ros.nodes.common.spin_nodes_until` until :meth:`done`).
         """
-        if not self._finished:
+        if not self._protocol.finished:
             if not self._started and self._discovery.expired():
                 self.get_logger().error(
                     f'discovery timeout after {self._discovery.duration_s:g} s: '
                     + '; '.join(self._discovery_missing())
                 )
                 return common.EXIT_FAILURE
-            self.get_logger().info(f'stopped after {self._k + 1} of {self._n} samples')
+            self.get_logger().info(f'stopped after {self._protocol.k + 1} of {self._n} samples')
             return common.EXIT_OK
         # Reliable delivery repairs need the writer alive: give the subscribers (the recorder)
         # up to ACK_TIMEOUT_S in all to acknowledge the last samples (acks follow heartbeats).
@@ -217,7 +203,7 @@ class PlantNode(Node):
 
     def done(self) -> bool:
         """The last sample is published and stepped, or discovery timed out."""
-        return self._finished or (not self._started and self._discovery.expired())
+        return self._protocol.finished or (not self._started and self._discovery.expired())
 
     def tick(self) -> float:
         """Discovery, then lockstep timeouts or realtime deadlines; the time to the next (s)."""
@@ -225,7 +211,7 @@ class PlantNode(Node):
             return self._wait_for_discovery()
         lockstep = self._mode == common.LOCKSTEP
         timeout_s = self._lockstep_tick() if lockstep else self._realtime_tick()
-        if self._progress is None or self._finished:
+        if self._progress is None or self._protocol.finished:
             return timeout_s
         if self._progress.expired():
             self._report_progress()
@@ -233,7 +219,7 @@ class PlantNode(Node):
 
     def _report_progress(self) -> None:
         """One log line: samples done, the rate since the last line (realtime: the counts)."""
-        done = self._k + 1
+        done = self._protocol.k + 1
         elapsed_s = max(self._progress.elapsed_s(), 1e-9)
         rate = (done - self._progress_k) / elapsed_s
         self._progress_k = done
@@ -241,9 +227,10 @@ class PlantNode(Node):
         text = f'progress: sample {done} of {self._n} ({100.0 * done / self._n:.0f} %), '
         text += f'{rate:.0f} steps/s'
         if self._mode == common.REALTIME:
+            counts = self._counts
             text += (
-                f', deadline misses {self._misses}, late forces {self._late}, missing forces '
-                f'{self._missing}'
+                f', deadline misses {counts.deadline_misses}, late forces {counts.late}, '
+                f'missing forces {counts.missing}'
             )
         self.get_logger().info(text)
 
@@ -255,7 +242,9 @@ class PlantNode(Node):
         self._progress = common.Deadline(period_s) if period_s > 0.0 else None
         if self._mode == common.REALTIME:
             common.apply_realtime_priority(self, self._params['realtime_priority'])
-        self._run_start_s = self._start_s = self._publish_s[0] = time.monotonic()
+        self._run_start_s = self._publish_s[0] = time.monotonic()
+        if self._mode == common.REALTIME:
+            self._protocol.start(self._run_start_s)
         self._publish_sample(0)
         return 0.0
 
@@ -286,13 +275,11 @@ class PlantNode(Node):
     def _publish_sample(self, k: int) -> None:
         """Publish /clock (lockstep), measurement(k) and ground truth(k)."""
         sec, nanosec = loop.split_ns(loop.stamp_ns(k, self._period_ns))
-        self._k = k
         if self._clock_pub is not None:
             self._clock_pub.publish(self._clock_wire.encode(sec, nanosec))
-            # the first answer also waits for the rest of the graph (the controller and the
-            # command wait for their own subscribers): allow the discovery timeout for it
-            timeout_s = self._params['discovery_timeout_s' if k == 0 else 'force_timeout_s']
-            self._force_wait.restart(timeout_s)
+            self._protocol.publish(k, time.monotonic())  # now waiting for force(k)
+        else:
+            self._protocol.published(k)
         plant = self._plant
         positions = plant.positions_m.tolist()
         self._measurement_pub.publish(self._measurement_wire.encode(sec, nanosec, positions))
@@ -308,24 +295,24 @@ class PlantNode(Node):
             self._set_sim_time(sec, nanosec)
 
     def _advance(self, force_n: float) -> None:
-        """Apply ``force_n`` over sample k, then publish k + 1 (or finish after the last)."""
+        """Apply ``force_n`` over the current sample, then publish the next one (unless the
+        protocol says the run is finished)."""
         self._plant.step(force_n)
-        if self._k == 0:
+        k = self._protocol.k
+        if k == 0:
             self._first_step_s = time.monotonic()
-        if self._k + 1 >= self._n:
-            self._finished = True
+        if self._protocol.finished:
             self._run_end_s = time.monotonic()
             return
         if self._mode == common.REALTIME:
-            self._publish_s[self._k + 1] = time.monotonic()
-        self._publish_sample(self._k + 1)
+            self._publish_s[k + 1] = time.monotonic()
+        self._publish_sample(k + 1)
 
     def _on_force(self, data: bytes) -> None:
         """A geometry_msgs/WrenchStamped as CDR bytes (raw subscription)."""
         sec, nanosec, force_n = messages.read_force_x(data)
         k = loop.sample_of_ns(sec * loop.NS_PER_S + nanosec, self._period_ns)
         if not math.isfinite(force_n):
-            self._rejected += 1
             self.get_logger().warning(
                 f'rejected a non-finite force {force_n!r} N (stamp of sample {k}); '
                 + (
@@ -335,58 +322,39 @@ class PlantNode(Node):
                 ),
                 throttle_duration_sec=1.0,
             )
-            return
-        if self._finished or not self._started:
-            return
-        if self._mode == common.LOCKSTEP:
-            if k != self._k:
-                self._stale += 1  # not the force for this step (a duplicate or a stray)
-                return
-            self._last_valid_force = force_n
-            self._advance(force_n)
-            return
-        if k < self._k:
-            self._late += 1  # arrived after the step it answered
-        if k > self._latest_force_k:
-            self._latest_force_k = k
-            self._last_valid_force = force_n
+        applied = self._protocol.on_force(k, force_n)
+        if applied is not None:  # lockstep: the force of the sample waited for
+            self._advance(applied)
 
     # -------------------------------------------------------------------------- lockstep
 
     def _lockstep_tick(self) -> float:
-        if self._finished:
-            return 0.0
-        wait = self._force_wait
-        if wait.expired():
-            self._timeouts += 1
+        protocol = self._protocol
+        applied, wait_s = protocol.on_tick(time.monotonic())
+        if applied is not None:  # no valid force in time: the last valid one
             self.get_logger().warning(
-                f'no valid force for sample {self._k} within {wait.duration_s:g} s: applying '
-                f'the last valid force {self._last_valid_force!r} N',
+                f'no valid force for sample {protocol.k} within {protocol.wait_s():g} s: '
+                f'applying the last valid force {applied!r} N',
                 throttle_duration_sec=1.0,
             )
-            self._advance(self._last_valid_force)
-            return 0.0
+            self._advance(applied)
         # /clock(k) is not re-sent: its subscribers were there before sample 0 (discovery) and
         # it is reliable, so a re-send would only be a duplicate in the recording
-        return wait.remaining_s()
+        return wait_s
 
     # -------------------------------------------------------------------------- realtime
 
     def _realtime_tick(self) -> float:
         """Step every sample whose deadline start + k h has passed; time to the next one."""
-        while not self._finished:
-            k_next = self._k + 1
-            deadline_s = self._start_s + k_next * self._h
+        protocol = self._protocol
+        while not protocol.finished:
             now = time.monotonic()
-            if now < deadline_s:
-                return deadline_s - now
-            if now - deadline_s > self._params['deadline_tolerance_s']:
-                self._misses += 1
-            if self._latest_force_k < self._k:
-                self._missing += 1  # the force answering sample k has not arrived
-            self._advance(self._last_valid_force)
-            in_window = self._k - self._timing_from + 1
-            if in_window >= self._timing_every or (self._finished and in_window > 0):
+            applied = protocol.step_due(now)
+            if applied is None:
+                return protocol.due_s() - now
+            self._advance(applied)
+            in_window = protocol.k - self._timing_from + 1
+            if in_window >= self._timing_every or (protocol.finished and in_window > 0):
                 self._publish_timing()
         return 0.0
 
@@ -403,13 +371,15 @@ class PlantNode(Node):
             peak = periods_ms.max()
         else:
             p50 = p99 = peak = 0.0
-        samples = self._k + 1
-        counts = (self._misses, self._late, self._missing, samples)
+        samples = self._protocol.k + 1
+        c = self._counts
+        counts = (c.deadline_misses, c.late, c.missing, samples)
         return [float(p50), float(p99), float(peak), *map(float, counts)]
 
     def _publish_timing(self) -> None:
-        values = self._timing_values(self._periods_ms(self._timing_from, self._k))
-        self._timing_from = self._k + 1
+        k = self._protocol.k
+        values = self._timing_values(self._periods_ms(self._timing_from, k))
+        self._timing_from = k + 1
         msg = Float64MultiArray()
         msg.layout.dim = [
             MultiArrayDimension(label=name, size=1, stride=1) for name in TIMING_FIELDS
@@ -429,14 +399,14 @@ class PlantNode(Node):
             summary.WALL_S: self._run_end_s - self._run_start_s,
             summary.FIRST_STEP_S: self._first_step_s - self._run_start_s,
             summary.STEPS_PER_S: (self._n - 1) / steady_s,
-            summary.REJECTED_FORCES: self._rejected,
+            summary.REJECTED_FORCES: self._counts.rejected,
         }
         if self._mode == common.LOCKSTEP:
-            values[summary.FORCE_TIMEOUTS] = self._timeouts
-            values[summary.STRAY_FORCES] = self._stale
+            values[summary.FORCE_TIMEOUTS] = self._counts.timeouts
+            values[summary.STRAY_FORCES] = self._counts.stray
             return values
         p50, p99, peak, misses, late, missing, _ = self._timing_values(
-            self._periods_ms(1, self._k)
+            self._periods_ms(1, self._protocol.k)
         )
         values[summary.PERIOD_P50_MS] = p50
         values[summary.PERIOD_P99_MS] = p99

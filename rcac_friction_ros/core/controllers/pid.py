@@ -367,11 +367,6 @@ def build(config: PidConfig, plant: PlantConfig) -> PidController:
     return PidController(config, config.decimation * plant.sample_period_s)
 
 
-def placeholder_arrays() -> PidArrays:
-    """Arrays of the right types, for the slot of an inactive PID."""
-    return PidController(PidConfig(), 1.0).kernel_arrays
-
-
 def frequency_response(
     config: PidConfig, control_period_s: float, omega_per_sample_rad: float
 ) -> tuple[complex, complex]:

@@ -663,8 +663,3 @@ def build(config: RcacConfig, plant: PlantConfig) -> RcacController:
     control_period_s = config.decimation * plant.sample_period_s
     denominator = filter_denominator(config, numerator.size, control_period_s)
     return RcacController(config, numerator, denominator)
-
-
-def placeholder_arrays() -> RcacArrays:
-    """Arrays of the right types and no size, for the slot of an inactive RCAC."""
-    return RcacController(RcacConfig(order=1), np.ones(1)).kernel_arrays

@@ -1,36 +1,23 @@
-"""The controllers by ``controller.type``, and the kernels that dispatch on the type code.
+"""The controllers by ``controller.type``, and the kernels that dispatch on the arrays' type.
 
-Adding a controller: its module in this package, one entry in ``CONTROLLERS``, one field in
-:class:`ControllerSet` and one branch in :func:`controller_step` and :func:`controller_record`
-(docs/architecture.md). The compiled loop receives every controller's arrays in one
-:class:`ControllerSet` (the inactive ones as small placeholders) and the active one's code:
-numba compiles one loop for all controllers, and a cached one.
+Adding a controller: its module in this package, one entry in ``CONTROLLERS`` and one branch
+in :func:`_step_for` and :func:`_record_for` (docs/architecture.md). The compiled loop receives
+the active controller's kernel arrays; numba compiles (and caches) one loop per arrays type,
+with that controller's step inlined, so a controller costs nothing where it is not used.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
-from numba import njit
+from numba import types
+from numba.extending import overload
 
 from ..plant import PlantConfig
 from . import pid, rcac
-from .pid import PidArrays
-from .rcac import RcacArrays
 
-RCAC, PID = range(2)
 CONTROLLERS = {rcac.TYPE: rcac, pid.TYPE: pid}
-"""Module per controller type; the type code is the position here."""
+"""Module per controller type."""
 CONFIG_CLASSES = {rcac.TYPE: rcac.RcacConfig, pid.TYPE: pid.PidConfig}
 CONTROLLER_TYPES = tuple(CONTROLLERS)
-CODE_OF = {name: code for code, name in enumerate(CONTROLLER_TYPES)}
-
-
-class ControllerSet(NamedTuple):
-    """One arrays structure per controller type; only the active one is real."""
-
-    rcac: RcacArrays
-    pid: PidArrays
 
 
 def build_controller(controller_config, plant_config: PlantConfig):
@@ -38,25 +25,41 @@ def build_controller(controller_config, plant_config: PlantConfig):
     return CONTROLLERS[controller_config.controller_type].build(controller_config, plant_config)
 
 
-def controller_set(controller) -> ControllerSet:
-    """``controller``'s arrays in their slot, placeholders in the others."""
-    slots = {name: module.placeholder_arrays() for name, module in CONTROLLERS.items()}
-    slots[controller.config.controller_type] = controller.kernel_arrays
-    return ControllerSet(**slots)
+def controller_step(arrays, performance, exogenous, reference):
+    """(u(k), status) of the controller whose kernel arrays ``arrays`` are (compiled code only:
+    the implementation is chosen by the type of ``arrays``)."""
+    raise NotImplementedError('controller_step is called from compiled code only')
 
 
-@njit(cache=True, inline='always')
-def controller_step(code, controllers, performance, exogenous, reference):
-    """u(k) and a status from controller ``code`` (see each module's step kernel)."""
-    if code == PID:
-        return pid.pid_step(controllers.pid, performance, exogenous, reference)
-    return rcac.rcac_step(controllers.rcac, performance, exogenous)
+def controller_record(arrays, out):
+    """The record of the controller whose kernel arrays ``arrays`` are into ``out`` (compiled
+    code only)."""
+    raise NotImplementedError('controller_record is called from compiled code only')
 
 
-@njit(cache=True, inline='always')
-def controller_record(code, controllers, out):
-    """The record of controller ``code`` into ``out``."""
-    if code == PID:
-        pid.pid_record(controllers.pid, out)
-    else:
-        rcac.rcac_record(controllers.rcac, out)
+def _arrays_class(arrays):
+    return arrays.instance_class if isinstance(arrays, types.BaseNamedTuple) else None
+
+
+@overload(controller_step)
+def _step_for(arrays, performance, exogenous, reference):
+    kind = _arrays_class(arrays)
+    if kind is rcac.RcacArrays:
+        return lambda arrays, performance, exogenous, reference: rcac.rcac_step(
+            arrays, performance, exogenous
+        )
+    if kind is pid.PidArrays:
+        return lambda arrays, performance, exogenous, reference: pid.pid_step(
+            arrays, performance, exogenous, reference
+        )
+    return None
+
+
+@overload(controller_record)
+def _record_for(arrays, out):
+    kind = _arrays_class(arrays)
+    if kind is rcac.RcacArrays:
+        return lambda arrays, out: rcac.rcac_record(arrays, out)
+    if kind is pid.PidArrays:
+        return lambda arrays, out: pid.pid_record(arrays, out)
+    return None
