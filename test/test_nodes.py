@@ -351,18 +351,25 @@ def test_lockstep_plant_waits_past_a_nan_force_then_times_out_to_the_last_valid(
 # -------------------------------------------------------------------------------- services
 
 
+def _controller_rig(graph):
+    """The test node as the controller's world: reference and measurement publishers, the
+    forces it answers with, and clients of its two services."""
+    node = graph.node
+    reference_pub = node.create_publisher(PointStamped, common.REFERENCE_TOPIC, common.DATA_QOS)
+    measurement_pub = node.create_publisher(JointState, common.MEASUREMENT_TOPIC, common.DATA_QOS)
+    forces = graph.collect(common.FORCE_TOPIC)
+    reset = node.create_client(Trigger, '/rcac_controller/reset')
+    set_adaptation = node.create_client(SetBool, '/rcac_controller/set_adaptation')
+    return reference_pub, measurement_pub, forces, reset, set_adaptation
+
+
 def test_controller_services_and_holding_the_last_finite_force(ros):
     launcher, graph = ros
     path = resolve_scenario('example_5_1')
     scenario = load_scenario(path)
     period_ns = common.sample_period_ns(scenario.plant.sample_period_s)
-    node = graph.node
-    reference_pub = node.create_publisher(PointStamped, common.REFERENCE_TOPIC, common.DATA_QOS)
-    measurement_pub = node.create_publisher(JointState, common.MEASUREMENT_TOPIC, common.DATA_QOS)
-    forces = graph.collect(common.FORCE_TOPIC)
+    reference_pub, measurement_pub, forces, reset, set_adaptation = _controller_rig(graph)
     adaptation = graph.collect(common.ADAPTATION_TOPIC)
-    reset = node.create_client(Trigger, '/rcac_controller/reset')
-    set_adaptation = node.create_client(SetBool, '/rcac_controller/set_adaptation')
     controller = launcher.start(
         'controller_node',
         path,
@@ -441,12 +448,7 @@ def test_pid_controller_node_answers_and_says_it_does_not_adapt(ros):
     path = resolve_scenario('example_5_1_pid')
     scenario = load_scenario(path)
     period_ns = common.sample_period_ns(scenario.plant.sample_period_s)
-    node = graph.node
-    reference_pub = node.create_publisher(PointStamped, common.REFERENCE_TOPIC, common.DATA_QOS)
-    measurement_pub = node.create_publisher(JointState, common.MEASUREMENT_TOPIC, common.DATA_QOS)
-    forces = graph.collect(common.FORCE_TOPIC)
-    reset = node.create_client(Trigger, '/rcac_controller/reset')
-    set_adaptation = node.create_client(SetBool, '/rcac_controller/set_adaptation')
+    reference_pub, measurement_pub, forces, reset, set_adaptation = _controller_rig(graph)
     launcher.start(
         'controller_node',
         path,

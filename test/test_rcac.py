@@ -241,3 +241,14 @@ def test_config_rejects_bad_values_naming_key_and_range(key, value, allowed):
     with pytest.raises(ValueError, match=f'{key} = .* is invalid: allowed') as info:
         RcacConfig(**{key: value})
     assert allowed in str(info.value)
+
+
+def test_the_python_entry_names_the_scratch_rows_as_the_kernel_arrays_do():
+    # _rcac_step_from_python rebuilds RcacArrays from one scratch array, row by row
+    from rcac_friction_ros.core.controllers.rcac import _SCRATCH_FIELDS, RcacArrays
+
+    assert RcacArrays._fields[-len(_SCRATCH_FIELDS) :] == _SCRATCH_FIELDS
+    controller = RcacController(RcacConfig(order=2), np.array([0.0, 1.0e-6]))
+    _, _, scratch = controller._fields
+    for row, name in enumerate(_SCRATCH_FIELDS):
+        assert np.shares_memory(getattr(controller.kernel_arrays, name), scratch[row])

@@ -51,6 +51,18 @@ class ControllerConfigBase:
         raise NotImplementedError
 
 
+def apply_nonfinite_policy(controller, control: float, status: int, error: type, inputs: str):
+    """``control`` after a kernel step under the controller's ``on_nonfinite`` policy: a
+    non-finite status raises ``error`` ('error') or counts a held sample ('hold')."""
+    if status == STATUS_OK:
+        return control
+    if controller.config.on_nonfinite == 'error':
+        kind = controller.config.controller_type.upper()
+        raise error(f'{kind}: {STATUS_TEXT[status]} ({inputs})')
+    controller.held_samples += 1
+    return control
+
+
 class Controller(Protocol):
     """The Python face of a controller (see the module docstring)."""
 

@@ -57,9 +57,9 @@ from .base import (
     STATUS_NONFINITE_INPUT,
     STATUS_NONFINITE_OUTPUT,
     STATUS_OK,
-    STATUS_TEXT,
     ControllerConfigBase,
     ControllerNumericalError,
+    apply_nonfinite_policy,
     decimation_setting,
     force_limit_setting,
     on_nonfinite_setting,
@@ -353,13 +353,8 @@ class PidController:
         control, status = _pid_step_from_python(
             *self._fields, float(performance_m), float(exogenous), float(reference_m)
         )
-        if status != STATUS_OK:
-            if self.config.on_nonfinite == 'error':
-                raise PidNumericalError(
-                    f'PID: {STATUS_TEXT[status]} (z = {performance_m!r}, r = {reference_m!r})'
-                )
-            self.held_samples += 1
-        return control
+        inputs = f'z = {performance_m!r}, r = {reference_m!r}'
+        return apply_nonfinite_policy(self, control, status, PidNumericalError, inputs)
 
 
 def build(config: PidConfig, plant: PlantConfig) -> PidController:

@@ -41,9 +41,9 @@ from .base import (
     STATUS_NONFINITE_OUTPUT,
     STATUS_NONFINITE_UPDATE,
     STATUS_OK,
-    STATUS_TEXT,
     ControllerConfigBase,
     ControllerNumericalError,
+    apply_nonfinite_policy,
     decimation_setting,
     force_limit_setting,
     on_nonfinite_setting,
@@ -168,7 +168,7 @@ def _matvec_pair(matrix, first, second, out_first, out_second):
         out_first[i], out_second[i] = s0, t0
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _rls_update(arrays, target1, target2, use_row2, inv_root_lambda):
     """RLS with one or two unit-weight rows, in Potter's square-root form P = S S'.
 
@@ -251,7 +251,7 @@ def _push(regressor, block, order, value):
     regressor[start] = value
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def rcac_step(arrays, performance, exogenous):
     """One RCAC sample: update theta with z(k) (Eqs. (20)-(22)), return (u(k), status).
 
@@ -497,17 +497,34 @@ def relative_degree(markov: np.ndarray, rtol: float = 1e-9) -> int:
     return int(np.argmax(markov > rtol * markov.max())) + 1
 
 
+_SCRATCH_FIELDS = ('f1', 'g', 's_f1', 's_g', 'row1', 'row2', 'theta_backup')
+"""The scratch fields of :class:`RcacArrays`: rows of one (7, n) array, in this order."""
+
+
 @njit(cache=True)
-def _rcac_step_from_python(settings_fields, array_fields, performance, exogenous):
-    """:func:`rcac_step` for a call from Python, with plain tuples: numba types a plain tuple
-    argument in C, a NamedTuple in Python (about 2 us more per call)."""
-    arrays = RcacArrays(RcacSettings(*settings_fields), *array_fields)
+def _rcac_step_from_python(settings_fields, state_fields, scratch, performance, exogenous):
+    """:func:`rcac_step` for a call from Python, with plain tuples and the scratch rows as one
+    array: numba types a plain tuple argument in C (a NamedTuple in Python, about 2 us more),
+    at about 70 ns per array in it."""
+    adapt, filter_coeffs, theta, p_sqrt, regressor, phi_history, u_history = state_fields
+    arrays = RcacArrays(
+        RcacSettings(*settings_fields),
+        adapt,
+        filter_coeffs,
+        theta,
+        p_sqrt,
+        regressor,
+        phi_history,
+        u_history,
+        scratch[0],  # the rows in the order of _SCRATCH_FIELDS
+        scratch[1],
+        scratch[2],
+        scratch[3],
+        scratch[4],
+        scratch[5],
+        scratch[6],
+    )
     return rcac_step(arrays, performance, exogenous)
-
-
-def _scratch(n: int) -> dict[str, np.ndarray]:
-    names = ('f1', 'g', 's_f1', 's_g', 'row1', 'row2', 'theta_backup')
-    return {name: np.zeros(n) for name in names}
 
 
 @dataclass
@@ -559,6 +576,7 @@ class RcacController:
         """theta = theta0, P = P0 = alpha I, all histories zero; adaptation enabled."""
         n = self.config.n_theta
         n_taps = self._filter_coeffs.size
+        scratch = np.zeros((len(_SCRATCH_FIELDS), n))
         self.kernel_arrays = RcacArrays(
             settings=self._settings,
             adapt=np.ones(1, dtype=np.bool_),
@@ -568,9 +586,10 @@ class RcacController:
             regressor=np.zeros(n),
             phi_history=np.zeros((n_taps, n)),
             u_history=np.zeros(n_taps),
-            **_scratch(n),
+            **dict(zip(_SCRATCH_FIELDS, scratch, strict=True)),
         )
-        self._fields = (tuple(self._settings), tuple(self.kernel_arrays)[1:])
+        state = tuple(self.kernel_arrays)[1 : -len(_SCRATCH_FIELDS)]
+        self._fields = (tuple(self._settings), state, scratch)
         self.held_samples = 0
 
     @property
@@ -623,13 +642,8 @@ class RcacController:
         control, status = _rcac_step_from_python(
             *self._fields, float(performance_m), float(exogenous)
         )
-        if status != STATUS_OK:
-            if self.config.on_nonfinite == 'error':
-                raise RcacNumericalError(
-                    f'RCAC: {STATUS_TEXT[status]} (z = {performance_m!r}, w = {exogenous!r})'
-                )
-            self.held_samples += 1
-        return control
+        inputs = f'z = {performance_m!r}, w = {exogenous!r}'
+        return apply_nonfinite_policy(self, control, status, RcacNumericalError, inputs)
 
 
 def paper_to_standard(
