@@ -353,6 +353,8 @@ class PidController:
         control, status = _pid_step_from_python(
             *self._fields, float(performance_m), float(exogenous), float(reference_m)
         )
+        if status == STATUS_OK:
+            return control
         inputs = f'z = {performance_m!r}, r = {reference_m!r}'
         return apply_nonfinite_policy(self, control, status, PidNumericalError, inputs)
 

@@ -642,6 +642,8 @@ class RcacController:
         control, status = _rcac_step_from_python(
             *self._fields, float(performance_m), float(exogenous)
         )
+        if status == STATUS_OK:
+            return control
         inputs = f'z = {performance_m!r}, w = {exogenous!r}'
         return apply_nonfinite_policy(self, control, status, RcacNumericalError, inputs)
 
