@@ -142,10 +142,8 @@ class ControllerNode(Node):
             MultiArrayDimension(label=label, size=size, stride=size)
             for label, size in adaptation_dimensions(self._controller.record_labels())
         ]
-        kind = scenario.controller.controller_type
-        detail = f' n_c = {scenario.controller.order},' if kind == 'rcac' else ''
         self.get_logger().info(
-            f'{scenario.name}: {kind.upper()}{detail} decimation '
+            f'{scenario.name}: {self._controller.describe()}, decimation '
             f'{self._loop.decimation}, {params["mode"]}'
         )
 
@@ -258,15 +256,8 @@ class ControllerNode(Node):
     # ------------------------------------------------------------------------- services
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response):
-        self._controller.reset()
+        response.message = self._controller.reset()
         response.success = True
-        if self._scenario.controller.controller_type == 'rcac':
-            response.message = (
-                'theta = theta0, P = alpha I, regressor histories cleared, adaptation enabled'
-            )
-        else:
-            response.message = 'integral, derivative filter and last output cleared'
-
         self.get_logger().info(f'reset: {response.message}')
         return response
 

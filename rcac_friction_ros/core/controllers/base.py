@@ -7,7 +7,8 @@ frozen config dataclass (a :class:`ControllerConfigBase` with ``decimation`` and
 class with
 
 - ``step(performance_m, exogenous, reference_m) -> control_n``,
-- ``reset()``, ``record() -> ndarray`` (labels: ``record_labels()``),
+- ``reset() -> message``, ``describe() -> one line``, ``record() -> ndarray`` (labels:
+  ``record_labels()``),
 - ``adaptation_enabled`` and ``set_adaptation(enabled) -> message``,
 - ``kernel_arrays``, the named arrays its kernel works on (shared, not copies).
 
@@ -71,7 +72,9 @@ class Controller(Protocol):
 
     def step(self, performance_m: float, exogenous: float, reference_m: float) -> float: ...
 
-    def reset(self) -> None: ...
+    def reset(self) -> str: ...
+
+    def describe(self) -> str: ...
 
     def record(self) -> np.ndarray: ...
 

@@ -317,11 +317,21 @@ class PidController:
         self.kernel_arrays = PidArrays(settings=settings, **state)
         self._fields = (tuple(settings), tuple(self.kernel_arrays)[1:])
 
-    def reset(self) -> None:
-        """Zero integral, rate, terms and last output; no previous sample (in place)."""
+    def describe(self) -> str:
+        """One line for a log: the controller and its gains."""
+        c = self.config
+        return (
+            f'PID K_p = {c.proportional_gain_n_per_m:g} N/m, K_i = {c.integral_gain_n_per_m_s:g} '
+            f'N/(m s), K_d = {c.derivative_gain_n_s_per_m:g} N s/m'
+        )
+
+    def reset(self) -> str:
+        """Zero integral, rate, terms and last output; no previous sample (in place). Returns
+        what was done, in words."""
         for name in _STATE_FIELDS:
             getattr(self.kernel_arrays, name)[0] = 0
         self.held_samples = 0
+        return 'integral, derivative filter and last output cleared'
 
     @property
     def adaptation_enabled(self) -> bool:

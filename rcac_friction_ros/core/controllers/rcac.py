@@ -572,8 +572,13 @@ class RcacController:
         self._filter_coeffs = np.concatenate([numerator, denominator])
         self.reset()
 
-    def reset(self) -> None:
-        """theta = theta0, P = P0 = alpha I, all histories zero; adaptation enabled."""
+    def describe(self) -> str:
+        """One line for a log: the controller and its size."""
+        return f'RCAC n_c = {self.config.order}'
+
+    def reset(self) -> str:
+        """theta = theta0, P = P0 = alpha I, all histories zero; adaptation enabled. Returns
+        what was done, in words."""
         n = self.config.n_theta
         n_taps = self._filter_coeffs.size
         scratch = np.zeros((len(_SCRATCH_FIELDS), n))
@@ -591,6 +596,7 @@ class RcacController:
         state = tuple(self.kernel_arrays)[1 : -len(_SCRATCH_FIELDS)]
         self._fields = (tuple(self._settings), state, scratch)
         self.held_samples = 0
+        return 'theta = theta0, P = alpha I, regressor histories cleared, adaptation enabled'
 
     @property
     def theta(self) -> np.ndarray:
