@@ -350,6 +350,44 @@ BAD_PARAMETERS = [
         {'plant': 1.0},
         ['plant is a section: allowed a mapping of parameters'],
     ),
+    (
+        'unknown controller type',
+        {'controller.type': 'lqr'},
+        ["controller.type = 'lqr' is invalid: allowed rcac, pid"],
+    ),
+    (
+        'a PID gain in an RCAC block',
+        {'controller.proportional_gain_n_per_m': 10.0},
+        [
+            'controller.proportional_gain_n_per_m is a parameter of type pid, not of '
+            "controller.type = 'rcac'"
+        ],
+    ),
+    (
+        'an RCAC setting in a PID block',
+        {'controller.type': 'pid'},  # example_5_1 holds controller.order etc.
+        ["is a parameter of type rcac, not of controller.type = 'pid'"],
+    ),
+    (
+        'actuated mass beyond the chain',
+        {'plant.actuated_mass': 2},
+        ['plant.actuated_mass = 2 is invalid: allowed 1..1 (one of the masses)'],
+    ),
+    (
+        'friction block of a mass the plant does not have',
+        {'friction.mass_3.model': 'gms'},
+        ['friction.mass_3.model is invalid, plant.masses_kg has 1 mass: allowed friction.mass_1'],
+    ),
+    (
+        'GMS fractions that do not sum to 1',
+        {
+            'friction.mass_1.model': 'gms',
+            'friction.mass_1.gms_element_fraction': [0.5, 0.2, 0.2, 0.2],
+            'friction.mass_1.dahl_stiffness_n_per_m': None,
+            'friction.mass_1.dahl_shape_exponent': None,
+        },
+        ['friction.mass_1.gms_element_fraction = (0.5, 0.2, 0.2, 0.2) is invalid'],
+    ),
 ]
 
 
@@ -360,6 +398,7 @@ BAD_PARAMETERS = [
 )
 def test_bad_parameters_raise_naming_the_key_and_the_allowed_values(changes, fragments):
     params = {**example_parameters('example_5_1'), **changes}
+    params = {key: value for key, value in params.items() if value is not None}  # None: drop
     with pytest.raises(ScenarioError) as raised:
         scenario_from_parameters(params, source='x.yaml')
     message = str(raised.value)
