@@ -5,7 +5,7 @@ Records (MCAP metadata records, string -> string maps):
 - ``rcac_friction_ros``: ``package``, ``package_version``, ``start_time_ns`` (wall clock, ns
   since the epoch), ``start_time`` (ISO 8601, UTC), ``clock`` (``ros``, ``sim`` or ``offline``),
   ``writer``, ``scenario_name``, ``sample_period_s``, ``scenario_yaml`` (the scenario as a ROS 2
-  parameter file, :func:`~rcac_friction_ros.core.scenario.scenario_yaml`). Written first.
+  parameter file, :func:`~rcac_friction_ros.scenarios.scenario_yaml`). Written first.
 - ``scenario``: every flat scenario parameter (``plant.masses_kg`` ...) -> its value as JSON.
   :func:`scenario_from_record` rebuilds the Scenario from it.
 - ``recording_summary`` (at the end): per-topic message counts and sample gaps as JSON,
