@@ -215,6 +215,18 @@ BAD_PARAMETERS = [
     ),
     (
         'controller_node',
+        lambda parameters: parameters['friction'].update(mass_2={'model': 'gms'}),
+        (),
+        'friction.mass_2.model is invalid, plant.masses_kg has 1 mass: allowed friction.mass_1',
+    ),
+    (
+        'controller_node',
+        _set('controller', 'proportional_gain_n_per_m', 5.0),
+        (),
+        'controller.proportional_gain_n_per_m is a parameter of type pid, not of controller.type',
+    ),
+    (
+        'controller_node',
         lambda parameters: None,
         ('force_sign:=2.0',),
         'force_sign = 2.0 is invalid: allowed -1.0 or 1.0',

@@ -252,9 +252,9 @@ def declare_scenario_parameters(node: Node) -> dict[str, object]:
     masses = _given(overrides, 'plant.masses_kg', [])
     n_masses = len(masses) if not isinstance(masses, (str, int, float, bool)) else 1
     schema = parameter_schema(max(1, n_masses))
-    for name, given in overrides.items():
-        if _is_scenario_key(name) and name not in schema:
-            scenario_from_parameters({'plant.masses_kg': masses, name: given.value}, source)
+    if any(_is_scenario_key(name) and name not in schema for name in overrides):
+        given = {name: p.value for name, p in overrides.items() if _is_scenario_key(name)}
+        scenario_from_parameters(given, source)  # raises, naming the key (misspelt, no mass)
     declared = []
     for key, spec in schema.items():
         allowed = allowed_values_text(spec)

@@ -210,17 +210,12 @@ def _typed_parameters(params: Mapping[str, object], source: str) -> dict[str, ob
 
 def _require(source: str, typed: dict, key: str, condition: str = '') -> object:
     if key not in typed:
-        spec = _schema_for(typed).get(key) or parameter_schema()[key.replace(_mass(key), '1')]
+        spec = parameter_schema(MAX_MASSES)[key]
         reason = f' ({condition})' if condition else ''
         raise ScenarioError(
             f'{source}: {key} is required{reason}: allowed {allowed_values_text(spec)}', key
         )
     return typed[key]
-
-
-def _mass(key: str) -> str:
-    match = _MASS_KEY.match(key)
-    return match.group(1) if match else '1'
 
 
 def _section(typed: dict, prefix: str) -> dict[str, object]:
