@@ -17,6 +17,7 @@ from rcac_friction_ros.core.controllers.rcac import (
     paper_to_standard,
     relative_degree,
 )
+from rcac_friction_ros.core.spec import ConfigError
 
 
 def _drive(controller, performance, exogenous):
@@ -220,7 +221,9 @@ def test_filter_coefficients_from_markov_parameters():
     coeffs = filter_coefficients(config, np.array([0.0, 0.0, -2e-9, -5e-9, 1.0]))
     np.testing.assert_array_equal(coeffs, [0.0, 0.0, -2e-9, -5e-9])
     assert relative_degree(np.array([1e-25, 3e-10, 1e-9])) == 2
-    with pytest.raises(ValueError, match='markov_parameters has 2 values'):
+    with pytest.raises(
+        ConfigError, match=r'markov_parameters = \(1\.0, 2\.0\) is invalid, 2 values'
+    ):
         filter_coefficients(RcacConfig(filter_terms=3), np.array([1.0, 2.0]))
 
 

@@ -391,6 +391,27 @@ BAD_PARAMETERS = [
 ]
 
 
+def test_a_controller_that_cannot_be_built_for_the_plant_is_refused_at_load():
+    # G_f from the nominal model: given Markov parameters too short for filter_terms
+    params = {**example_parameters('example_5_1'), 'controller.markov_parameters': [1.0e-6]}
+    params['controller.filter_terms'] = 3
+    with pytest.raises(ScenarioError) as raised:
+        scenario_from_parameters(params, source='x.yaml')
+    assert raised.value.key == 'controller.markov_parameters'
+    assert 'is invalid, 1 values: allowed at least 3 values' in str(raised.value)
+    # a 10-mass chain: the numerator has 20 taps, (q - p)^20 rounds to an unstable filter
+    chain = scenario_to_parameters(load_scenario(resolve_scenario('chain_3_gms')))
+    chain['plant.masses_kg'] = [1.0] * 10
+    for index in range(4, 11):
+        chain[f'friction.mass_{index}.model'] = 'gms'
+    with pytest.raises(ScenarioError) as raised:
+        scenario_from_parameters(chain, source='ten.yaml')
+    assert raised.value.key == 'controller.filter_pole_rad_s'
+    assert '(q - p)^20 rounds to an unstable denominator' in str(raised.value)
+    chain['controller.filter_pole_rad_s'] = 0.0  # FIR G_f: builds
+    assert scenario_from_parameters(chain, source='ten.yaml').plant.n_masses == 10
+
+
 @pytest.mark.parametrize(
     ('changes', 'fragments'),
     [case[1:] for case in BAD_PARAMETERS],

@@ -42,6 +42,7 @@ import yaml
 
 from ..core.commands import CommandConfig
 from ..core.config import CONTROLLER_CLASSES, Scenario
+from ..core.controllers.registry import build_controller
 from ..core.friction import CONFIG_CLASSES as FRICTION_CLASSES
 from ..core.plant import PlantConfig
 from ..core.spec import ConfigError, field_specs
@@ -313,15 +314,16 @@ def scenario_from_parameters(params: Mapping[str, object], source: str = 'parame
     ------
     ScenarioError
         On an unknown key, a wrong type, a missing required key, a key of another friction
-        model or controller type, or any value the configs reject; the message names
-        ``source``, the dotted key and the allowed values.
+        model or controller type, any value the configs reject, or a controller that cannot
+        be built for the plant (G_f); the message names ``source``, the dotted key and the
+        allowed values.
     """
     typed = _typed_parameters(params, source)
     _require(source, typed, 'scenario.name')
     plant = _plant_config(source, typed)
     command = _command_config(source, typed)
     controller = _controller_config(source, typed)
-    return _build(
+    scenario = _build(
         source,
         'scenario',
         Scenario,
@@ -330,6 +332,10 @@ def scenario_from_parameters(params: Mapping[str, object], source: str = 'parame
         controller=controller,
         **_section(typed, 'scenario'),
     )
+    # the controller must exist for this plant (G_f from its nominal model): fail at load,
+    # naming the key, not when a run starts
+    _build(source, 'controller', lambda: build_controller(controller, plant))
+    return scenario
 
 
 def _parameter_value(value) -> object:

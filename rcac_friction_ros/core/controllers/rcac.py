@@ -35,7 +35,7 @@ import scipy.signal
 from numba import njit
 
 from ..plant import PlantConfig, control_period_model, markov_parameters
-from ..spec import setting, validate
+from ..spec import ConfigError, setting, validate
 from .base import (
     STATUS_NONFINITE_INPUT,
     STATUS_NONFINITE_OUTPUT,
@@ -467,17 +467,27 @@ def filter_coefficients(
         if numerator_u_to_z is None:
             raise ValueError("filter_mode 'numerator' needs the model's sampled numerator")
         return np.asarray(numerator_u_to_z, dtype=np.float64).copy()
+    given = bool(config.markov_parameters)  # else from the nominal model
     degree = config.relative_degree or relative_degree(markov)
     needed = degree + config.filter_terms - 1
     if markov.size < needed:
-        raise ValueError(
-            f'markov_parameters has {markov.size} values: allowed at least '
-            f'{needed} (relative degree {degree} + filter_terms - 1)'
+        raise ConfigError(
+            'markov_parameters',
+            tuple(markov.tolist()),
+            f'at least {needed} values (relative degree {degree} + filter_terms - 1)',
+            reason=f'{markov.size} values',
         )
     coeffs = np.zeros(needed)
     coeffs[degree - 1 :] = markov[degree - 1 : needed]
     if coeffs[degree - 1] == 0.0:
-        raise ValueError(f'H_{degree} = 0: G_f needs a nonzero leading Markov parameter')
+        field = 'markov_parameters' if given else 'relative_degree'
+        value = config.markov_parameters if given else config.relative_degree
+        raise ConfigError(
+            field,
+            value,
+            'a nonzero leading Markov parameter H_d (or relative_degree 0: from the model)',
+            reason=f'H_{degree} = 0',
+        )
     return coeffs
 
 
@@ -493,7 +503,9 @@ def relative_degree(markov: np.ndarray, rtol: float = 1e-9) -> int:
     """First index i (1-based) with |H_i| > rtol max|H|."""
     markov = np.abs(np.asarray(markov, dtype=np.float64))
     if markov.size == 0 or markov.max() == 0.0:
-        raise ValueError('markov_parameters are all zero: no relative degree')
+        raise ConfigError(
+            'markov_parameters', tuple(markov.tolist()), 'a nonzero H_i', reason='all zero'
+        )
     return int(np.argmax(markov > rtol * markov.max())) + 1
 
 
@@ -684,4 +696,13 @@ def build(config: RcacConfig, plant: PlantConfig) -> RcacController:
     numerator = nominal_filter(plant, config)
     control_period_s = config.decimation * plant.sample_period_s
     denominator = filter_denominator(config, numerator.size, control_period_s)
+    if denominator.size and np.max(np.abs(np.roots(np.r_[1.0, denominator]))) >= 1.0:
+        # an m-fold pole: its expanded (direct-form) coefficients round to an unstable
+        # polynomial once m is large (about 20 here), a perturbation of eps^(1/m)
+        raise ConfigError(
+            'filter_pole_rad_s',
+            config.filter_pole_rad_s,
+            "0 (FIR G_f), or filter_mode 'markov' (a shorter numerator)",
+            reason=f'(q - p)^{denominator.size} rounds to an unstable denominator',
+        )
     return RcacController(config, numerator, denominator)
