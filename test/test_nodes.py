@@ -501,7 +501,10 @@ def test_pid_controller_node_answers_and_says_it_does_not_adapt(ros):
     assert call(set_adaptation, SetBool.Request(data=False)).success  # nothing to disable
     assert call(reset, Trigger.Request()).success
     twin.reset()
-    assert drive(5, 0.5) == twin.step(0.5, 1.0, 1.0)
+    held = drive(5, 0.5)
+    assert held == twin.step(0.5, 1.0, 1.0)
+    assert drive(6, math.nan) == held  # PidNumericalError in the node: the last force held
+    assert drive(7, 0.7) == twin.step(1.0 - 0.7, 1.0, 1.0)  # the PID goes on, state unchanged
 
 
 def test_scenario_descriptors_carry_the_ranges_of_the_specs():
