@@ -1,9 +1,11 @@
-"""``rcac-friction``: drive one friction model of Section II along a recorded motion.
+"""``rcac-friction``: drive one friction model along a recorded motion.
 
 ::
 
-    rcac-friction dahl|lugre|maxwell_slip|static [--params FILE] --input motion.csv
-                  --output force.csv [--plot loop.png]
+    rcac-friction MODEL [--params FILE] --input motion.csv --output force.csv [--plot loop.png]
+
+MODEL is one of the registered friction models with settings (``core.friction.registry``:
+dahl, lugre, maxwell_slip, static, gms).
 
 The input CSV has a header line with (at least) the columns ``t`` (s) and ``q`` (m), in any
 order; other columns are ignored and the motion is linear between samples. The output CSV has
@@ -362,8 +364,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog=PROGRAM,
         description=(
-            'Friction force of one Section II model (Dahl, LuGre, Maxwell-slip, static) along '
-            'a sampled motion q(t), linear between samples, starting relaxed at q(0).'
+            f'Friction force of one model ({", ".join(TITLES[m] for m in MODEL_SETTINGS)}) '
+            'along a sampled motion q(t), linear between samples, starting relaxed at q(0).'
         ),
     )
     parser.add_argument('model', choices=tuple(MODEL_SETTINGS), help='friction model')

@@ -47,7 +47,7 @@ _EXTRA_ROWS = {  # parameters a node declares outside its PARAMETERS table
 
 NODES = (
     (plant_node.NODE_NAME, plant_node.PARAMETERS, 'the plant simulator'),
-    (controller_node.NODE_NAME, controller_node.PARAMETERS, 'the RCAC controller'),
+    (controller_node.NODE_NAME, controller_node.PARAMETERS, 'the controller: RCAC or PID'),
     (command_node.NODE_NAME, command_node.PARAMETERS, 'the command generator'),
     (recorder_node.NODE_NAME, recorder_node.PARAMETERS, 'the MCAP recorder'),
     (replay_node.NODE_NAME, replay_node.PARAMETERS, 'the MCAP player'),
