@@ -55,6 +55,11 @@ def test_list_names_every_bundled_example(capsys):
         (['example_5_1', '--duration', 'nan'], 'allowed > 0'),
         (['example_5_1', '--json', '/no/such/dir/x.json'], 'does not exist'),
         (['example_5_1', '--plot', 'figure.gif'], 'allowed suffixes'),
+        (
+            ['example_5_1', '--duration', '1e6'],
+            '--duration: duration_s = 1000000.0 is invalid, 1e+09 samples: allowed at most '
+            '20,000,000 samples',
+        ),
         ([], 'a scenario name or file is required'),
     ],
 )

@@ -234,6 +234,12 @@ BAD_PARAMETERS = [
     (
         'plant_node',
         lambda parameters: None,
+        ('duration_s:=1.0e+6',),
+        'duration_s = 1000000.0 is invalid, 1e+09 samples: allowed at most 20,000,000 samples',
+    ),
+    (
+        'plant_node',
+        lambda parameters: None,
         ('realtime_priority:=100',),
         'realtime_priority = 100 is invalid: allowed integer 0..99',
     ),

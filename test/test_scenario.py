@@ -12,11 +12,14 @@ import pytest
 import rclpy
 import rclpy.context
 import rclpy.node
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from rclpy.parameter import Parameter
 
 from rcac_friction_ros.core.commands import CommandConfig
 from rcac_friction_ros.core.config import CONTROLLER_CLASSES, Scenario
 from rcac_friction_ros.core.controllers.rcac import RcacConfig
+from rcac_friction_ros.core.engine import simulate
 from rcac_friction_ros.core.friction import CONFIG_CLASSES as FRICTION_CLASSES
 from rcac_friction_ros.core.friction import friction_config
 from rcac_friction_ros.core.plant import PlantConfig
@@ -391,6 +394,18 @@ BAD_PARAMETERS = [
 ]
 
 
+def test_a_run_longer_than_the_sample_budget_is_refused_at_load():
+    params = {**example_parameters('example_5_1'), 'scenario.duration_s': 2.0e4}
+    assert scenario_from_parameters(params).n_samples == 20_000_000  # the budget itself
+    params['scenario.duration_s'] = 2.0001e4
+    with pytest.raises(ScenarioError) as raised:
+        scenario_from_parameters(params, source='x.yaml')
+    assert raised.value.key == 'scenario.duration_s'
+    assert 'allowed at most 20,000,000 samples of h = 0.001 s, i.e. <= 20000 s' in str(
+        raised.value
+    )
+
+
 def test_a_controller_that_cannot_be_built_for_the_plant_is_refused_at_load():
     # G_f from the nominal model: given Markov parameters too short for filter_terms
     params = {**example_parameters('example_5_1'), 'controller.markov_parameters': [1.0e-6]}
@@ -680,3 +695,56 @@ def test_ros2_parameter_parser_reads_bundled_files_with_our_types(name):
 def test_ros2_parameter_parser_reads_dumped_files_with_our_types(name, tmp_path):
     dump_scenario(load_scenario(CONFIG / f'{name}.yaml'), tmp_path / f'{name}.yaml')
     _check_ros_reading(tmp_path / f'{name}.yaml')
+
+
+# ------------------------------------------------------------------------------- fuzzing
+
+_ODD_VALUES = (
+    0,
+    -1,
+    2**63,
+    10**400,
+    1e308,
+    -1e308,
+    1e-308,
+    -0.0,
+    math.inf,
+    math.nan,
+    1e6,
+    100000,
+    True,
+    'x',
+    '',
+    [],
+    [1e308],
+    [0.0],
+    [math.nan],
+    [1.0] * 5,
+)
+_FUZZ_BASES = (
+    'example_5_1',
+    'example_5_2',
+    'example_5_3',
+    'example_6_1',
+    'chain_3_gms',
+    'example_5_1_pid',
+)
+
+
+@settings(max_examples=150, deadline=None, derandomize=True)
+@given(data=st.data())
+def test_mutated_scenarios_load_or_are_refused_with_a_scenario_error(data):
+    """Any value in any key of a bundled scenario: a Scenario that runs (or stops, saying why),
+    or one ScenarioError naming a key; never another exception."""
+    base = data.draw(st.sampled_from(_FUZZ_BASES))
+    params = scenario_to_parameters(load_scenario(resolve_scenario(base)))
+    keys = sorted(params)
+    for key in data.draw(st.lists(st.sampled_from(keys), min_size=1, max_size=3)):
+        params[key] = data.draw(st.sampled_from(_ODD_VALUES))
+    try:
+        scenario = scenario_from_parameters(params, source='fuzz.yaml')
+    except ScenarioError as error:
+        assert str(error).startswith('fuzz.yaml: ')
+        return
+    result = simulate(scenario, duration_s=min(scenario.duration_s, 0.02))
+    assert result.times_s.size > 0 or result.stopped_early

@@ -20,6 +20,7 @@ from pathlib import Path
 
 from ..core.config import Scenario
 from ..core.engine import simulate
+from ..core.spec import ConfigError
 from ..scenarios import ScenarioError, list_examples, load_scenario, resolve_scenario
 from .report import EXIT_USAGE, output_paths, report
 
@@ -66,7 +67,10 @@ def _load(args: argparse.Namespace) -> Scenario:
     if args.duration is not None:
         if not args.duration > 0.0 or args.duration == float('inf'):
             raise ScenarioError(f'--duration {args.duration!r} is invalid: allowed > 0 (finite)')
-        scenario = scenario.with_duration(args.duration)
+        try:
+            scenario = scenario.with_duration(args.duration)
+        except ConfigError as error:
+            raise ScenarioError(f'--duration: {error.body()}') from error
     return scenario
 
 

@@ -18,7 +18,11 @@ from .controllers.registry import CONTROLLER_TYPES
 from .plant import PlantConfig
 from .spec import SPEC, ConfigError, Spec, setting, validate
 
-__all__ = ['CONTROLLER_CLASSES', 'CONTROLLER_TYPES', 'Scenario']
+__all__ = ['CONTROLLER_CLASSES', 'CONTROLLER_TYPES', 'MAX_SAMPLES', 'Scenario']
+
+MAX_SAMPLES = 20_000_000
+"""Most samples of one run (5.6 h at 1 kHz): the offline histories take about 8 (5 + 3 N)
+bytes a sample, 1.3 GB at this bound for one mass; beyond it a run is refused, not attempted."""
 
 
 @dataclass(frozen=True)
@@ -51,6 +55,14 @@ class Scenario:
     def __post_init__(self):
         validate(self)
         h = self.plant.sample_period_s
+        samples = self.duration_s / h
+        if not samples <= MAX_SAMPLES:  # also inf (1e308 s at 1e-308 s)
+            raise ConfigError(
+                'duration_s',
+                self.duration_s,
+                f'at most {MAX_SAMPLES:,} samples of h = {h:g} s, i.e. <= {MAX_SAMPLES * h:g} s',
+                reason=f'{samples:.3g} samples',
+            )
         if not self.theta_record_period_s >= h:
             raise ConfigError(
                 'theta_record_period_s', self.theta_record_period_s, '>= sample_period_s'

@@ -70,8 +70,10 @@ def exogenous_mass_index(scenario) -> int | None:
 
 
 def record_every(scenario) -> int:
-    """Samples between two controller records: round(theta_record_period_s / h), >= 1."""
-    return max(1, int(round(scenario.theta_record_period_s / scenario.plant.sample_period_s)))
+    """Samples between two controller records: round(theta_record_period_s / h), >= 1; a
+    period longer than the run is the run's length (one record, at k = 0, either way)."""
+    every = int(round(scenario.theta_record_period_s / scenario.plant.sample_period_s))
+    return max(1, min(every, scenario.n_samples))
 
 
 def loop_settings(scenario) -> LoopSettings:

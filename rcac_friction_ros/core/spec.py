@@ -173,11 +173,11 @@ class Spec:
                 raise ConfigError(name, value, self.allowed_text())
             return value
         if self.type == 'integer':
-            if not _is_integer(value) or not self.number_ok(float(value)):
+            if not _is_integer(value) or not self.number_ok(_as_finite_float(value)):
                 raise ConfigError(name, value, self.allowed_text())
             return int(value)
         if self.type == 'double':
-            if not _is_real(value) or not self.number_ok(float(value)):
+            if not _is_real(value) or not self.number_ok(_as_finite_float(value)):
                 raise ConfigError(name, value, self.allowed_text())
             return float(value)
         if self.type == 'double_array':
@@ -187,7 +187,7 @@ class Spec:
                 raise ConfigError(name, value, self.allowed_text()) from None
             if isinstance(value, str) or not all(_is_real(item) for item in items):
                 raise ConfigError(name, value, self.allowed_text())
-            converted = tuple(float(item) for item in items)
+            converted = tuple(_as_finite_float(item) for item in items)
             too_many = self.max_items is not None and len(converted) > self.max_items
             if too_many or len(converted) < self.min_items:
                 raise ConfigError(name, converted, self.allowed_text())
@@ -195,6 +195,14 @@ class Spec:
                 raise ConfigError(name, converted, self.allowed_text())
             return converted
         raise TypeError(f'{name}: unknown setting type {self.type!r}')
+
+
+def _as_finite_float(value) -> float:
+    """float(value), or nan for an integer too large for a float (e.g. 10**400)."""
+    try:
+        return float(value)
+    except OverflowError:
+        return math.nan
 
 
 def _number(value: float) -> str:

@@ -36,7 +36,7 @@ from rclpy.time import Time as RosTime
 
 from ..core import loop
 from ..core.config import Scenario
-from ..core.spec import field_specs
+from ..core.spec import ConfigError, field_specs
 from ..interface import topics as run_topics
 from ..interface.topics import CLOCK_QOS_DEPTH, DATA_QOS_DEPTH
 from ..scenarios import (
@@ -282,7 +282,11 @@ def declare_scenario(node: Node, duration_s: float = 0.0) -> Scenario:
     """The node's scenario from its parameters; ``duration_s`` > 0 overrides the file's."""
     scenario = scenario_from_parameters(declare_scenario_parameters(node), node.get_name())
     if duration_s > 0.0:
-        scenario = scenario.with_duration(duration_s)
+        try:
+            scenario = scenario.with_duration(duration_s)
+        except ConfigError as error:
+            message = f'{node.get_name()}: {error.body()}'
+            raise NodeParameterError(message, 'duration_s') from error
     return scenario
 
 

@@ -112,7 +112,10 @@ def _is_bool(value) -> bool:
 
 def _as_float(source: str, key: str, value, spec: ParameterSpec) -> float:
     if isinstance(value, numbers.Real) and not _is_bool(value):
-        return float(value)
+        try:
+            return float(value)
+        except OverflowError:  # an integer beyond the range of a double (e.g. 10**400)
+            raise _invalid(source, key, value, allowed_values_text(spec)) from None
     hint = _number_hint(value) if isinstance(value, str) else ''
     raise _invalid(source, key, value, allowed_values_text(spec), hint)
 

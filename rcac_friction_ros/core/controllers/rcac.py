@@ -694,6 +694,17 @@ def nominal_filter(plant: PlantConfig, config: RcacConfig) -> np.ndarray:
 def build(config: RcacConfig, plant: PlantConfig) -> RcacController:
     """RCAC with G_f from the nominal model at the control period (decimation h)."""
     numerator = nominal_filter(plant, config)
+    leading = numerator[np.flatnonzero(numerator)[0]] if np.any(numerator != 0.0) else 0.0
+    smallest = 1.0 / np.finfo(np.float64).max  # below it, 1 / leading is not finite
+    finite = np.all(np.isfinite(numerator)) and abs(leading) > smallest
+    if not finite:
+        given = bool(config.markov_parameters)
+        raise ConfigError(
+            'markov_parameters' if given else 'filter_mode',
+            config.markov_parameters if given else config.filter_mode,
+            'Markov parameters whose G_f is finite, with a leading one of finite inverse',
+            reason='G_f is not finite' + ('' if given else " for the plant's nominal model"),
+        )
     control_period_s = config.decimation * plant.sample_period_s
     denominator = filter_denominator(config, numerator.size, control_period_s)
     if denominator.size and np.max(np.abs(np.roots(np.r_[1.0, denominator]))) >= 1.0:
