@@ -748,3 +748,31 @@ def test_mutated_scenarios_load_or_are_refused_with_a_scenario_error(data):
         return
     result = simulate(scenario, duration_s=min(scenario.duration_s, 0.02))
     assert result.times_s.size > 0 or result.stopped_early
+
+
+@pytest.mark.parametrize(
+    ('content', 'fragment'),
+    [
+        (b'\xff\xfe\x00 binary', 'not UTF-8 text (byte 0): allowed a YAML text file'),
+        (b'/**:\n  ros__parameters:\n    x: ' + b'[' * 5000 + b']' * 5000, 'nested too deeply'),
+        (
+            b'/**:\n  ros__parameters:\n    plant: {masses_kg: &m [1.0]}\n    command: *m\n',
+            'alias *m is not allowed in a scenario file (line 4, column 14)',
+        ),
+        (b'/**:\n  ros__parameters:\n    scenario: {name: x\n', 'not valid YAML: expected'),
+        (
+            b'/**:\n  ros__parameters:\n    plant: {masses_kg: [' + b'1.0, ' * 20000 + b']}\n',
+            'plant.masses_kg has 20,000 values: allowed at most 100',
+        ),
+        (b'# ' + b'x' * 1_000_001 + b'\n', 'bytes is too large for a scenario file'),
+    ],
+    ids=['binary', 'deep', 'alias', 'unclosed', 'long list', 'large'],
+)
+def test_a_bad_file_gives_one_line_naming_the_file_and_the_problem(tmp_path, content, fragment):
+    path = tmp_path / 'bad.yaml'
+    path.write_bytes(content)
+    with pytest.raises(ScenarioError) as raised:
+        load_scenario(path)
+    message = str(raised.value)
+    assert message.startswith('bad.yaml: ') and '\n' not in message
+    assert fragment in message

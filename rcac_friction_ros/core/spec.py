@@ -130,8 +130,10 @@ class Spec:
         finite = f'{bounds} (finite)' if bounds else 'a finite number'
         if self.type == 'double_array':
             count = f'at least {_count(self.min_items)}, ' if self.min_items else ''
-            if self.max_items is not None:
+            if self.max_items is not None and self.min_items:
                 count = f'{self.min_items}..{self.max_items} values, '
+            elif self.max_items is not None:
+                count = f'at most {self.max_items} values, '
             return f'{count}each {finite}' + note if bounds else f'{count}finite numbers' + note
         return finite + note
 

@@ -51,6 +51,10 @@ from .schema import DEFAULT_CONTROLLER, ParameterSpec, parameter_schema
 PACKAGE = 'rcac_friction_ros'
 WILDCARD_NODE = '/**'
 MAX_MASSES = 100
+MAX_FILE_BYTES = 1_000_000
+"""A scenario file is a few kB; a larger one is refused before it is parsed."""
+MAX_LIST_ITEMS = 10_000
+"""Longest list converted at all (the settings' own limits are lower)."""
 _MASS_KEY = re.compile(r'^friction\.mass_(\d+)(?:\.|$)')
 
 
@@ -149,6 +153,11 @@ def _as_string(source: str, key: str, value, spec: ParameterSpec) -> str:
 def _as_float_list(source: str, key: str, value, spec: ParameterSpec) -> tuple[float, ...]:
     if not isinstance(value, (list, tuple, array.array, np.ndarray)):
         raise _invalid(source, key, value, allowed_values_text(spec), 'e.g. [1.0]')
+    limit = (spec.spec.max_items if spec.spec else None) or MAX_LIST_ITEMS
+    if len(value) > limit:
+        raise ScenarioError(
+            f'{source}: {key} has {len(value):,} values: allowed at most {limit:,}', key
+        )
     try:
         return tuple(
             _as_float(source, f'{key}[{index}]', item, spec) for index, item in enumerate(value)
@@ -378,7 +387,20 @@ def scenario_to_parameters(scenario: Scenario) -> dict[str, object]:
 
 
 class _StrictLoader(yaml.SafeLoader):
-    """PyYAML's safe loader, refusing duplicate keys instead of keeping the last one."""
+    """PyYAML's safe loader, refusing duplicate keys instead of keeping the last one, and
+    aliases (``*name``: a scenario file has no use for them, and nested aliases make a few
+    hundred bytes expand into gigabytes)."""
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.events.AliasEvent):
+            event = self.peek_event()
+            raise yaml.composer.ComposerError(
+                None,
+                None,
+                f'alias *{event.anchor} is not allowed in a scenario file',
+                event.start_mark,
+            )
+        return super().compose_node(parent, index)
 
     def construct_mapping(self, node, deep=False):
         seen = set()
@@ -446,6 +468,14 @@ def parameters_from_yaml(document, source: str = 'parameters') -> dict[str, obje
     return merged
 
 
+def _yaml_problem(error: yaml.YAMLError) -> str:
+    """PyYAML's error in one line: what, and the line and column (1-based) where."""
+    problem = getattr(error, 'problem', None) or str(error).splitlines()[0]
+    mark = getattr(error, 'problem_mark', None)
+    where = f' (line {mark.line + 1}, column {mark.column + 1})' if mark is not None else ''
+    return f'{problem}{where}'
+
+
 def load_scenario(path: str | os.PathLike) -> Scenario:
     """Read and validate a scenario file (ROS 2 parameter-file YAML).
 
@@ -458,13 +488,25 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
     path = Path(path)
     source = path.name
     try:
-        text = path.read_text(encoding='utf-8')
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise ScenarioError(
+                f'{source}: {size:,} bytes is too large for a scenario file: allowed at most '
+                f'{MAX_FILE_BYTES:,} bytes'
+            )
+        text = path.read_bytes().decode('utf-8')
     except OSError as error:
         raise ScenarioError(f'{source}: cannot read {path}: {error.strerror}') from error
+    except UnicodeDecodeError as error:
+        raise ScenarioError(
+            f'{source}: not UTF-8 text (byte {error.start}): allowed a YAML text file'
+        ) from error
     try:
         document = yaml.load(text, Loader=_StrictLoader)  # a SafeLoader subclass
     except yaml.YAMLError as error:
-        raise ScenarioError(f'{source}: not valid YAML: {error}') from error
+        raise ScenarioError(f'{source}: not valid YAML: {_yaml_problem(error)}') from error
+    except RecursionError as error:
+        raise ScenarioError(f'{source}: nested too deeply: allowed a parameter file') from error
     return scenario_from_parameters(parameters_from_yaml(document, source), source)
 
 

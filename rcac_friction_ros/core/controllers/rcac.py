@@ -431,6 +431,7 @@ class RcacConfig(ControllerConfigBase):
         (),
         'H_1, H_2, ... of u -> z, sign included; omitted: from the nominal model',
         symbol='H_i',
+        max_items=1000,
         default_note='from the nominal model',
     )
     saturation_enabled: bool = saturation_setting()

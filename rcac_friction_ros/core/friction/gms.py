@@ -115,6 +115,7 @@ class GmsConfig(FrictionConfigBase):
         low=0.0,
         low_open=True,
         min_items=1,
+        max_items=1000,
     )
     gms_element_fraction: tuple[float, ...] = setting(
         (0.1, 0.2, 0.3, 0.4),
@@ -125,6 +126,7 @@ class GmsConfig(FrictionConfigBase):
         low_open=True,
         high=1.0,
         min_items=1,
+        max_items=1000,
     )
     gms_attraction_n_per_s: float = setting(
         1000.0,

@@ -27,6 +27,7 @@ class MaxwellSlipConfig(FrictionConfigBase):
         low=0.0,
         low_open=True,
         min_items=1,
+        max_items=1000,
     )
     element_deadband_m: tuple[float, ...] = setting(
         (0.5, 1.0, 0.5, 0.5),
@@ -34,6 +35,7 @@ class MaxwellSlipConfig(FrictionConfigBase):
         unit='m',
         symbol='Delta_i',
         low=0.0,
+        max_items=1000,
         note='one per element',
     )
 
