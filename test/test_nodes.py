@@ -543,6 +543,27 @@ def test_scenario_descriptors_carry_the_ranges_of_the_specs():
         rclpy.shutdown(context=context)
 
 
+def test_an_integer_for_a_double_is_accepted_by_the_nodes_as_offline(tmp_path):
+    text = resolve_scenario('example_5_1').read_text(encoding='utf-8')
+    text = text.replace('spring_stiffness_n_per_m: 1.0', 'spring_stiffness_n_per_m: 1')
+    text = text.replace('masses_kg: [1.0]', 'masses_kg: [1]')
+    text = text.replace('control_weight: 400.0', 'control_weight: 400')
+    path = tmp_path / 'integers.yaml'
+    path.write_text(text, encoding='utf-8')
+    offline = load_scenario(path)
+    assert offline == load_scenario(resolve_scenario('example_5_1'))  # 1 reads as 1.0
+    context = rclpy.context.Context()
+    rclpy.init(args=['--ros-args', '--params-file', str(path)], context=context)
+    try:
+        node = rclpy.node.Node('plant_simulator', context=context)
+        try:
+            assert common.declare_scenario(node) == offline
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+
+
 def test_node_parameter_docs_match_the_declarations():
     from rcac_friction_ros.nodes.parameter_docs import node_parameters_markdown
 

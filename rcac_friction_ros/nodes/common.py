@@ -219,6 +219,13 @@ def _given(overrides: Mapping[str, Parameter], key: str, default=None):
     return default if given is None else given.value
 
 
+def _integer_for_double(type_name: str, given: Parameter) -> bool:
+    """Whether a given value is an integer (array) for a double (array) scenario key."""
+    if type_name == 'double':
+        return given.type_ == Parameter.Type.INTEGER
+    return type_name == 'double_array' and given.type_ == Parameter.Type.INTEGER_ARRAY
+
+
 def _selected_default(key: str, overrides: Mapping[str, Parameter]):
     """The default of a key of a section selected by ``model`` / ``type``: that of the selected
     variant's setting, or None when the selected variant does not have the key."""
@@ -266,6 +273,12 @@ def declare_scenario_parameters(node: Node) -> dict[str, object]:
         default = _selected_default(key, overrides) if not spec.required else None
         if isinstance(default, tuple):
             default = list(default)
+        given = overrides.get(key)
+        if given is not None and _integer_for_double(spec.type, given):
+            # an integer where a double belongs: accepted, as offline (the loader converts)
+            descriptor.dynamic_typing = True
+            descriptor.type = Parameter.Type.NOT_SET.value
+            default = given.value
         typed_only = default in (None, [])
         _declare(node, key, _TYPE_OF[spec.type] if typed_only else default, descriptor, allowed)
         declared.append(key)

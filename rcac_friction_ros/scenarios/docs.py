@@ -49,7 +49,7 @@ A scenario file is a ROS 2 parameter file: a top-level key `/**` (or a node name
 `plant_simulator`), then `ros__parameters`, then the sections below. Parameter names are the
 dotted paths (`controller.alpha`), which is also how the ROS 2 nodes declare them. Missing keys
 take the defaults listed; floats are written with a decimal point (`1.0`, `1.0e+5`), because
-YAML 1.1 reads `1e5` as a string and ROS 2 nodes refuse an integer for a double parameter.
+YAML 1.1 reads `1e5` as a string; an integer for a double is accepted (offline and by the nodes).
 The friction section holds one block per mass, `mass_1` .. `mass_<N>`; a block may only hold
 the parameters of its `model`, and the controller section only those of its `type`. Empty
 lists are left out of files.
