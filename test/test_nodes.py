@@ -221,6 +221,12 @@ BAD_PARAMETERS = [
     ),
     (
         'controller_node',
+        lambda parameters: parameters.update(controler={'alpha': 0.1}),
+        (),
+        'controler.alpha is not a known parameter: did you mean controller.alpha?',
+    ),
+    (
+        'controller_node',
         _set('controller', 'proportional_gain_n_per_m', 5.0),
         (),
         'controller.proportional_gain_n_per_m is a parameter of type pid, not of controller.type',

@@ -9,6 +9,7 @@ object and convert messages. Stamps are exact integer nanoseconds ``k * round(h 
 from __future__ import annotations
 
 import ctypes
+import difflib
 import importlib
 import math
 import os
@@ -210,8 +211,13 @@ def _declare(node: Node, name: str, default, descriptor: ParameterDescriptor, al
 
 
 def _is_scenario_key(name: str) -> bool:
-    sections = {key.partition('.')[0] for key in parameter_schema()}
-    return '.' in name and name.partition('.')[0] in sections
+    """A dotted name in a scenario section, or in one spelt close to it (``controler.alpha``;
+    ROS's own dotted parameters, ``qos_overrides.*``, are not close to any)."""
+    if '.' not in name:
+        return False
+    sections = sorted({key.partition('.')[0] for key in parameter_schema()})
+    section = name.partition('.')[0]
+    return section in sections or bool(difflib.get_close_matches(section, sections, cutoff=0.8))
 
 
 def _given(overrides: Mapping[str, Parameter], key: str, default=None):
