@@ -53,8 +53,6 @@ MODEL_SETTINGS = {
 }
 """The models the tool drives and their declared settings (``none`` has nothing to drive)."""
 
-MODEL_TITLES = TITLES
-"""Plot titles, from each model's module."""
 
 MOTION_COLUMNS = ('t', 'q')
 
@@ -302,7 +300,7 @@ def plot_hysteresis(
 
     figure = Figure(figsize=(11.0, 5.5), dpi=110, layout='constrained')
     figure.suptitle(
-        f'{MODEL_TITLES[model]} friction along the input motion ({times_s.size} samples)',
+        f'{TITLES[model]} friction along the input motion ({times_s.size} samples)',
         fontsize=12,
     )
     grid = figure.add_gridspec(2, 2, width_ratios=(1.5, 1.0))

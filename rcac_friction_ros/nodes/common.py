@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ctypes
 import difflib
+import functools
 import importlib
 import math
 import os
@@ -210,12 +211,17 @@ def _declare(node: Node, name: str, default, descriptor: ParameterDescriptor, al
         ) from error
 
 
+@functools.cache
+def _scenario_sections() -> tuple[str, ...]:
+    return tuple(sorted({key.partition('.')[0] for key in parameter_schema()}))
+
+
 def _is_scenario_key(name: str) -> bool:
     """A dotted name in a scenario section, or in one spelt close to it (``controler.alpha``;
     ROS's own dotted parameters, ``qos_overrides.*``, are not close to any)."""
     if '.' not in name:
         return False
-    sections = sorted({key.partition('.')[0] for key in parameter_schema()})
+    sections = _scenario_sections()
     section = name.partition('.')[0]
     return section in sections or bool(difflib.get_close_matches(section, sections, cutoff=0.8))
 
@@ -232,19 +238,19 @@ def _integer_for_double(type_name: str, given: Parameter) -> bool:
     return type_name == 'double_array' and given.type_ == Parameter.Type.INTEGER_ARRAY
 
 
-def _selected_default(key: str, overrides: Mapping[str, Parameter]):
-    """The default of a key of a section selected by ``model`` / ``type``: that of the selected
-    variant's setting, or None when the selected variant does not have the key."""
+def _selected_default(key: str, schema, overrides: Mapping[str, Parameter]):
+    """The default ``key`` is declared with: the schema's, except in a section selected by
+    ``model`` / ``type``, where it is that of the selected variant's setting (None when the
+    variant does not have the key)."""
     for prefix, (selector, classes) in section_variants().items():
-        if not key.startswith(prefix):
-            continue
         section, _, leaf = key.rpartition('.')
-        chosen = _given(overrides, f'{section}.{selector}')
-        if chosen is None and section == 'controller':
-            chosen = 'rcac'
+        if not key.startswith(prefix) or leaf == selector:
+            continue
+        selector_key = f'{section}.{selector}'
+        chosen = _given(overrides, selector_key, schema[selector_key].default)
         declared = field_specs(classes[chosen]).get(leaf) if chosen in classes else None
         return None if declared is None else declared.default
-    return parameter_schema()[key].default if key in parameter_schema() else None
+    return schema[key].default
 
 
 def declare_scenario_parameters(node: Node) -> dict[str, object]:
@@ -276,7 +282,7 @@ def declare_scenario_parameters(node: Node) -> dict[str, object]:
             description += f' (used by: {", ".join(spec.models)})'
         low, high = spec.bounds
         descriptor = _descriptor(key, spec.type, description, allowed, low, high)
-        default = _selected_default(key, overrides) if not spec.required else None
+        default = _selected_default(key, schema, overrides) if not spec.required else None
         if isinstance(default, tuple):
             default = list(default)
         given = overrides.get(key)

@@ -104,7 +104,6 @@ class ControllerNode(Node):
         self._period_ns = common.sample_period_ns(scenario.plant.sample_period_s)
         self._n = scenario.n_samples
         self._loop = SampleSemantics.of(scenario)
-        self._n_masses = scenario.plant.n_masses
         self._force_sign = params['force_sign']
         self._measurement_sign = params['measurement_sign']
         self._adaptation_every = params['adaptation_publish_period']
@@ -217,10 +216,10 @@ class ControllerNode(Node):
     def _update(self, k: int, positions, reference: float) -> None:
         """u(k) from z(k) = r(k) - y(k) and w(k); the last finite force on a numerical error
         or a measurement without one position per mass (a misconfigured driver)."""
-        if len(positions) != self._n_masses:
+        if len(positions) != self._loop.n_masses:
             self._errors += 1
             self.get_logger().error(
-                f'sample {k}: measurement has {len(positions)} positions, {self._n_masses} '
+                f'sample {k}: measurement has {len(positions)} positions, {self._loop.n_masses} '
                 f'expected; holding the last finite force {self._force_n!r} N',
                 throttle_duration_sec=1.0,
             )

@@ -396,3 +396,7 @@ def frequency_response(
     if config.derivative_source == 'measurement':
         u_over_r -= d_path
     return complex(u_over_z), u_over_r
+
+
+CONFIG = PidConfig
+"""The config class of this controller (the registry reads it)."""

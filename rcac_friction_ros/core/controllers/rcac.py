@@ -718,3 +718,7 @@ def build(config: RcacConfig, plant: PlantConfig) -> RcacController:
             reason=f'(q - p)^{denominator.size} rounds to an unstable denominator',
         )
     return RcacController(config, numerator, denominator)
+
+
+CONFIG = RcacConfig
+"""The config class of this controller (the registry reads it)."""

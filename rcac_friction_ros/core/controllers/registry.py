@@ -16,7 +16,7 @@ from . import pid, rcac
 
 CONTROLLERS = {rcac.TYPE: rcac, pid.TYPE: pid}
 """Module per controller type."""
-CONFIG_CLASSES = {rcac.TYPE: rcac.RcacConfig, pid.TYPE: pid.PidConfig}
+CONFIG_CLASSES = {name: module.CONFIG for name, module in CONTROLLERS.items()}
 CONTROLLER_TYPES = tuple(CONTROLLERS)
 
 

@@ -46,11 +46,6 @@ def friction_config(model: str = 'none', **settings) -> FrictionConfigBase:
     return config_class(**settings)
 
 
-def model_settings(model: str) -> tuple[str, ...]:
-    """The setting names of ``model``, in the layout order of its config."""
-    return tuple(field_specs(CONFIG_CLASSES[model]))
-
-
 def kind_of(config: FrictionConfigBase) -> int:
     """The kernel code of ``config``'s model."""
     return KIND_OF[config.model]
@@ -118,5 +113,4 @@ __all__ = [
     'friction_response',
     'friction_update',
     'kind_of',
-    'model_settings',
 ]
