@@ -20,6 +20,8 @@ REFERENCE = '/command/reference'
 FORCE = '/controller/force'
 ADAPTATION = '/controller/adaptation'
 TIMING = '/plant/timing'
+EVENTS = '/rcac/events'
+"""Fault events (std_msgs/String, one JSON object each: node, sample, fault, detail), rare."""
 
 DATA_QOS_DEPTH = 1000
 """Keep-last depth of every data topic (reliable, volatile): nothing is lost at 1 kHz."""
@@ -62,6 +64,7 @@ DEFAULT_TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(FORCE, 'geometry_msgs/msg/WrenchStamped', per_sample=True),
     TopicSpec(ADAPTATION, 'std_msgs/msg/Float64MultiArray'),
     TopicSpec(TIMING, 'std_msgs/msg/Float64MultiArray', only_in='realtime'),
+    TopicSpec(EVENTS, 'std_msgs/msg/String'),
 )
 DEFAULT_TOPIC_NAMES: tuple[str, ...] = tuple(spec.name for spec in DEFAULT_TOPICS)
 _DEFAULTS_BY_NAME = {spec.name: spec for spec in DEFAULT_TOPICS}
@@ -176,6 +179,7 @@ __all__ = [
     'CLOCK',
     'DEFAULT_TOPICS',
     'DEFAULT_TOPIC_NAMES',
+    'EVENTS',
     'FORCE',
     'GROUND_TRUTH',
     'MEASUREMENT',
