@@ -6,14 +6,21 @@
 #
 # SCENARIO is a bundled example name (default example_5_1) or a scenario file. The run is
 # isolated (its own ROS_DOMAIN_ID, localhost discovery, logs under OUT/logs). The plant waits for
-# discovery before its first sample; at the end, or on Ctrl-C / SIGTERM, every process is
-# stopped with SIGTERM (SIGKILL after a grace period, then the Fast DDS shared memory is cleaned),
-# so the MCAP is complete and no process is left behind.
+# discovery before its first sample; at the end, on Ctrl-C / SIGTERM / SIGHUP, or when any node
+# dies, every process is stopped with SIGTERM (SIGKILL after a grace period; the Fast DDS shared
+# memory of dead processes is cleaned), so the MCAP is complete and no process is left behind.
+# The nodes also watch this script (RCAC_SUPERVISOR_PID): if it is killed, even with SIGKILL,
+# they shut down cleanly on their own within a second.
+#
+# Exit status (docs/ros_interface.md, fault table): 0 done; 1 a node refused its parameters or
+# discovery timed out; 2 bad arguments; 3 a silent peer; 4 realtime overload; 5 diverged;
+# 6 the recording lost messages or had to be recovered; 7 a node died; 129/130/143 SIGHUP,
+# SIGINT, SIGTERM.
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 
 usage() {
-  sed -n '2,12p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
+  sed -n '2,19p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
   exit 2
 }
 
@@ -59,6 +66,7 @@ out="$(cd "$out" && pwd)"
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( (RANDOM % 100) + 1 ))}"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_LOG_DIR="$out/logs"
+export RCAC_SUPERVISOR_PID=$$  # the nodes exit when this script is gone (nodes/common.py)
 echo "[run] $name, $mode, domain $ROS_DOMAIN_ID, output $out" >&2
 
 # ros2 run where a ROS 2 install provides it, else the console scripts of the venv. exec: the
@@ -81,6 +89,7 @@ extra=()
 
 pids=()
 names=()
+declare -A status_of=()
 start() {
   local label="$1"; shift
   run_node "$@" >"$out/logs/$label.out" 2>&1 &
@@ -88,18 +97,26 @@ start() {
   names+=("$label")
 }
 
+# the Fast DDS shared memory of processes that died without cleaning up (only unused segments)
+clean_shared_memory() { "$venv/bin/fastdds" shm clean >/dev/null 2>&1 || true; }
+
 # SIGTERM, not SIGINT: without job control bash starts background commands with SIGINT ignored.
-# Every node shuts down cleanly on either (the recorder finishes its file).
+# Every node shuts down cleanly on either (the recorder finishes its file). Records each exit
+# status in status_of[label].
 stop_all() {
-  local pid
+  local i pid
   for pid in "${pids[@]}"; do kill -TERM "$pid" 2>/dev/null || true; done
-  local deadline=$((SECONDS + 10)) killed=0
-  for pid in "${pids[@]}"; do
+  local deadline=$((SECONDS + 10))
+  for i in "${!pids[@]}"; do
+    pid="${pids[$i]}"
+    [ -n "${status_of[${names[$i]}]:-}" ] && continue
     while kill -0 "$pid" 2>/dev/null && [ "$SECONDS" -lt "$deadline" ]; do sleep 0.1; done
-    if kill -0 "$pid" 2>/dev/null; then kill -KILL "$pid" 2>/dev/null || true; killed=1; fi
-    wait "$pid" 2>/dev/null || true
+    kill -0 "$pid" 2>/dev/null && kill -KILL "$pid" 2>/dev/null || true
+    local code=0
+    wait "$pid" 2>/dev/null || code=$?
+    status_of[${names[$i]}]=$code
   done
-  if [ "$killed" = 1 ]; then "$venv/bin/fastdds" shm clean >/dev/null 2>&1 || true; fi
+  clean_shared_memory
 }
 
 on_signal() {
@@ -107,8 +124,17 @@ on_signal() {
   stop_all
   exit "$2"
 }
+trap 'on_signal SIGHUP 129' HUP
 trap 'on_signal SIGINT 130' INT
 trap 'on_signal SIGTERM 143' TERM
+
+meaning() {  # an exit status in words (interface/exit_codes.py)
+  case "$1" in
+    0) echo 'done' ;; 1) echo 'failure (parameters or discovery)' ;; 3) echo 'a silent peer' ;;
+    4) echo 'realtime overload' ;; 5) echo 'diverged' ;; 6) echo 'the recording lost messages' ;;
+    *) if [ "$1" -gt 128 ]; then echo "killed by signal $(( $1 - 128 ))"; else echo "status $1"; fi ;;
+  esac
+}
 
 start recorder mcap_recorder "${common[@]}" "${extra[@]}" -p "output:=$out/recording"
 start controller rcac_controller "${common[@]}" -p "mode:=$mode" "${extra[@]}"
@@ -116,30 +142,71 @@ start command command_generator "${common[@]}" -p "mode:=$mode" "${extra[@]}"
 start plant plant_simulator "${common[@]}" -p "mode:=$mode" "${extra[@]}"
 plant_pid="${pids[3]}"
 
-# until the plant exits, show its latest progress line (one every progress_period_s)
+# until the plant exits or another node dies, show the plant's latest progress line
 shown=''
+died=''
 while kill -0 "$plant_pid" 2>/dev/null; do
+  for i in 0 1 2; do
+    if ! kill -0 "${pids[$i]}" 2>/dev/null; then
+      code=0
+      wait "${pids[$i]}" 2>/dev/null || code=$?
+      status_of[${names[$i]}]=$code
+      died="${names[$i]}"
+      break 2
+    fi
+  done
   line="$(grep -a 'progress: ' "$out/logs/plant.out" 2>/dev/null | tail -n 1 || true)"
   if [ -n "$line" ] && [ "$line" != "$shown" ]; then
     echo "[run] ${line##*progress: }" >&2
     shown="$line"
   fi
-  sleep 1
+  sleep 0.5
 done
+
 status=0
-wait "$plant_pid" || status=$?
-# the plant has published its last sample and seen it acknowledged: stop the others
-pids=("${pids[@]:0:3}")
-stop_all
-trap - INT TERM
-if [ "$status" -ne 0 ]; then
-  echo "[run] the plant exited with status $status; logs in $out/logs" >&2
-  tail -n 5 "$out/logs/plant.out" >&2 || true
+if [ -n "$died" ]; then
+  # a node died before the plant finished: stop the run, the recording finished
+  echo "[run] the $died node died during the run ($(meaning "${status_of[$died]}")); logs in $out/logs" >&2
+  tail -n 5 "$out/logs/$died.out" >&2 || true
+  stop_all
+  status=7
+else
+  wait "$plant_pid" || status=$?
+  status_of[plant]=$status
+  # the plant has published its last sample and seen it acknowledged, or stopped on a fault
+  stop_all
+  if [ "$status" -ne 0 ]; then
+    echo "[run] the plant exited with status $status ($(meaning "$status")); logs in $out/logs" >&2
+    grep -a -E '\[(ERROR|FATAL)\]' "$out/logs/plant.out" | tail -n 3 >&2 || true
+  fi
+fi
+trap - HUP INT TERM
+
+recorder_status="${status_of[recorder]:-0}"
+if [ "$recorder_status" -ne 0 ] && [ "$recorder_status" -ne 6 ]; then
+  # killed or crashed: its file is unfinished; rewrite what reached the disk as a bag
+  echo "[run] the recorder exited with status $recorder_status ($(meaning "$recorder_status")): recovering" >&2
+  if "$venv/bin/rcac-recover" "$out/recording" --in-place; then
+    [ "$status" -eq 0 ] && status=6
+  else
+    echo "[run] the recording could not be recovered: $out/recording" >&2
+    [ "$status" -eq 0 ] && status=6
+  fi
+elif [ "$recorder_status" -eq 6 ]; then
+  echo "[run] the recorder lost messages (see $out/logs/recorder.out)" >&2
+  [ "$status" -eq 0 ] && status=6
+fi
+if [ "$status" -eq 3 ] || [ "$status" -eq 4 ] || [ "$status" -eq 5 ] || [ "$status" -eq 7 ]; then
+  # a fault ended the run early: analyse what was recorded, keep the fault's status
+  "$venv/bin/rcac-analyze" "$out/recording" --json "$out/$name.json" --plot "$out/$name.png" \
+    || echo "[run] the partial recording could not be analysed" >&2
   exit "$status"
 fi
+[ "$status" -eq 0 ] || [ "$status" -eq 6 ] || exit "$status"
 
 compare=()
-[ "$mode" = lockstep ] && compare=(--compare-offline)  # lockstep reproduces it to the last bit
+[ "$mode" = lockstep ] && [ "$status" -eq 0 ] && compare=(--compare-offline)  # lockstep: to the last bit
 "$venv/bin/rcac-analyze" "$out/recording" --json "$out/$name.json" --plot "$out/$name.png" \
   "${compare[@]}"
 echo "[run] recording $out/recording, metrics $out/$name.json, figure $out/$name.png" >&2
+exit "$status"

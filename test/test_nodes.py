@@ -7,6 +7,7 @@ conditions with deadlines while spinning an in-test node, never by sleeping.
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from collections.abc import Callable
@@ -24,11 +25,12 @@ from rclpy.serialization import deserialize_message
 from ros_harness import START_TIMEOUT_S, Graph, Launcher
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import SetBool, Trigger
 
 from rcac_friction_ros.core.engine import build_controller, simulate
 from rcac_friction_ros.core.plant import Plant
+from rcac_friction_ros.interface import exit_codes
 from rcac_friction_ros.nodes import common
 from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 
@@ -306,8 +308,8 @@ def test_realtime_plant_rejects_a_nan_force_and_keeps_running(ros):
     graph.spin_until(lambda: plant.poll() is not None, 30.0, 'the plant to finish')
     output = launcher.output(plant)
     assert plant.returncode == 0, output
-    assert 'rejected a non-finite force nan' in output
-    assert 'rejected forces 1' in output
+    assert 'dropped a force (non_finite): nan N' in output
+    assert 'rejected forces 1, dropped forces non_finite 1' in output
     graph.spin_until(lambda: len(measurements) >= 1500, 5.0, 'every measurement')
     assert len(measurements) - after_nan > 500  # kept running after the NaN
     stats = _messages(timing, Float64MultiArray)
@@ -316,7 +318,7 @@ def test_realtime_plant_rejects_a_nan_force_and_keeps_running(ros):
     print(f'\nrealtime: p50 {stats[0].data[0]:.3f} ms, p99 {stats[0].data[1]:.3f} ms')
 
 
-def test_lockstep_plant_waits_past_a_nan_force_then_times_out_to_the_last_valid(ros):
+def test_lockstep_plant_waits_past_nan_forces_then_stops_naming_the_silent_controller(ros):
     launcher, graph = ros
     path = resolve_scenario('example_5_1')
     scenario = load_scenario(path)
@@ -335,7 +337,7 @@ def test_lockstep_plant_waits_past_a_nan_force_then_times_out_to_the_last_valid(
             force.wrench.force.x = math.nan
             force_pub.publish(force)
             if k != 5:
-                force.wrench.force.x = 1.0 if k < 5 else 2.0
+                force.wrench.force.x = 1.0
                 force_pub.publish(force)
 
     def on_measurement(msg: JointState) -> None:
@@ -362,13 +364,15 @@ def test_lockstep_plant_waits_past_a_nan_force_then_times_out_to_the_last_valid(
 
     graph.spin_until(plant_finished, START_TIMEOUT_S, 'the plant to finish')
     output = launcher.output(plant)
-    assert plant.returncode == 0, output
-    assert 'force timeouts 1' in output and 'rejected forces 20' in output
+    assert plant.returncode == exit_codes.PEER_LOST, output
+    assert 'peer_silent at sample 5: no valid force for sample 5 within 0.3 s' in output
+    assert 'silent peer: the controller (/controller/force publishers: test_graph)' in output
+    assert 'force timeouts 1' in output and 'rejected forces 6' in output
     offline = Plant(scenario.plant)
     expected = []
-    for k in range(20):
+    for _ in range(6):  # samples 0 .. 5 published; the time stops at 5
         expected.append(offline.positions_m[0])
-        offline.step(1.0 if k <= 5 else 2.0)  # sample 5: the last valid force, 1 N
+        offline.step(1.0)
     assert [msg.position[0] for msg in received] == expected
 
 
@@ -411,18 +415,25 @@ def test_controller_services_and_holding_the_last_finite_force(ros):
         'the controller',
     )
 
-    def drive(k: int, position_m: float = 0.0, positions=None) -> np.ndarray:
-        """r(k) = 1 m, y(k) = position_m (or the JointState ``positions``): the adaptation
-        state [k, trace P, theta] after it."""
-        reference = PointStamped()
-        reference.header.stamp = common.stamp_at(k, period_ns)
-        reference.point.x = 1.0
-        reference_pub.publish(reference)
-        positions = [position_m] if positions is None else positions
+    fault_events = graph.collect(common.EVENTS_TOPIC)
+    references_sent = set()
+
+    def publish(k: int, positions: list) -> None:
+        """r(k) = 1 m (once per sample), then a measurement(k) with ``positions``."""
+        if k not in references_sent:
+            references_sent.add(k)
+            reference = PointStamped()
+            reference.header.stamp = common.stamp_at(k, period_ns)
+            reference.point.x = 1.0
+            reference_pub.publish(reference)
         measurement = JointState(name=[f'mass_{i + 1}' for i in range(len(positions))])
         measurement.position = positions
-        measurement.header.stamp = reference.header.stamp
+        measurement.header.stamp = common.stamp_at(k, period_ns)
         measurement_pub.publish(measurement)
+
+    def drive(k: int, position_m: float = 0.0) -> np.ndarray:
+        """r(k) = 1 m, y(k) = position_m: the adaptation state [k, trace P, theta] after it."""
+        publish(k, [position_m])
         graph.spin_until(lambda: len(adaptation) > k and len(forces) > k, 10.0, f'sample {k}')
         return np.array(deserialize_message(adaptation[k], Float64MultiArray).data)
 
@@ -445,25 +456,28 @@ def test_controller_services_and_holding_the_last_finite_force(ros):
     assert after_reset[1] == pytest.approx(scenario.controller.alpha * n_theta)  # trace P0
     for k in range(16, 30):
         drive(k, 0.1 * k)
-    drive(30, math.nan)  # RcacNumericalError in the controller: hold the last finite force
+    drive(30, 1.7e308)  # RcacNumericalError in the controller: hold the last finite force
     drive(31, 3.1)
-    # a measurement without the scenario's one position, or with two: rejected, force held
-    # (logged once a second at most: the second one is within that second)
-    state_31 = drive(32, positions=[])
-    assert np.array_equal(drive(33, positions=[3.3, 3.3])[1:], state_31[1:])  # not adapted
-    drive(34, 3.4)
+    # a measurement without the scenario's one position, with two, or NaN: dropped unanswered
+    # (one event per reason), then the valid one of that sample is answered
+    for bad in ([], [3.2, 3.2], [math.nan]):
+        publish(32, bad)
+    graph.spin_until(lambda: len(fault_events) >= 2, 10.0, 'the drop events')
+    drive(32, 3.2)
     values = [deserialize_message(data, WrenchStamped).wrench.force.x for data in forces]
-    assert all(math.isfinite(value) for value in values)
-    assert values[30] == values[29] != 0.0 and values[31] != values[30]
-    assert values[32] == values[33] == values[31] != values[34]
+    assert len(values) == 33 and all(math.isfinite(value) for value in values)
+    assert values[30] == values[29] != 0.0 and values[31] != values[30] != values[32]
+    reported = [json.loads(deserialize_message(data, String).data) for data in fault_events]
+    assert {(e['node'], e['fault'], e['sample']) for e in reported} == {
+        ('rcac_controller', 'wrong_length', 32),
+        ('rcac_controller', 'non_finite', 32),
+    }
     graph.spin_until(
-        lambda: (
-            'holding the last finite force' in launcher.output(controller)
-            and 'measurement has 0 positions, 1 expected' in launcher.output(controller)
-        ),
+        lambda: 'holding the last finite force' in launcher.output(controller),
         5.0,
-        'the logged numerical error and rejected measurements',
+        'the logged numerical error',
     )
+    assert 'dropped a measurement (wrong_length)' in launcher.output(controller)
     assert controller.poll() is None  # still running
 
 
@@ -515,7 +529,7 @@ def test_pid_controller_node_answers_and_says_it_does_not_adapt(ros):
     twin.reset()
     held = drive(5, 0.5)
     assert held == twin.step(0.5, 1.0, 1.0)
-    assert drive(6, math.nan) == held  # PidNumericalError in the node: the last force held
+    assert drive(6, 1.7e308) == held  # PidNumericalError in the node: the last force held
     assert drive(7, 0.7) == twin.step(1.0 - 0.7, 1.0, 1.0)  # the PID goes on, state unchanged
 
 

@@ -1,4 +1,5 @@
-"""The plant's and the controller's protocols, driven without ROS (interface/protocol.py)."""
+"""The plant's, controller's and command's protocols, driven without ROS (interface/protocol.py):
+the timing rules, input validation, silent peers, overload and divergence."""
 
 from __future__ import annotations
 
@@ -6,109 +7,314 @@ import math
 
 import pytest
 
+from rcac_friction_ros.interface import events, exit_codes
 from rcac_friction_ros.interface.protocol import (
+    WAIT,
+    ClockFollower,
     ControllerAnswers,
     LockstepPlant,
+    PlantLimits,
     RealtimePlant,
 )
+
+MS = 1_000_000  # the sample period of these tests (ns)
+
+
+def _lockstep(n=3, timeout_s=2.0, first_s=30.0, **limits) -> LockstepPlant:
+    return LockstepPlant(n, MS, timeout_s, first_s, PlantLimits(**limits))
+
+
+def _realtime(n=10, **settings) -> RealtimePlant:
+    limits = PlantLimits(**settings.pop('limits', {}))
+    return RealtimePlant(n, MS, 0.0005, limits=limits, **settings)
+
 
 # ------------------------------------------------------------------------- lockstep plant
 
 
 def test_lockstep_plant_applies_the_force_of_the_sample_it_waits_for():
-    plant = LockstepPlant(n_samples=3, force_timeout_s=2.0, first_force_timeout_s=30.0)
+    plant = _lockstep()
     assert plant.on_force(0, 1.0) is None  # nothing published yet
     plant.publish(0, now_s=0.0)
-    assert plant.on_tick(now_s=29.9) == (None, pytest.approx(0.1))  # sample 0: 30 s
-    assert plant.on_force(1, 5.0) is None and plant.counts.stray == 1  # a stray
+    assert plant.on_tick(now_s=29.9) == pytest.approx(0.1)  # sample 0: 30 s
+    assert plant.on_force(1 * MS, 5.0) is None and plant.counts.stray == 1  # ahead
     assert plant.on_force(0, math.nan) is None and plant.counts.rejected == 1  # still waiting
     assert plant.on_force(0, 2.0) == 2.0
     plant.publish(1, now_s=30.0)
-    assert plant.on_tick(now_s=31.0) == (None, pytest.approx(1.0))  # later samples: 2 s
+    assert plant.on_tick(now_s=31.0) == pytest.approx(1.0)  # later samples: 2 s
     assert plant.on_force(0, 9.0) is None and plant.counts.stray == 2  # a duplicate of 0
-    assert plant.on_tick(now_s=32.0) == (2.0, 0.0)  # timeout: the last valid force
-    assert plant.counts.timeouts == 1 and not plant.finished
-    plant.publish(2, now_s=32.0)
-    assert plant.on_force(2, 3.0) == 3.0 and plant.finished
-    assert plant.on_force(2, 4.0) is None  # after the end: ignored
-    assert plant.on_tick(now_s=99.0) == (None, 0.0)
+    assert plant.on_force(1 * MS, 3.0) == 3.0
+    plant.publish(2, now_s=31.0)
+    assert plant.on_force(2 * MS, 3.0) == 3.0 and plant.finished and plant.fault is None
+    assert plant.on_force(2 * MS, 4.0) is None  # after the end: ignored
+    assert plant.counts.dropped.by_reason == {
+        events.OUT_OF_WINDOW: 1,
+        events.NON_FINITE: 1,
+        events.DUPLICATE: 1,
+    }
 
 
-def test_lockstep_plant_waits_past_rejected_forces_until_its_timeout():
-    plant = LockstepPlant(n_samples=10, force_timeout_s=1.0, first_force_timeout_s=1.0)
+@pytest.mark.parametrize(
+    ('stamp_ns', 'reason'),
+    [
+        (MS // 2, events.OFF_GRID),
+        (-MS, events.OUT_OF_WINDOW),
+        (2_000_000_000 * 10**9, events.OUT_OF_WINDOW),  # a far-future stamp: beyond the run
+    ],
+)
+def test_a_force_with_a_bad_stamp_is_dropped_and_counted(stamp_ns, reason):
+    for plant in (_lockstep(), _realtime()):
+        plant.publish(0, 0.0) if isinstance(plant, LockstepPlant) else plant.start(0.0)
+        args = (stamp_ns, 1.0) if isinstance(plant, LockstepPlant) else (stamp_ns, 1.0, 0.0)
+        assert plant.on_force(*args) is None
+        assert plant.counts.dropped.by_reason == {reason: 1} and plant.fault is None
+
+
+def test_a_silent_controller_stops_the_lockstep_run_with_peer_lost():
+    plant = _lockstep(n=10, timeout_s=1.0, first_s=1.0)
     plant.publish(0, now_s=0.0)
     for _ in range(5):
         assert plant.on_force(0, math.inf) is None
-    assert plant.on_tick(now_s=0.5)[0] is None
-    assert plant.on_tick(now_s=1.0) == (0.0, 0.0)  # no valid force ever: 0 N
+    assert plant.on_tick(now_s=0.5) == pytest.approx(0.5)
+    plant.on_tick(now_s=1.0)
+    assert plant.finished and plant.fault.exit_code == exit_codes.PEER_LOST
+    assert plant.fault.fault == events.PEER_SILENT and plant.fault.sample == 0
     assert (plant.counts.rejected, plant.counts.timeouts) == (5, 1)
+    assert [notice.fault for notice in plant.notices] == [events.PEER_SILENT]
+
+
+def test_a_lockstep_plant_told_to_wait_resumes_when_the_force_comes():
+    plant = _lockstep(n=10, timeout_s=1.0, on_silence=WAIT)
+    plant.publish(0, 0.0)
+    assert plant.on_force(0, 1.0) == 1.0
+    plant.publish(1, 1.0)
+    plant.on_tick(2.5)
+    assert plant.silent_since_s == 2.5 and not plant.finished and plant.fault is None
+    plant.on_tick(100.0)  # still waiting, reported once
+    assert plant.counts.timeouts == 1
+    assert plant.on_force(1 * MS, 2.0) == 2.0 and plant.silent_since_s is None
+    assert [notice.fault for notice in plant.notices] == [events.PEER_SILENT, events.PEER_RESUMED]
+
+
+def test_a_force_beyond_max_force_is_not_applied_and_ends_the_run_as_diverged():
+    plant = _lockstep(n=10, max_force_n=100.0)
+    plant.publish(0, 0.0)
+    assert plant.on_force(0, 1e300) is None
+    assert plant.finished and plant.fault.exit_code == exit_codes.DIVERGED
+    assert '1e+300' in plant.fault.detail
+
+
+@pytest.mark.parametrize('position', [2e3, -2e3, math.nan])
+def test_a_position_beyond_max_position_ends_the_run_as_diverged(position):
+    plant = _lockstep(n=10)
+    plant.check_positions([0.0, 1.0])
+    assert plant.fault is None
+    plant.check_positions([0.0, position])
+    assert plant.fault.exit_code == exit_codes.DIVERGED and plant.finished
 
 
 # ------------------------------------------------------------------------- realtime plant
 
 
 def test_realtime_plant_steps_on_deadlines_with_the_newest_valid_force():
-    plant = RealtimePlant(n_samples=4, sample_period_s=0.001, deadline_tolerance_s=0.0005)
+    plant = _realtime(n=4)
     plant.start(now_s=10.0)
     assert plant.step_due(10.0009) is None  # sample 1 due at 10.001
-    plant.on_force(0, 1.0)
+    plant.on_force(0, 1.0, 10.0005)
     assert plant.step_due(10.001) == 1.0 and plant.counts.missing == 0
     plant.published(1)
-    plant.on_force(3, 7.0)  # a force from the future is still the newest
-    plant.on_force(0, 2.0)  # late: for a sample already stepped past
+    plant.on_force(3 * MS, 7.0, 10.0011)  # from the future: dropped, it cannot be an answer
+    assert plant.counts.dropped.by_reason == {events.OUT_OF_WINDOW: 1}
+    plant.on_force(1 * MS, 5.0, 10.0012)
+    plant.on_force(0, 2.0, 10.0013)  # late, and older than the one held
     assert plant.counts.late == 1
-    assert plant.step_due(10.0030) == 7.0  # due 10.002, 1 ms late: a miss
+    assert plant.step_due(10.0030) == 5.0  # due 10.002, 1 ms late: a miss
     assert plant.counts.deadline_misses == 1
     plant.published(2)
-    plant.on_force(2, math.nan)
+    plant.on_force(2 * MS, math.nan, 10.0031)
     assert plant.counts.rejected == 1
-    assert plant.step_due(10.0030) == 7.0 and plant.finished is False
+    assert plant.step_due(10.0030) == 5.0 and plant.finished is False
     plant.published(3)
-    assert plant.step_due(10.004) == 7.0 and plant.finished  # the last sample
-    assert plant.step_due(11.0) is None
+    assert plant.step_due(10.004) == 5.0 and plant.finished  # the last sample
+    assert plant.step_due(11.0) is None and plant.fault is None
 
 
 def test_realtime_plant_counts_a_missing_force():
-    plant = RealtimePlant(n_samples=10, sample_period_s=0.001, deadline_tolerance_s=0.0005)
+    plant = _realtime()
     plant.start(now_s=0.0)
     assert plant.step_due(0.001) == 0.0  # no force yet: hold 0 N
     assert plant.counts.missing == 1
 
 
+def _run_realtime(plant: RealtimePlant, answer, steps: int, start_s: float = 0.0) -> None:
+    """Step ``steps`` samples on time, answering sample k when ``answer(k)``."""
+    for _ in range(steps):
+        if plant.finished:
+            return
+        k = plant.k
+        if answer(k):
+            plant.on_force(k * MS, 1.0, start_s + k * 1e-3)
+        now = plant.due_s()
+        if plant.step_due(now) is not None and not plant.finished:
+            plant.published(k + 1)
+
+
+def test_a_silent_realtime_controller_stops_the_run_after_its_timeout():
+    plant = _realtime(n=1000, force_timeout_s=0.02)
+    plant.start(0.0)
+    _run_realtime(plant, lambda k: k < 100, 200)
+    assert plant.fault.exit_code == exit_codes.PEER_LOST
+    assert 118 <= plant.k <= 119  # 20 ms after the last force (received at 99 ms)
+
+
+def test_a_realtime_plant_told_to_wait_applies_the_fault_force_then_resumes():
+    plant = _realtime(
+        n=1000, force_timeout_s=0.02, limits={'on_silence': WAIT, 'fault_force_n': -3.0}
+    )
+    plant.start(0.0)
+    applied = []
+    for _ in range(400):
+        k = plant.k
+        if k < 100 or k >= 300:
+            plant.on_force(k * MS, 1.0, k * 1e-3)
+        applied.append(plant.step_due(plant.due_s()))
+        plant.published(k + 1)
+    assert plant.fault is None
+    assert set(applied[125:300]) == {-3.0} and set(applied[300:]) == {1.0}
+    assert plant.counts.fault_force_steps == 300 - 118  # from 20 ms after the last force
+    assert [n.fault for n in plant.notices] == [events.FAULT_FORCE, events.PEER_RESUMED]
+
+
+def test_realtime_overload_beyond_the_budget_ends_the_run():
+    plant = _realtime(n=10_000, overload_budget=0.05, budget_window=1000)
+    plant.start(0.0)
+    _run_realtime(plant, lambda k: k % 100 != 0, 1000)  # 1 % missing: within budget
+    assert plant.fault is None
+    _run_realtime(plant, lambda k: k % 10 != 0, 1000)  # 10 % missing
+    assert plant.fault.exit_code == exit_codes.OVERLOAD and 1999 <= plant.k <= 2000
+    assert '100 missing forces in the last 1000 samples' in plant.fault.detail
+
+
 # --------------------------------------------------------------------------- controller
 
 
-def _answers(protocol: ControllerAnswers, ready=True):
+def _answers(protocol: ControllerAnswers, ready=True, now_s=0.0):
     answers = []
-    while (answer := protocol.next_answer(lambda: ready)) is not None:
+    while (answer := protocol.next_answer(lambda: ready, now_s)) is not None:
         answers.append((answer.k, answer.measurement, answer.reference_m))
     return answers
 
 
+def _controller(lockstep=True, **settings) -> ControllerAnswers:
+    settings.setdefault('updates_at', lambda k: True)
+    return ControllerAnswers(lockstep, n_samples=100, period_ns=MS, n_masses=1, **settings)
+
+
 def test_lockstep_controller_answers_in_order_once_each_reference_is_there():
-    protocol = ControllerAnswers(lockstep=True, updates_at=lambda k: k % 2 == 0)
-    protocol.add_measurement(0, 'y0')
-    protocol.add_measurement(1, 'y1')
+    protocol = _controller(updates_at=lambda k: k % 2 == 0)
+    protocol.add_measurement(0, [0.0], 'y0')
+    protocol.add_measurement(1 * MS, [0.0], 'y1')
     assert _answers(protocol) == []  # r(0) missing: 0 waits, and 1 behind it
     protocol.add_reference(0, 10.0)
     assert _answers(protocol) == [(0, 'y0', 10.0), (1, 'y1', None)]  # 1: not an update
-    protocol.add_reference(3, 13.0)
-    protocol.add_reference(2, 12.0)  # out of order
-    protocol.add_measurement(2, 'y2')
+    protocol.add_reference(3 * MS, 13.0)
+    protocol.add_reference(2 * MS, 12.0)  # out of order
+    protocol.add_measurement(2 * MS, [0.0], 'y2')
     assert _answers(protocol, ready=False) == []  # subscribers not there: wait
     assert protocol.pending == 1
     assert _answers(protocol) == [(2, 'y2', 12.0)]
-    protocol.add_measurement(4, 'y4')
-    protocol.add_reference(4, 14.0)
-    assert _answers(protocol) == [(4, 'y4', 14.0)]
+    protocol.add_measurement(3 * MS, [0.0], 'y3')
+    protocol.add_measurement(4 * MS, [0.0], 'y4')
+    protocol.add_reference(4 * MS, 14.0)
+    assert _answers(protocol) == [(3, 'y3', None), (4, 'y4', 14.0)]
     assert protocol._references == {}  # r(3) dropped: older than an answered sample
 
 
-def test_realtime_controller_answers_at_once_with_the_latest_reference():
-    protocol = ControllerAnswers(lockstep=False, updates_at=lambda k: True)
-    protocol.add_measurement(0, 'y0')
-    assert _answers(protocol) == [(0, 'y0', None)]  # no reference yet: hold
-    protocol.add_reference(5, 1.0)
-    protocol.add_reference(2, 2.0)  # the latest received wins, whatever its stamp
-    protocol.add_measurement(1, 'y1')
-    assert _answers(protocol) == [(1, 'y1', 2.0)]
+@pytest.mark.parametrize(
+    ('stamp_ns', 'positions', 'reason'),
+    [
+        (0, [], events.WRONG_LENGTH),
+        (0, [1.0, 2.0, 3.0], events.WRONG_LENGTH),
+        (0, [math.nan], events.NON_FINITE),
+        (MS // 3, [0.0], events.OFF_GRID),
+        (100 * MS, [0.0], events.OUT_OF_WINDOW),  # beyond the run
+        (2_000_000_000 * 10**9, [0.0], events.OUT_OF_WINDOW),
+    ],
+)
+def test_a_bad_measurement_is_dropped_and_the_real_one_still_answered(stamp_ns, positions, reason):
+    """The stall of the issue: one extra measurement published ahead of the plant."""
+    protocol = _controller()
+    assert protocol.add_measurement(stamp_ns, positions, 'bad') == reason
+    assert protocol.add_measurement(0, [0.5], 'y0') is None
+    protocol.add_reference(0, 1.0)
+    assert _answers(protocol) == [(0, 'y0', 1.0)]
+    assert protocol.dropped.by_reason == {reason: 1}
+
+
+def test_lockstep_measurements_must_come_in_turn_and_references_once():
+    protocol = _controller()
+    assert protocol.add_measurement(5 * MS, [0.0], 'y5') is None  # the first: any sample
+    assert protocol.add_measurement(5 * MS, [0.0], 'again') == events.DUPLICATE
+    assert protocol.add_measurement(9 * MS, [0.0], 'ahead') == events.OUT_OF_WINDOW
+    assert protocol.add_reference(5 * MS, 1.0) is None
+    assert protocol.add_reference(5 * MS, 2.0) == events.DUPLICATE  # the first one is kept
+    assert protocol.add_reference(6 * MS, math.inf) == events.NON_FINITE
+    assert _answers(protocol) == [(5, 'y5', 1.0)]
+    assert protocol.add_reference(5 * MS, 3.0) == events.DUPLICATE  # already answered
+
+
+def test_realtime_controller_answers_with_the_latest_fresh_reference_only():
+    protocol = _controller(lockstep=False, reference_timeout_s=0.05)
+    protocol.add_measurement(0, [0.0], 'y0', now_s=0.0)
+    assert _answers(protocol, now_s=0.0) == []  # no reference yet: withheld
+    protocol.add_reference(5 * MS, 1.0, now_s=0.01)
+    protocol.add_reference(2 * MS, 2.0, now_s=0.02)  # the latest received wins, whatever its stamp
+    protocol.add_measurement(1 * MS, [0.0], 'y1', now_s=0.03)
+    assert _answers(protocol, now_s=0.03) == [(1, 'y1', 2.0)]
+    assert protocol.add_measurement(1 * MS, [0.0], 'y1', now_s=0.03) == events.DUPLICATE
+    protocol.add_measurement(2 * MS, [0.0], 'y2', now_s=0.1)
+    assert _answers(protocol, now_s=0.1) == []  # the reference is 80 ms old: withheld
+    protocol.on_tick(0.1)
+    assert [n.fault for n in protocol.notices] == [events.PEER_SILENT]
+    protocol.add_reference(3 * MS, 3.0, now_s=0.11)
+    protocol.add_measurement(3 * MS, [0.0], 'y3', now_s=0.11)
+    assert _answers(protocol, now_s=0.11) == [(3, 'y3', 3.0)]
+    assert protocol.notices[-1].fault == events.PEER_RESUMED
+
+
+def test_a_lockstep_controller_reports_a_silent_command_once():
+    protocol = _controller(reference_timeout_s=1.0, measurement_timeout_s=5.0)
+    protocol.add_measurement(0, [0.0], 'y0', now_s=0.0)
+    assert _answers(protocol, now_s=0.0) == []
+    protocol.on_tick(0.9)
+    assert protocol.notices == []
+    protocol.on_tick(1.1)
+    protocol.on_tick(2.0)
+    assert [n.fault for n in protocol.notices] == [events.PEER_SILENT]
+    assert 'the command is silent' in protocol.notices[0].detail
+    protocol.on_tick(6.0)  # and then the plant: no measurement for 5 s
+    assert 'the plant is silent' in protocol.notices[-1].detail
+
+
+# ------------------------------------------------------------------------------ command
+
+
+def test_the_command_follows_the_clock_in_turn_and_joins_a_run_under_way():
+    clock = ClockFollower(n_samples=100, period_ns=MS, lead=3)
+    assert list(clock.to_publish()) == [0, 1, 2]
+    clock.published(2)
+    assert clock.on_clock(0) is None and list(clock.to_publish()) == [3]
+    clock.published(3)
+    assert clock.on_clock(5 * MS) == events.OUT_OF_WINDOW  # a jump: not the next sample
+    assert clock.on_clock(MS + 1) == events.OFF_GRID
+    assert clock.on_clock(10**20) == events.OUT_OF_WINDOW
+    assert clock.on_clock(1 * MS) is None and list(clock.to_publish()) == [4]
+    clock.published(4)
+    clock.resend_from_clock()  # a restarted controller while the loop stands still
+    assert list(clock.to_publish()) == [1, 2, 3, 4]
+    joined = ClockFollower(n_samples=100, period_ns=MS, lead=3)
+    joined.published(2)
+    assert joined.on_clock(50 * MS) is None and list(joined.to_publish()) == [50, 51, 52, 53]
+    end = ClockFollower(n_samples=100, period_ns=MS, lead=3)
+    end.on_clock(98 * MS)
+    assert list(end.to_publish()) == [98, 99]  # never beyond the run

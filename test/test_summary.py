@@ -14,6 +14,8 @@ LOCKSTEP = {
     summary.FIRST_STEP_S: 0.0123,
     summary.STEPS_PER_S: 2012.3456,
     summary.REJECTED_FORCES: 0,
+    summary.DROPPED_FORCES: {'duplicate': 2},
+    summary.FAULT: None,
     summary.FORCE_TIMEOUTS: 1,
     summary.STRAY_FORCES: 2,
 }

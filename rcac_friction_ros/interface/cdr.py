@@ -458,10 +458,14 @@ def read_joint_positions(data: bytes) -> tuple[int, int, tuple[float, ...]]:
     uint32 = unpackers.uint32.unpack_from
     (names,) = uint32(data, 4 + offset)
     offset += 4
+    if 4 * names > len(data):  # each name takes 4 bytes at least: a garbled count
+        raise CdrError(f'message truncated: {names} names in {len(data)} bytes')
     for _ in range(names):
         (length,) = uint32(data, 4 + offset)
         offset = (offset + 4 + length + 3) & -4
     (count,) = uint32(data, 4 + offset)
+    if 8 * count > len(data):
+        raise CdrError(f'message truncated: {count} positions in {len(data)} bytes')
     if count == 0:
         return sec, nanosec, ()
     offset = (offset + 4 + 7) & -8

@@ -22,7 +22,15 @@ OFF_GRID = 'off_grid'  # stamp not on the k h grid
 OUT_OF_WINDOW = 'out_of_window'  # stamp ahead of the plant, far behind it, or beyond the run
 DUPLICATE = 'duplicate'  # a second message for a sample already taken
 OUT_OF_RANGE = 'out_of_range'  # |value| beyond the configured bound
-DROP_REASONS = (MALFORMED, NON_FINITE, WRONG_LENGTH, OFF_GRID, OUT_OF_WINDOW, DUPLICATE, OUT_OF_RANGE)
+DROP_REASONS = (
+    MALFORMED,
+    NON_FINITE,
+    WRONG_LENGTH,
+    OFF_GRID,
+    OUT_OF_WINDOW,
+    DUPLICATE,
+    OUT_OF_RANGE,
+)
 
 # faults of the run
 PEER_SILENT = 'peer_silent'  # a peer the node needs sent nothing within its timeout

@@ -1,33 +1,128 @@
-"""The lockstep and realtime protocols of plant and controller, as plain state machines.
+"""The lockstep and realtime protocols of plant, controller and command, as plain state machines.
 
-No ROS here: a node feeds these objects what arrives (a force, a measurement, a reference) and
-what time it is, and does what they return (step the plant and publish the next sample, answer
-a measurement). docs/ros_interface.md describes the protocols; test/test_protocol.py drives
+No ROS here: a node feeds these objects what arrives (a force, a measurement, a reference, a
+clock) with its stamp in integer nanoseconds and the monotonic time, does what they return
+(step the plant and publish the next sample, answer a measurement), and logs and publishes the
+:class:`Notice` objects they leave in ``notices`` (fault events, interface/events.py).
+docs/ros_interface.md describes the protocols and the fault table; test/test_protocol.py drives
 them without ROS.
 
+Every input is validated before use (:func:`stamp_problem`, :func:`value_problem`): a stamp off
+the k h grid, outside the run or outside the sample window, a non-finite value, a position list
+of the wrong length or a duplicate is dropped and counted per reason (``dropped``); it never
+steps, stalls or steers the machine.
+
 Plant, lockstep (:class:`LockstepPlant`): the plant is the clock. After publishing sample k it
-waits for the force stamped k h; a force of another sample is stray (counted, ignored); a
-non-finite one is rejected (counted, still waiting); once ``force_timeout_s`` has passed
-(sample 0: ``first_force_timeout_s``, which also covers the rest of the graph starting), the
-last valid force is applied and the timeout counted.
+waits for the force stamped k h; any other stamp is dropped. With no valid force within
+``force_timeout_s`` (sample 0: ``first_force_timeout_s``, which also covers the rest of the
+graph starting) the controller is silent: ``on_silence`` 'stop' ends the run (fault
+PEER_LOST), 'wait' keeps the simulated time still until the force comes.
 
 Plant, realtime (:class:`RealtimePlant`): sample k is due at start + k h on the wall clock;
 every due sample is stepped with the latest valid force (zero-order hold), counting deadline
-misses (published later than due + tolerance), late forces (a force for an older sample) and
-missing forces (none for the sample just published).
+misses (published later than due + tolerance), late forces (for a sample already stepped
+past) and missing forces (none for the sample just published). No valid force for
+``force_timeout_s`` (before the first: ``first_force_timeout_s``) is a silent controller:
+'stop' ends the run, 'wait' applies ``fault_force_n`` until forces come back. A budget window
+with more deadline misses or missing forces than ``overload_budget`` of its samples ends the
+run (fault OVERLOAD).
+
+Both plants end the run (fault DIVERGED) on a valid force beyond ``max_force_n`` (not applied)
+or a position beyond ``max_position_m``.
 
 Controller (:class:`ControllerAnswers`): measurements are answered in order. In lockstep a
 measurement at an update instant waits for r(k) (references are buffered by sample and dropped
-once answered); in realtime it is answered at once with the latest reference (none yet: the
-force is held). Answers also wait until the node's subscribers are there.
+once answered; a wait beyond ``reference_timeout_s`` is reported once); in realtime it is
+answered at once with the latest reference, and not at all while that is older than
+``reference_timeout_s`` (none yet, or the command is silent): the plant then sees a silent
+controller and applies its fault force. Answers also wait until the node's subscribers are
+there.
+
+Command, lockstep (:class:`ClockFollower`): which references to publish for each /clock.
 """
 
 from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
+
+from . import events, exit_codes
+
+STOP = 'stop'
+WAIT = 'wait'
+ON_SILENCE = (STOP, WAIT)
+
+LOCKSTEP_WINDOW_SAMPLES = 1000
+"""Lockstep: references up to this many samples beyond the last answered one are buffered
+(the QoS depth; the command leads by at most 900)."""
+
+
+class Notice(NamedTuple):
+    """Something a node logs once and publishes as a fault event."""
+
+    fault: str  # one of events.FAULTS
+    sample: int
+    detail: str
+
+
+class Fault(NamedTuple):
+    """Why a run ends early, and with which exit status."""
+
+    fault: str
+    exit_code: int
+    sample: int
+    detail: str
+
+
+def stamp_problem(stamp_ns: int, period_ns: int, n_samples: int) -> str | None:
+    """The drop reason of a stamp: off the k h grid, or outside samples 0 .. n - 1."""
+    if stamp_ns % period_ns:
+        return events.OFF_GRID
+    if not 0 <= stamp_ns // period_ns < n_samples:
+        return events.OUT_OF_WINDOW
+    return None
+
+
+def value_problem(values: Sequence[float], length: int | None = None) -> str | None:
+    """The drop reason of a list of values: the wrong length, or a NaN / infinity."""
+    if length is not None and len(values) != length:
+        return events.WRONG_LENGTH
+    if not all(math.isfinite(value) for value in values):
+        return events.NON_FINITE
+    return None
+
+
+@dataclass
+class Drops:
+    """Dropped inputs per reason; :meth:`add` returns the count of that reason so far."""
+
+    by_reason: dict[str, int] = field(default_factory=dict)
+    last: str | None = None  # the reason of the latest drop
+
+    def add(self, reason: str) -> int:
+        count = self.by_reason.get(reason, 0) + 1
+        self.by_reason[reason] = count
+        self.last = reason
+        return count
+
+    @property
+    def total(self) -> int:
+        return sum(self.by_reason.values())
+
+
+@dataclass(frozen=True)
+class PlantLimits:
+    """What the plant does on a silent controller, and its safety bounds."""
+
+    on_silence: str = STOP
+    fault_force_n: float = (
+        0.0  # realtime, 'wait': the force applied while the controller is silent
+    )
+    max_force_n: float = 1e5  # a valid force beyond this ends the run (DIVERGED)
+    max_position_m: float = 1e3  # a position beyond this (or not finite) ends the run
 
 
 @dataclass
@@ -36,104 +131,192 @@ class PlantCounts:
 
     rejected: int = 0  # non-finite forces
     stray: int = 0  # lockstep: a force for another sample than the one waited for
-    timeouts: int = 0  # lockstep: no valid force in time, the last valid one applied
+    timeouts: int = 0  # silences: no valid force within the timeout
     late: int = 0  # realtime: a force for a sample already stepped past
     missing: int = 0  # realtime: no force for the sample just published when it was stepped
     deadline_misses: int = 0  # realtime: a sample published later than due + tolerance
+    fault_force_steps: int = 0  # realtime: steps taken with fault_force_n
+    dropped: Drops = field(default_factory=Drops)  # every force not used, by reason
+
+
+class _PlantChecks:
+    """What both plants share: input checks, the fault that ends a run, notices."""
+
+    n_samples: int
+    period_ns: int
+    limits: PlantLimits
+    counts: PlantCounts
+    k: int
+    fault: Fault | None
+    notices: list[Notice]
+    finished: bool
+
+    def _checked_force(self, stamp_ns: int, force_n: float) -> int | None:
+        """The sample of a force with a valid stamp and value, or None (dropped, counted)."""
+        reason = stamp_problem(stamp_ns, self.period_ns, self.n_samples)
+        if reason is None and not math.isfinite(force_n):
+            reason = events.NON_FINITE
+            self.counts.rejected += 1
+        if reason is not None:
+            self.counts.dropped.add(reason)
+            return None
+        return stamp_ns // self.period_ns
+
+    def _within_limit(self, k: int, force_n: float) -> bool:
+        """A force about to be used: beyond ``max_force_n`` it is not, and the run ends."""
+        if abs(force_n) <= self.limits.max_force_n:
+            return True
+        self.counts.dropped.add(events.OUT_OF_RANGE)
+        self._end(
+            events.DIVERGED,
+            exit_codes.DIVERGED,
+            f'force {force_n!r} N for sample {k} is beyond max_force_n '
+            f'{self.limits.max_force_n:g} N: not applied',
+        )
+        return False
+
+    def check_positions(self, positions_m: Sequence[float]) -> None:
+        """After a step: a position beyond ``max_position_m`` (or not finite) ends the run."""
+        bound = self.limits.max_position_m
+        if all(abs(q) <= bound for q in positions_m):  # False for NaN
+            return
+        self._end(
+            events.DIVERGED,
+            exit_codes.DIVERGED,
+            f'positions {list(positions_m)} m beyond max_position_m {bound:g} m',
+        )
+
+    def _end(self, fault: str, exit_code: int, detail: str) -> None:
+        if self.fault is None:
+            self.fault = Fault(fault, exit_code, self.k, detail)
+            self.notices.append(Notice(fault, self.k, detail))
+        self.finished = True
 
 
 @dataclass
-class LockstepPlant:
+class LockstepPlant(_PlantChecks):
     """Which force the lockstep plant applies, and when (see the module docstring).
 
     ``k`` is the sample published last (-1 before the start); :meth:`publish` is called when
     sample k is published, :meth:`on_force` with every force, :meth:`on_tick` from the node's
-    timer. Both return the force to apply over sample k (then the node steps, and publishes
-    k + 1 unless :attr:`finished`), or None.
+    timer. :meth:`on_force` returns the force to apply over sample k (then the node steps, and
+    publishes k + 1 unless :attr:`finished`), or None.
     """
 
     n_samples: int
+    period_ns: int
     force_timeout_s: float
     first_force_timeout_s: float
+    limits: PlantLimits = field(default_factory=PlantLimits)
     k: int = -1
     finished: bool = False
-    last_valid_force_n: float = 0.0
+    fault: Fault | None = None
+    silent_since_s: float | None = None  # 'wait': the controller is silent since then
     counts: PlantCounts = field(default_factory=PlantCounts)
+    notices: list[Notice] = field(default_factory=list)
     _wait_until_s: float = math.inf
 
     def publish(self, k: int, now_s: float) -> None:
         """Sample k was published at ``now_s`` (monotonic s): wait for its force."""
         self.k = k
-        timeout_s = self.first_force_timeout_s if k == 0 else self.force_timeout_s
-        self._wait_until_s = now_s + timeout_s
+        self._wait_until_s = now_s + self.wait_s()
 
-    def on_force(self, k: int, force_n: float) -> float | None:
-        """A force stamped for sample ``k``: the force to apply now, or None."""
-        if not math.isfinite(force_n):
-            self.counts.rejected += 1
-            return None
-        if self.finished or self.k < 0:
+    def on_force(self, stamp_ns: int, force_n: float) -> float | None:
+        """A force stamped ``stamp_ns``: the force to apply now, or None."""
+        k = self._checked_force(stamp_ns, force_n)
+        if k is None or self.finished or self.k < 0:
             return None
         if k != self.k:
             self.counts.stray += 1
+            self.counts.dropped.add(events.DUPLICATE if k < self.k else events.OUT_OF_WINDOW)
             return None
-        self.last_valid_force_n = force_n
-        return self._applied(force_n)
-
-    def on_tick(self, now_s: float) -> tuple[float | None, float]:
-        """(force to apply now, the last valid one after a timeout, or None; seconds until the
-        next tick is needed)."""
-        if self.finished or self.k < 0:
-            return None, 0.0
-        if now_s >= self._wait_until_s:
-            self.counts.timeouts += 1
-            return self._applied(self.last_valid_force_n), 0.0
-        return None, self._wait_until_s - now_s
-
-    def wait_s(self) -> float:
-        """How long the plant has waited in all for the force of sample k may last (s)."""
-        return self.first_force_timeout_s if self.k == 0 else self.force_timeout_s
-
-    def _applied(self, force_n: float) -> float:
+        if not self._within_limit(k, force_n):
+            return None
+        if self.silent_since_s is not None:
+            self.silent_since_s = None
+            self.notices.append(Notice(events.PEER_RESUMED, k, 'a valid force arrived'))
         self._wait_until_s = -math.inf  # nothing to wait for until the next publish
         if self.k + 1 >= self.n_samples:
             self.finished = True
         return force_n
 
+    def on_tick(self, now_s: float) -> float:
+        """Check the force timeout; the seconds until the next tick is needed."""
+        if self.finished or self.k < 0 or self.silent_since_s is not None:
+            return 0.1
+        if now_s < self._wait_until_s:
+            return self._wait_until_s - now_s
+        self.counts.timeouts += 1
+        detail = f'no valid force for sample {self.k} within {self.wait_s():g} s'
+        if self.limits.on_silence == STOP:
+            self._end(events.PEER_SILENT, exit_codes.PEER_LOST, detail)
+        else:
+            self.silent_since_s = now_s
+            self.notices.append(Notice(events.PEER_SILENT, self.k, detail + ': waiting'))
+        return 0.1
+
+    def wait_s(self) -> float:
+        """How long the plant waits for the force of sample k (s)."""
+        return self.first_force_timeout_s if self.k == 0 else self.force_timeout_s
+
 
 @dataclass
-class RealtimePlant:
+class RealtimePlant(_PlantChecks):
     """Which samples the realtime plant steps, with which force (see the module docstring)."""
 
     n_samples: int
-    sample_period_s: float
+    period_ns: int
     deadline_tolerance_s: float
+    force_timeout_s: float = 0.05
+    first_force_timeout_s: float = 30.0
+    overload_budget: float = 1.0  # fraction of a window's samples; 1: never an overload
+    budget_window: int = 1000  # samples
+    limits: PlantLimits = field(default_factory=PlantLimits)
     k: int = -1
     finished: bool = False
+    fault: Fault | None = None
+    silent: bool = False  # 'wait': fault_force_n is applied
     last_valid_force_n: float = 0.0
     counts: PlantCounts = field(default_factory=PlantCounts)
+    notices: list[Notice] = field(default_factory=list)
     start_s: float = 0.0
     _latest_force_k: int = -1
+    _last_force_s: float = 0.0
+    _window_misses: int = 0
+    _window_missing: int = 0
+    _window_steps: int = 0
+
+    @property
+    def sample_period_s(self) -> float:
+        return self.period_ns * 1e-9
 
     def start(self, now_s: float) -> None:
         """Sample 0 is published at ``now_s``: the clock of the run starts."""
-        self.start_s = now_s
+        self.start_s = self._last_force_s = now_s
         self.k = 0
         if self.n_samples <= 0:
             self.finished = True
 
-    def on_force(self, k: int, force_n: float) -> None:
-        """A force stamped for sample ``k``; the newest valid one is held."""
-        if not math.isfinite(force_n):
-            self.counts.rejected += 1
+    def on_force(self, stamp_ns: int, force_n: float, now_s: float) -> None:
+        """A force stamped ``stamp_ns``, received at ``now_s``; the newest valid one is held."""
+        k = self._checked_force(stamp_ns, force_n)
+        if k is None or self.finished or self.k < 0:
             return
-        if self.finished or self.k < 0:
+        if k > self.k:  # no force answers a sample that has not been published
+            self.counts.dropped.add(events.OUT_OF_WINDOW)
             return
         if k < self.k:
             self.counts.late += 1
-        if k > self._latest_force_k:
-            self._latest_force_k = k
-            self.last_valid_force_n = force_n
+        if k <= self._latest_force_k:
+            return  # older than, or a duplicate of, the one held
+        if not self._within_limit(k, force_n):
+            return
+        self._latest_force_k = k
+        self.last_valid_force_n = force_n
+        self._last_force_s = now_s
+        if self.silent:
+            self.silent = False
+            self.notices.append(Notice(events.PEER_RESUMED, self.k, 'valid forces again'))
 
     def due_s(self) -> float:
         """When the next sample is due (monotonic s)."""
@@ -145,13 +328,64 @@ class RealtimePlant:
         :attr:`finished`. None while it is not due."""
         if self.finished or self.k < 0 or now_s < self.due_s():
             return None
-        if now_s - self.due_s() > self.deadline_tolerance_s:
-            self.counts.deadline_misses += 1
-        if self._latest_force_k < self.k:
-            self.counts.missing += 1  # the force answering sample k has not arrived
+        counts = self.counts
+        miss = now_s - self.due_s() > self.deadline_tolerance_s
+        counts.deadline_misses += miss
+        self._check_silence(now_s)
+        if self.finished:
+            return None
+        if self.silent:
+            counts.fault_force_steps += 1
+            force_n = self.limits.fault_force_n
+        else:
+            missing = self._latest_force_k < self.k  # the force answering k has not arrived
+            counts.missing += missing
+            # before the first force, silence (first_force_timeout_s) decides, not the budget
+            self._window_missing += missing and self._latest_force_k >= 0
+            force_n = self.last_valid_force_n
+        self._window_misses += miss
+        self._window_steps += 1
+        if self._window_steps >= self.budget_window:
+            self._check_budget()
         if self.k + 1 >= self.n_samples:
             self.finished = True
-        return self.last_valid_force_n
+        return force_n
+
+    def _check_silence(self, now_s: float) -> None:
+        if self.silent:
+            return
+        timeout_s = (
+            self.force_timeout_s if self._latest_force_k >= 0 else self.first_force_timeout_s
+        )
+        if now_s - self._last_force_s <= timeout_s:
+            return
+        self.counts.timeouts += 1
+        detail = f'no valid force for {now_s - self._last_force_s:.3f} s (timeout {timeout_s:g} s)'
+        if self.limits.on_silence == STOP:
+            self._end(events.PEER_SILENT, exit_codes.PEER_LOST, detail)
+            return
+        self.silent = True
+        self.notices.append(
+            Notice(
+                events.FAULT_FORCE,
+                self.k,
+                f'{detail}: applying fault_force_n {self.limits.fault_force_n:g} N',
+            )
+        )
+
+    def _check_budget(self) -> None:
+        """At the end of a budget window: more misses than the budget allows end the run."""
+        allowed = self.overload_budget * self._window_steps
+        misses, missing, steps = self._window_misses, self._window_missing, self._window_steps
+        self._window_misses = self._window_missing = self._window_steps = 0
+        if misses <= allowed and missing <= allowed:
+            return
+        self._end(
+            events.OVERLOAD,
+            exit_codes.OVERLOAD,
+            f'{misses} deadline misses and {missing} missing forces in the last {steps} samples, '
+            f'budget {self.overload_budget:.1%} ({allowed:.0f})',
+        )
 
     def published(self, k: int) -> None:
         """Sample k (the one after the step) was published."""
@@ -173,48 +407,147 @@ class ControllerAnswers:
 
     lockstep: bool
     updates_at: Callable[[int], bool]
+    n_samples: int = 2**62
+    period_ns: int = 1
+    n_masses: int | None = None  # None: any number of positions
+    reference_timeout_s: float = math.inf
+    measurement_timeout_s: float = math.inf  # after the first: the plant is silent
+    dropped: Drops = field(default_factory=Drops)
+    notices: list[Notice] = field(default_factory=list)
     _pending: deque = field(default_factory=deque)
     _references: dict = field(default_factory=dict)  # lockstep: k -> r(k)
     _in_order: bool = True  # references were added by increasing k: the first is the least
     _last_reference_k: int | None = None
+    _last_taken_k: int | None = None  # the last measurement accepted
+    _answered_k: int = -1  # lockstep: r(j) for j <= this is no longer needed
     _latest_reference: float | None = None  # realtime
+    _reference_s: float = -math.inf  # when the latest reference arrived
+    _measurement_s: float | None = None  # when the last measurement arrived
+    _waiting_since_s: float | None = None  # lockstep: the first pending waits for r(k) since
+    _reference_silent: bool = False
+    _plant_silent: bool = False
 
-    def add_reference(self, k: int, reference_m: float) -> None:
+    def add_reference(self, stamp_ns: int, reference_m: float, now_s: float = 0.0) -> str | None:
+        """A reference; returns the drop reason, or None when it was taken."""
+        reason = stamp_problem(stamp_ns, self.period_ns, self.n_samples)
+        if reason is None and not math.isfinite(reference_m):
+            reason = events.NON_FINITE
+        k = stamp_ns // self.period_ns
+        if reason is None and self.lockstep:
+            if k <= self._answered_k or k in self._references:
+                reason = events.DUPLICATE
+            elif k > self._answered_k + LOCKSTEP_WINDOW_SAMPLES:
+                reason = events.OUT_OF_WINDOW
+        if reason is not None:
+            self.dropped.add(reason)
+            return reason
+        self._reference_s = now_s
+        if self._reference_silent:
+            self._reference_silent = False
+            self.notices.append(Notice(events.PEER_RESUMED, k, 'references again'))
         if not self.lockstep:
             self._latest_reference = reference_m
-            return
+            return None
         if self._last_reference_k is not None and k <= self._last_reference_k:
             self._in_order = False
         self._last_reference_k = k
         self._references[k] = reference_m
+        return None
 
-    def add_measurement(self, k: int, measurement: object) -> None:
+    def add_measurement(
+        self, stamp_ns: int, positions: Sequence[float], measurement: object, now_s: float = 0.0
+    ) -> str | None:
+        """A measurement with its positions (m) and what the node keeps of it; returns the
+        drop reason, or None when it was taken."""
+        reason = stamp_problem(stamp_ns, self.period_ns, self.n_samples)
+        if reason is None:
+            reason = value_problem(positions, self.n_masses)
+        k = stamp_ns // self.period_ns
+        last = self._last_taken_k
+        if reason is None and last is not None:
+            if k <= last:
+                reason = events.DUPLICATE
+            elif self.lockstep and k != last + 1:
+                reason = events.OUT_OF_WINDOW  # the plant publishes every sample in turn
+        if reason is not None:
+            self.dropped.add(reason)
+            return reason
+        self._last_taken_k = k
+        self._measurement_s = now_s
+        if self._plant_silent:
+            self._plant_silent = False
+            self.notices.append(Notice(events.PEER_RESUMED, k, 'measurements again'))
         self._pending.append((k, measurement))
+        return None
 
     @property
     def pending(self) -> int:
         return len(self._pending)
 
-    def next_answer(self, ready: Callable[[], bool]) -> Answer | None:
+    def reference_fresh(self, now_s: float) -> bool:
+        """Realtime: a reference arrived within ``reference_timeout_s``."""
+        return now_s - self._reference_s <= self.reference_timeout_s
+
+    def next_answer(self, ready: Callable[[], bool], now_s: float = 0.0) -> Answer | None:
         """The next measurement whose inputs are all there, or None; ``ready()`` tells whether
-        the node's subscribers are there (asked only when an answer is otherwise possible)."""
-        if not self._pending:
-            return None
-        k, measurement = self._pending[0]
-        reference = None
-        if self.updates_at(k):
-            if self.lockstep:
+        the node's subscribers are there (asked only when an answer is otherwise possible).
+        Realtime, with no fresh reference: the measurement is dropped unanswered."""
+        while self._pending:
+            k, measurement = self._pending[0]
+            reference = None
+            if not self.lockstep:
+                if not self.reference_fresh(now_s):
+                    self._pending.popleft()  # withheld: the plant sees a silent controller
+                    continue
+                if self.updates_at(k):
+                    reference = self._latest_reference
+            elif self.updates_at(k):
                 reference = self._references.get(k)
                 if reference is None:
+                    if self._waiting_since_s is None:
+                        self._waiting_since_s = now_s
                     return None  # wait for r(k)
+            if not ready():
+                return None
+            self._pending.popleft()
+            self._waiting_since_s = None
+            if self.lockstep:
+                self._answered_k = k
+                self._drop_references_up_to(k)
+            return Answer(k, measurement, reference)
+        return None
+
+    def on_tick(self, now_s: float) -> None:
+        """Report (once per silence) a command or a plant that went silent."""
+        if not self._reference_silent:
+            if self.lockstep:
+                waited = self._waiting_since_s
+                silent = waited is not None and now_s - waited > self.reference_timeout_s
             else:
-                reference = self._latest_reference
-        if not ready():
-            return None
-        self._pending.popleft()
-        if self.lockstep:
-            self._drop_references_up_to(k)
-        return Answer(k, measurement, reference)
+                silent = self._measurement_s is not None and not self.reference_fresh(now_s)
+            if silent:
+                self._reference_silent = True
+                k = self._pending[0][0] if self._pending else (self._last_taken_k or 0)
+                self.notices.append(
+                    Notice(
+                        events.PEER_SILENT,
+                        k,
+                        f'no reference within {self.reference_timeout_s:g} s: the command is '
+                        'silent; no force is published until it is back',
+                    )
+                )
+        last = self._measurement_s
+        if not self._plant_silent and last is not None:
+            if now_s - last > self.measurement_timeout_s:
+                self._plant_silent = True
+                self.notices.append(
+                    Notice(
+                        events.PEER_SILENT,
+                        self._last_taken_k or 0,
+                        f'no measurement for {self.measurement_timeout_s:g} s: the plant is '
+                        'silent or finished',
+                    )
+                )
 
     def _drop_references_up_to(self, k: int) -> None:
         """Forget r(j) for every j <= k (answered, or older than an answered sample)."""
@@ -231,3 +564,51 @@ class ControllerAnswers:
         keys = list(references)
         self._in_order = all(a < b for a, b in zip(keys, keys[1:], strict=False))
         self._last_reference_k = keys[-1] if keys else None
+
+
+@dataclass
+class ClockFollower:
+    """Lockstep command: the references to publish for each /clock (see the module docstring).
+
+    The clock must advance one sample at a time (or repeat: the plant's resume handshake); the
+    first clock may be any sample (a restarted command joins a run under way).
+    """
+
+    n_samples: int
+    period_ns: int
+    lead: int
+    next_k: int = 0  # the next reference to publish
+    horizon: int = -1  # publish up to this sample
+    last_clock_k: int | None = None
+    dropped: Drops = field(default_factory=Drops)
+
+    def __post_init__(self):
+        self.horizon = min(self.lead - 1, self.n_samples - 1)
+
+    def on_clock(self, stamp_ns: int) -> str | None:
+        """A /clock; returns the drop reason, or None (then publish up to :attr:`horizon`)."""
+        reason = stamp_problem(stamp_ns, self.period_ns, self.n_samples)
+        k = stamp_ns // self.period_ns
+        last = self.last_clock_k
+        if reason is None and last is not None and k not in (last, last + 1):
+            reason = events.DUPLICATE if k < last else events.OUT_OF_WINDOW
+        if reason is not None:
+            self.dropped.add(reason)
+            return reason
+        if last is None and k > self.next_k:
+            self.next_k = k  # joined a run under way: the past is not needed
+        self.last_clock_k = k
+        self.horizon = min(max(self.horizon, k + self.lead), self.n_samples - 1)
+        return None
+
+    def resend_from_clock(self) -> None:
+        """A new subscriber while the loop stands still: publish again from the last clock."""
+        if self.last_clock_k is not None:
+            self.next_k = min(self.next_k, self.last_clock_k)
+
+    def to_publish(self) -> range:
+        """The samples to publish now (then call :meth:`published` with the last)."""
+        return range(self.next_k, self.horizon + 1)
+
+    def published(self, k: int) -> None:
+        self.next_k = k + 1

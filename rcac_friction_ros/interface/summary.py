@@ -2,7 +2,8 @@
 
 The plant node logs its human-readable summary line, then this one with the same numbers under
 the keys below; tools (bench/bench_ros.py) parse this line instead of the wording of the other.
-Every mode has the common keys; lockstep adds the force timeouts and stray forces, realtime the
+Every mode has the common keys (with the dropped forces by reason and the fault that ended
+the run, if any); lockstep adds the force timeouts and stray forces, realtime the
 plant's period statistics and its deadline, late-force and missing-force counts.
 """
 
@@ -20,6 +21,8 @@ WALL_S = 'wall_s'  # wall time from publishing sample 0 to the last step (s)
 FIRST_STEP_S = 'first_step_s'  # wall time from publishing sample 0 to stepping it (s)
 STEPS_PER_S = 'steps_per_s'  # samples after the first over the wall time since it
 REJECTED_FORCES = 'rejected_forces'  # non-finite forces received
+DROPPED_FORCES = 'dropped_forces'  # {reason: count} of every force not used (events.py)
+FAULT = 'fault'  # None, or the fault that ended the run early: {fault, exit_code, sample, detail}
 # lockstep
 FORCE_TIMEOUTS = 'force_timeouts'  # steps taken with the last valid force after a timeout
 STRAY_FORCES = 'stray_forces'  # valid forces stamped for another step than the current one
@@ -30,8 +33,19 @@ PERIOD_MAX_MS = 'period_max_ms'
 DEADLINE_MISSES = 'deadline_misses'  # samples published later than deadline + tolerance
 LATE_FORCES = 'late_forces'  # forces that arrived after the step they answered
 MISSING_FORCES = 'missing_forces'  # steps for which the answering force had not arrived
+FAULT_FORCE_STEPS = 'fault_force_steps'  # steps taken with fault_force_n (silent controller)
 
-_COMMON = (MODE, SCENARIO, SAMPLES, WALL_S, FIRST_STEP_S, STEPS_PER_S, REJECTED_FORCES)
+_COMMON = (
+    MODE,
+    SCENARIO,
+    SAMPLES,
+    WALL_S,
+    FIRST_STEP_S,
+    STEPS_PER_S,
+    REJECTED_FORCES,
+    DROPPED_FORCES,
+    FAULT,
+)
 KEYS: dict[str, tuple[str, ...]] = {
     'lockstep': (*_COMMON, FORCE_TIMEOUTS, STRAY_FORCES),
     'realtime': (
@@ -42,6 +56,7 @@ KEYS: dict[str, tuple[str, ...]] = {
         DEADLINE_MISSES,
         LATE_FORCES,
         MISSING_FORCES,
+        FAULT_FORCE_STEPS,
     ),
 }
 """The keys of a summary, by timing mode."""

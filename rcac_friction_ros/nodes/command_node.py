@@ -11,6 +11,12 @@ offline engine.
 
 Before the first sample the node waits until the reference topic has
 ``expected_reference_subscribers`` subscribers (controller + recorder), so none is lost.
+
+Lockstep: a /clock that is malformed, off the k h grid, beyond the run or not the next sample
+is dropped, counted and reported (``/rcac/events``). A restarted command joins a run under
+way at the first /clock it sees (the plant re-sends it to a new subscriber); when a subscriber
+appears while the loop stands still (a restarted controller), the references from the last
+/clock on are published again.
 """
 
 from __future__ import annotations
@@ -23,11 +29,13 @@ from rosgraph_msgs.msg import Clock
 
 from ..core import loop
 from ..core.commands import command_sample
-from ..interface import cdr
+from ..interface import cdr, events
+from ..interface.protocol import ClockFollower
 from . import common, messages
 
 NODE_NAME = 'command_generator'
 WAITING_NOTICE_S = 5.0
+STALLED_S = 0.5  # lockstep: no /clock for this long, the loop stands still (resume)
 
 PARAMETERS = (
     common.mode_parameter(),
@@ -47,6 +55,7 @@ PARAMETERS = (
         '(controller + recorder)',
     ),
     common.topic_parameter('reference_topic', common.REFERENCE_TOPIC, 'the reference r(k)'),
+    common.topic_parameter('events_topic', common.EVENTS_TOPIC, 'fault events (output)'),
 )
 
 
@@ -77,8 +86,12 @@ class CommandNode(Node):
             # this subscription also drives the node clock (common.own_sim_clock)
             self._set_sim_time = common.own_sim_clock(self)
         self._reference_wire = cdr.PointStampedEncoder()  # see interface/cdr.py
-        self._next_k = 0  # the next sample to publish
-        self._horizon = self._lead - 1  # lockstep: publish up to this sample
+        self._faults = common.FaultReporter(self, params['events_topic'])
+        # lockstep: which references each /clock calls for (interface/protocol.py)
+        self._clock = ClockFollower(self._n, self._period_ns, self._lead)
+        self._next_k = 0  # realtime: the next sample to publish
+        self._clock_s = time.monotonic()  # lockstep: when the last /clock came
+        self._subscribers = 0
         self._ready = False
         self._start_s = 0.0
         self._waiting = common.Deadline(WAITING_NOTICE_S)
@@ -100,11 +113,27 @@ class CommandNode(Node):
             if not self._subscribers_ready():
                 return 0.01
             self._start_s = time.monotonic()
+            self._subscribers = self._publisher.get_subscription_count()
             if self._lockstep:
-                self._publish_until(self._horizon)
-        if self._lockstep or self._next_k >= self._n:
+                self._publish_clocked()
+        if self._lockstep:
+            self._resend_to_new_subscribers()
+            return 0.1
+        if self._next_k >= self._n:
             return 0.1
         return self._realtime_tick()
+
+    def _resend_to_new_subscribers(self) -> None:
+        """A new reference subscriber while the loop stands still (a restarted controller):
+        the references from the last /clock on, again."""
+        count = self._publisher.get_subscription_count()
+        new, self._subscribers = count > self._subscribers, count
+        if new and time.monotonic() - self._clock_s > STALLED_S:
+            self._clock.resend_from_clock()
+            self.get_logger().info(
+                f'a new subscriber: references from sample {self._clock.next_k} sent again'
+            )
+            self._publish_clocked()
 
     def _subscribers_ready(self) -> bool:
         count = self._publisher.get_subscription_count()
@@ -120,13 +149,31 @@ class CommandNode(Node):
 
     def _on_clock(self, data: bytes) -> None:
         """A rosgraph_msgs/Clock as CDR bytes (raw subscription)."""
-        sec, nanosec = messages.read_clock(data)
+        try:
+            sec, nanosec = messages.read_clock(data)
+        except messages.MalformedMessageError as error:
+            self._drop(events.MALFORMED, -1, str(error))
+            return
+        stamp_ns = sec * loop.NS_PER_S + nanosec
+        dropped = self._clock.on_clock(stamp_ns)
+        if dropped is not None:
+            self._drop(dropped, stamp_ns, f'stamped {stamp_ns} ns')
+            return
+        self._clock_s = time.monotonic()
         if self._set_sim_time is not None:
             self._set_sim_time(sec, nanosec)
-        k = loop.sample_of_ns(sec * loop.NS_PER_S + nanosec, self._period_ns)
-        self._horizon = max(self._horizon, k + self._lead)
         if self._ready:
-            self._publish_until(self._horizon)
+            self._publish_clocked()
+
+    def _drop(self, reason: str, stamp_ns: int, detail: str) -> None:
+        self._faults.dropped(reason, 'a /clock', stamp_ns // self._period_ns, detail)
+
+    def _publish_clocked(self) -> None:
+        """Lockstep: publish what the clock calls for."""
+        samples = self._clock.to_publish()
+        if samples:
+            self._publish_samples(samples)
+            self._clock.published(samples[-1])
 
     def _realtime_tick(self) -> float:
         """Publish every sample whose deadline start + k h has passed; time to the next."""
@@ -136,13 +183,18 @@ class CommandNode(Node):
         return self._start_s + self._next_k * self._h - time.monotonic()
 
     def _publish_until(self, last_k: int) -> None:
-        """Publish r(next_k) .. r(last_k), never beyond the last sample of the run."""
+        """Realtime: publish r(next_k) .. r(last_k), never beyond the last sample of the run."""
+        samples = range(self._next_k, min(last_k, self._n - 1) + 1)
+        if samples:
+            self._publish_samples(samples)
+            self._next_k = samples[-1] + 1
+
+    def _publish_samples(self, samples: range) -> None:
         encode, publish = self._reference_wire.encode, self._publisher.publish
         coefficients, h, period_ns = self._coefficients, self._h, self._period_ns
-        for k in range(self._next_k, min(last_k, self._n - 1) + 1):
+        for k in samples:
             sec, nanosec = loop.split_ns(loop.stamp_ns(k, period_ns))
             publish(encode(sec, nanosec, command_sample(coefficients, k, h)))
-            self._next_k = k + 1
 
 
 def main(args=None) -> int:

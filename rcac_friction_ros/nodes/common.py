@@ -14,6 +14,7 @@ import functools
 import importlib
 import math
 import os
+import signal
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -27,6 +28,7 @@ from rclpy.clock_type import ClockType
 from rclpy.exceptions import (
     InvalidParameterTypeException,
     InvalidParameterValueException,
+    InvalidTopicNameException,
     ParameterUninitializedException,
 )
 from rclpy.executors import ExternalShutdownException
@@ -35,11 +37,16 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time as RosTime
+from rclpy.validate_topic_name import validate_topic_name
+from std_msgs.msg import String
 
 from ..core import loop
 from ..core.config import Scenario
 from ..core.spec import ConfigError, field_specs
+from ..interface import events as run_events
+from ..interface import exit_codes
 from ..interface import topics as run_topics
+from ..interface.protocol import Notice
 from ..interface.topics import CLOCK_QOS_DEPTH, DATA_QOS_DEPTH
 from ..scenarios import (
     ScenarioError,
@@ -58,6 +65,7 @@ TIMING_TOPIC = run_topics.TIMING
 REFERENCE_TOPIC = run_topics.REFERENCE
 FORCE_TOPIC = run_topics.FORCE
 ADAPTATION_TOPIC = run_topics.ADAPTATION
+EVENTS_TOPIC = run_topics.EVENTS
 
 
 def message_class(msgtype: str):
@@ -89,8 +97,8 @@ CLOCK_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
-EXIT_OK = 0
-EXIT_FAILURE = 1
+EXIT_OK = exit_codes.OK
+EXIT_FAILURE = exit_codes.FAILURE
 
 # ---------------------------------------------------------------------------------- stamps
 
@@ -371,9 +379,24 @@ def declare_node_parameters(node: Node, parameters: Sequence[NodeParameter]) -> 
     return values
 
 
+def valid_topic_name(name: str) -> bool:
+    """Whether ``name`` is a valid ROS 2 topic name (absolute, relative or ``~/private``)."""
+    try:
+        validate_topic_name(name)
+    except InvalidTopicNameException:
+        return False
+    return True
+
+
 def topic_parameter(name: str, default: str, what: str) -> NodeParameter:
     """A topic-name parameter (absolute or relative ROS name)."""
-    return NodeParameter(name, default, f'Topic of {what}', 'a non-empty topic name', bool)
+    return NodeParameter(
+        name,
+        default,
+        f'Topic of {what}',
+        'a ROS 2 topic name (letters, digits, _ and /, not empty, no token starting with a digit)',
+        valid_topic_name,
+    )
 
 
 def mode_parameter() -> NodeParameter:
@@ -408,7 +431,127 @@ def positive_parameter(name: str, default: float, description: str) -> NodeParam
     )
 
 
+# ---------------------------------------------------------------------------- fault events
+
+EVENT_QOS = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE,
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    durability=DurabilityPolicy.VOLATILE,
+)
+EVENT_INTERVAL_S = 1.0  # a dropped-message event of one reason at most this often
+
+
+class FaultReporter:
+    """Logs and publishes a node's fault events (interface/events.py) on ``/rcac/events``.
+
+    Dropped inputs are rate-limited to one log line and one event per reason per
+    EVENT_INTERVAL_S (each carries the exact count so far); state changes (a peer silent or
+    back, a fault that ends the run) always go out.
+    """
+
+    def __init__(self, node: Node, topic: str = EVENTS_TOPIC):
+        self._node = node
+        self._publisher = node.create_publisher(String, topic, EVENT_QOS)
+        self.counts: dict[str, int] = {}
+        self._next_s: dict[str, float] = {}
+
+    def report(self, fault: str, sample: int, detail: str, level: str = 'warning') -> None:
+        """Always log and publish (a state change)."""
+        self._emit(fault, sample, detail, level, self._count(fault))
+
+    def dropped(self, reason: str, what: str, sample: int, detail: str = '') -> None:
+        """A dropped input: counted; logged and published at most once per interval."""
+        count = self._count(reason)
+        now = time.monotonic()
+        if now < self._next_s.get(reason, -math.inf):
+            return
+        self._next_s[reason] = now + EVENT_INTERVAL_S
+        text = f'dropped {what} ({reason})' + (f': {detail}' if detail else '')
+        self._emit(reason, sample, text, 'warning', count)
+
+    def notices(self, notices: list[Notice], level: str = 'warning') -> None:
+        """Report and clear the notices a protocol left (interface/protocol.py)."""
+        while notices:
+            notice = notices.pop(0)
+            self.report(notice.fault, notice.sample, notice.detail, level)
+
+    def _count(self, fault: str) -> int:
+        count = self.counts[fault] = self.counts.get(fault, 0) + 1
+        return count
+
+    def _emit(self, fault: str, sample: int, detail: str, level: str, count: int) -> None:
+        suffix = f' ({count} so far)' if count > 1 else ''
+        text = f'{fault} at sample {sample}: {detail}{suffix}'
+        logger = self._node.get_logger()
+        # rclpy refuses one call site logging at several severities: one call per level
+        if level == 'error':
+            logger.error(text)
+        elif level == 'info':
+            logger.info(text)
+        else:
+            logger.warning(text)
+        event = run_events.Event(self._node.get_name(), fault, int(sample), count, detail)
+        message = String()
+        message.data = event.to_json()
+        try:
+            self._publisher.publish(message)
+        except Exception:  # the context is shutting down: the log line is there
+            if self._node.context.ok():
+                raise
+
+
+# ------------------------------------------------------------------------------ supervisor
+
+SUPERVISOR_ENV = 'RCAC_SUPERVISOR_PID'
+SUPERVISOR_CHECK_S = 0.25
+
+
+def _process_start_ticks(pid: int) -> str | None:
+    """The start time of process ``pid`` (Linux /proc), to tell it from a reused pid."""
+    try:
+        with open(f'/proc/{pid}/stat', encoding='ascii', errors='replace') as stat:
+            return stat.read().rpartition(')')[2].split()[19]
+    except (OSError, IndexError):
+        return None
+
+
+class SupervisorWatch:
+    """Whether the process that started this node (``RCAC_SUPERVISOR_PID``, set by
+    scripts/run_experiment.sh) is still alive: a node outlives no supervisor, whatever killed
+    it (SIGKILL included). Without the variable nothing is watched."""
+
+    def __init__(self, environ: Mapping[str, str] = os.environ):
+        text = environ.get(SUPERVISOR_ENV, '')
+        self.pid = int(text) if text.isdigit() and int(text) > 1 else None
+        self._start = None if self.pid is None else _process_start_ticks(self.pid)
+
+    def gone(self) -> bool:
+        if self.pid is None:
+            return False
+        try:
+            os.kill(self.pid, 0)
+        except ProcessLookupError:
+            return True
+        except PermissionError:
+            pass  # alive, someone else's
+        start = _process_start_ticks(self.pid)
+        return self._start is not None and start != self._start
+
+
+def stop_if_supervisor_gone(watch: SupervisorWatch, logger) -> bool:
+    """Raise SIGTERM in this process (the node's clean shutdown) when the supervisor is gone."""
+    if not watch.gone():
+        return False
+    logger.warning(f'supervisor (pid {watch.pid}) is gone: shutting down as on SIGTERM')
+    watch.pid = None
+    signal.raise_signal(signal.SIGTERM)
+    return True
+
+
 # ------------------------------------------------------------------------------- spinning
+
+MAX_SPIN_WAIT_S = 0.25  # signals handled in Python (SIGHUP) and the supervisor: this late at most
 
 
 def spin_nodes_until(
@@ -448,6 +591,8 @@ def spin_nodes_until(
     next_due_s = -math.inf if ticks else math.inf
     shut_down = shutdown_flag(context)
     monotonic = time.monotonic
+    watch = SupervisorWatch()
+    watch_due_s = -math.inf
     try:
         while not shut_down[0] and not (until is not None and until()):
             now = monotonic()
@@ -456,8 +601,11 @@ def spin_nodes_until(
                     if now >= due_s[index]:
                         due_s[index] = now + max(0.0, tick())
                 next_due_s = min(due_s, default=math.inf)
+            if now >= watch_due_s:
+                watch_due_s = now + SUPERVISOR_CHECK_S
+                stop_if_supervisor_gone(watch, nodes[0].get_logger())
             wait_s = timeout_sec if not ticks else next_due_s - now
-            executor.spin_once(timeout_sec=max(0.0, wait_s))
+            executor.spin_once(timeout_sec=min(MAX_SPIN_WAIT_S, max(0.0, wait_s)))
     finally:
         for node in nodes:
             executor.remove_node(node)
@@ -565,14 +713,35 @@ class Deadline:
         return self.remaining_s() <= 0.0
 
 
+def hang_up_as_terminate() -> None:
+    """SIGHUP (a closed terminal, a supervisor's hang-up) shuts the node down as SIGTERM does."""
+    if hasattr(signal, 'SIGHUP'):
+        signal.signal(signal.SIGHUP, lambda *_: signal.raise_signal(signal.SIGTERM))
+
+
+def init_or_report(name: str, args: Sequence[str] | None, **options) -> bool:
+    """rclpy.init; False (one fatal line logged) when rcl refuses the arguments, e.g. a params
+    file that does not exist or does not parse."""
+    try:
+        rclpy.init(args=args, **options)
+    except Exception as error:  # RCLError: rcl's own message names the file
+        text = ' '.join(str(error).split())
+        rclpy.logging.get_logger(name).fatal(f'{name}: cannot start: {text}')
+        return False
+    return True
+
+
 def run_node(name: str, create: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     """The standard main(): init, build the node, ``node.run()``, clean up; the exit code.
 
-    A bad parameter (NodeParameterError, ScenarioError) is logged as one fatal line naming
-    the parameter and what is allowed, and returns 1; SIGINT / SIGTERM return 0, also when the
-    signal shuts the context down in the middle of a callback (whose next publish then fails).
+    A bad parameter (NodeParameterError, ScenarioError) or params file is logged as one fatal
+    line naming it and what is allowed, and returns 1; SIGINT / SIGTERM / SIGHUP return 0, also
+    when the signal shuts the context down in the middle of a callback (whose next publish
+    then fails). ``node.run()`` returns its own status (interface/exit_codes.py).
     """
-    rclpy.init(args=args)
+    if not init_or_report(name, args):
+        return EXIT_FAILURE
+    hang_up_as_terminate()
     node = None
     try:
         node = create()

@@ -12,6 +12,15 @@ sample either way).
   so the loop computes exactly what the offline engine computes.
 - ``realtime``: measurement(k) is answered at once with the latest reference received.
 
+Every input is validated before use (interface/protocol.py): a malformed payload, a stamp off
+the k h grid or beyond the run, a measurement without one finite position per mass, one that
+is not the next sample (lockstep) or not newer than the last (realtime), a duplicate or
+out-of-window reference is dropped, counted per reason, logged with a rate limit and published
+as a fault event on ``/rcac/events``. A command silent for ``reference_timeout_s`` (lockstep:
+r(k) does not come) or ``realtime_reference_timeout_s`` (realtime: the latest reference is that
+old) is reported once; in realtime no force is published until references come back, so the
+plant sees a silent controller and applies its fault force (docs/ros_interface.md, fault table).
+
 Hardware-agnostic: topic names, ``force_sign`` and ``measurement_sign`` are parameters; force
 limits and Markov parameters are the scenario's ``controller.*`` keys. The controller's record
 (RCAC: k, trace P, theta; PID: k and its terms) goes to ``/controller/adaptation``. Services:
@@ -24,6 +33,7 @@ publishes a non-finite force.
 from __future__ import annotations
 
 import math
+import time
 
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from rclpy.node import Node
@@ -35,7 +45,7 @@ from ..core import loop
 from ..core.controllers.base import ControllerNumericalError
 from ..core.engine import build_controller
 from ..core.loop import SampleSemantics
-from ..interface import cdr
+from ..interface import cdr, events
 from ..interface.layouts import adaptation_dimensions
 from ..interface.protocol import ControllerAnswers
 from . import common, messages
@@ -78,6 +88,22 @@ PARAMETERS = (
         'Lockstep: subscribers of the adaptation topic to wait for before the first answer '
         '(recorder)',
     ),
+    common.positive_parameter(
+        'reference_timeout_s',
+        1.0,
+        'Lockstep: wall time to wait for r(k) before reporting the command silent (s)',
+    ),
+    common.positive_parameter(
+        'realtime_reference_timeout_s',
+        0.05,
+        'Realtime: a latest reference older than this means the command is silent: no force '
+        'is published until one arrives (s)',
+    ),
+    common.positive_parameter(
+        'measurement_timeout_s',
+        2.0,
+        'Wall time without a measurement (after the first) before reporting the plant silent (s)',
+    ),
     common.realtime_priority_parameter(),
     common.topic_parameter('measurement_topic', common.MEASUREMENT_TOPIC, 'measured positions'),
     common.topic_parameter('reference_topic', common.REFERENCE_TOPIC, 'the reference r(k)'),
@@ -85,6 +111,7 @@ PARAMETERS = (
     common.topic_parameter(
         'adaptation_topic', common.ADAPTATION_TOPIC, 'the controller record (RCAC: theta, trace P)'
     ),
+    common.topic_parameter('events_topic', common.EVENTS_TOPIC, 'fault events (output)'),
 )
 
 
@@ -129,7 +156,18 @@ class ControllerNode(Node):
         self.create_service(SetBool, '~/set_adaptation', self._on_set_adaptation)
 
         # which measurement is answered when, with which r(k): interface/protocol.py
-        self._answers = ControllerAnswers(self._lockstep, self._loop.updates_at)
+        self._answers = ControllerAnswers(
+            self._lockstep,
+            self._loop.updates_at,
+            n_samples=self._n,
+            period_ns=self._period_ns,
+            n_masses=self._loop.n_masses,
+            reference_timeout_s=params[
+                'reference_timeout_s' if self._lockstep else 'realtime_reference_timeout_s'
+            ],
+            measurement_timeout_s=params['measurement_timeout_s'],
+        )
+        self._faults = common.FaultReporter(self, params['events_topic'])
         self._force_n = 0.0  # the last finite force (unsigned), held between updates
         self._ready = not self._lockstep
         self._waiting = common.Deadline(WAITING_NOTICE_S)
@@ -153,10 +191,15 @@ class ControllerNode(Node):
 
     def tick(self) -> float:
         """Until the subscribers are there, re-check them every 10 ms for the measurements
-        that wait for them (one may arrive at any time); the time until the next tick (s)."""
+        that wait for them (one may arrive at any time); report silent peers; the time until
+        the next tick (s)."""
+        answers = self._answers
+        answers.on_tick(time.monotonic())
+        if answers.notices:
+            self._faults.notices(answers.notices)
         if not self._ready:
-            if self._answers.pending:
-                self._answer()
+            if answers.pending:
+                self._answer(time.monotonic())
             return 0.01
         return 0.1
 
@@ -164,23 +207,49 @@ class ControllerNode(Node):
 
     def _on_measurement(self, data: bytes) -> None:
         """A sensor_msgs/JointState as CDR bytes (raw subscription)."""
-        sec, nanosec, positions = messages.read_joint_positions(data)
-        k = loop.sample_of_ns(sec * loop.NS_PER_S + nanosec, self._period_ns)
+        try:
+            sec, nanosec, positions = messages.read_joint_positions(data)
+        except messages.MalformedMessageError as error:
+            self._drop(events.MALFORMED, 'a measurement', -1, str(error))
+            return
+        stamp_ns = sec * loop.NS_PER_S + nanosec
+        now_s = time.monotonic()
+        dropped = self._answers.add_measurement(
+            stamp_ns, positions, (sec, nanosec, positions), now_s
+        )
+        if dropped is not None:
+            self._drop(dropped, 'a measurement', stamp_ns, f'{len(positions)} positions')
+            return
         if self._wants_priority:  # the run has started: the first measurement
             self._wants_priority = False
             common.apply_realtime_priority(self, self._params['realtime_priority'])
-        self._answers.add_measurement(k, (sec, nanosec, positions))
-        self._answer()
+        if self._answers.notices:
+            self._faults.notices(self._answers.notices)
+        self._answer(now_s)
         if self._set_sim_time is not None:  # after the answer: off the plant's critical path
             self._set_sim_time(sec, nanosec)
 
     def _on_reference(self, data: bytes) -> None:
         """A geometry_msgs/PointStamped as CDR bytes (raw subscription)."""
-        sec, nanosec, reference = messages.read_point_x(data)
-        k = loop.sample_of_ns(sec * loop.NS_PER_S + nanosec, self._period_ns)
-        self._answers.add_reference(k, reference)
+        try:
+            sec, nanosec, reference = messages.read_point_x(data)
+        except messages.MalformedMessageError as error:
+            self._drop(events.MALFORMED, 'a reference', -1, str(error))
+            return
+        stamp_ns = sec * loop.NS_PER_S + nanosec
+        dropped = self._answers.add_reference(stamp_ns, reference, time.monotonic())
+        if dropped is not None:
+            self._drop(dropped, 'a reference', stamp_ns, f'r = {reference!r} m')
+            return
+        if self._answers.notices:
+            self._faults.notices(self._answers.notices)
         if self._lockstep and self._answers.pending:
-            self._answer()
+            self._answer(time.monotonic())
+
+    def _drop(self, reason: str, what: str, stamp_ns: int, detail: str) -> None:
+        """Count and report a dropped input (rate-limited)."""
+        where = f'stamped {stamp_ns} ns, ' if stamp_ns >= 0 else ''
+        self._faults.dropped(reason, what, stamp_ns // self._period_ns, where + detail)
 
     def _subscribers_ready(self) -> bool:
         """Lockstep: wait until the force and adaptation topics have their subscribers."""
@@ -203,9 +272,10 @@ class ControllerNode(Node):
                 )
         return self._ready
 
-    def _answer(self) -> None:
+    def _answer(self, now_s: float) -> None:
         """Answer the pending measurements, in order, whose inputs are all there."""
-        while (answer := self._answers.next_answer(self._subscribers_ready)) is not None:
+        answers = self._answers
+        while (answer := answers.next_answer(self._subscribers_ready, now_s)) is not None:
             sec, nanosec, positions = answer.measurement
             if answer.reference_m is not None:  # an update instant with its r(k)
                 self._update(answer.k, positions, answer.reference_m)
@@ -214,16 +284,8 @@ class ControllerNode(Node):
     # ------------------------------------------------------------------------ the update
 
     def _update(self, k: int, positions, reference: float) -> None:
-        """u(k) from z(k) = r(k) - y(k) and w(k); the last finite force on a numerical error
-        or a measurement without one position per mass (a misconfigured driver)."""
-        if len(positions) != self._loop.n_masses:
-            self._errors += 1
-            self.get_logger().error(
-                f'sample {k}: measurement has {len(positions)} positions, {self._loop.n_masses} '
-                f'expected; holding the last finite force {self._force_n!r} N',
-                throttle_duration_sec=1.0,
-            )
-            return
+        """u(k) from z(k) = r(k) - y(k) and w(k) (the positions were validated: one finite
+        value per mass); the last finite force on a numerical error."""
         sign = self._measurement_sign
         performance, exogenous = self._loop.signals(reference, [sign * q for q in positions])
         try:

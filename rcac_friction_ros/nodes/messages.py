@@ -3,10 +3,13 @@ deserialiser for a payload in any other encapsulation than XCDR1.
 
 No ROS 2 Jazzy rmw writes another one, so the fallback is cold, but a raw subscription hands
 over whatever a matched writer sent, and rclpy reads e.g. XCDR2 (test/test_cdr.py), so a foreign
-publisher is still understood rather than misread.
+publisher is still understood rather than misread. A payload neither can read (truncated,
+garbled) raises :class:`MalformedMessageError`, which the nodes count and drop.
 """
 
 from __future__ import annotations
+
+import struct
 
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from rclpy.serialization import deserialize_message
@@ -14,7 +17,22 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from ..interface import cdr
-from ..interface.cdr import EncapsulationError
+from ..interface.cdr import CdrError, EncapsulationError
+
+
+class MalformedMessageError(ValueError):
+    """A payload that is not a readable message of the topic's type."""
+
+
+_UNREADABLE = (CdrError, struct.error, IndexError, OverflowError, MemoryError)
+
+
+def _foreign(data: bytes, message_type):
+    """rclpy's reading of a payload the codec does not take (another encapsulation)."""
+    try:
+        return deserialize_message(data, message_type)
+    except Exception as error:  # rclpy raises RCLError, RuntimeError, ... on garbage
+        raise MalformedMessageError(f'{type(error).__name__}: {error}') from None
 
 
 def read_clock(data: bytes) -> tuple[int, int]:
@@ -22,8 +40,10 @@ def read_clock(data: bytes) -> tuple[int, int]:
     try:
         return cdr.read_clock(data)
     except EncapsulationError:
-        clock = deserialize_message(data, Clock).clock
+        clock = _foreign(data, Clock).clock
         return clock.sec, clock.nanosec
+    except _UNREADABLE as error:
+        raise MalformedMessageError(str(error)) from None
 
 
 def read_point_x(data: bytes) -> tuple[int, int, float]:
@@ -31,8 +51,10 @@ def read_point_x(data: bytes) -> tuple[int, int, float]:
     try:
         return cdr.read_point_x(data)
     except EncapsulationError:
-        msg = deserialize_message(data, PointStamped)
+        msg = _foreign(data, PointStamped)
         return msg.header.stamp.sec, msg.header.stamp.nanosec, msg.point.x
+    except _UNREADABLE as error:
+        raise MalformedMessageError(str(error)) from None
 
 
 def read_force_x(data: bytes) -> tuple[int, int, float]:
@@ -40,8 +62,10 @@ def read_force_x(data: bytes) -> tuple[int, int, float]:
     try:
         return cdr.read_force_x(data)
     except EncapsulationError:
-        msg = deserialize_message(data, WrenchStamped)
+        msg = _foreign(data, WrenchStamped)
         return msg.header.stamp.sec, msg.header.stamp.nanosec, msg.wrench.force.x
+    except _UNREADABLE as error:
+        raise MalformedMessageError(str(error)) from None
 
 
 def read_joint_positions(data: bytes) -> tuple[int, int, tuple[float, ...]]:
@@ -49,5 +73,7 @@ def read_joint_positions(data: bytes) -> tuple[int, int, tuple[float, ...]]:
     try:
         return cdr.read_joint_positions(data)
     except EncapsulationError:
-        msg = deserialize_message(data, JointState)
+        msg = _foreign(data, JointState)
         return msg.header.stamp.sec, msg.header.stamp.nanosec, tuple(msg.position)
+    except _UNREADABLE as error:
+        raise MalformedMessageError(str(error)) from None

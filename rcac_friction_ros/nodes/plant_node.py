@@ -11,12 +11,19 @@ lockstep, the simulated time (``/clock``); applies the force of ``/controller/fo
 - ``realtime``: the plant steps on the wall clock at 1/h with absolute deadlines (no drift),
   applying the latest force received (zero-order hold), and publishes ``/plant/timing``.
 
-A NaN or infinite force is rejected and logged; in lockstep the plant keeps waiting for a valid
-force for that step until ``force_timeout_s`` (sample 0: ``discovery_timeout_s``, since the
-first force also waits for the rest of the graph), then applies the last valid one and counts
-it.
-The node exits 0 after its last sample with a one-line summary, then the same numbers as
-``summary: {json}`` (interface/summary.py).
+Every force is validated before use (interface/protocol.py): a malformed payload, a NaN or
+infinite value, a stamp off the k h grid, beyond the run, ahead of the plant or (lockstep) for
+another sample is dropped, counted per reason, logged with a rate limit and published as a
+fault event on ``/rcac/events``. No valid force within ``force_timeout_s`` (lockstep, sample 0:
+``discovery_timeout_s``) or ``realtime_force_timeout_s`` is a silent controller:
+``on_silence: stop`` ends the run with exit status 3 naming it, ``wait`` keeps the simulated
+time still (lockstep) or applies ``fault_force_n`` (realtime) until forces come back; a
+restarted controller or command rejoins (the plant re-sends the current sample when a new
+subscriber appears). Realtime overload beyond ``overload_budget`` ends the run (status 4); a
+force beyond ``max_force_n`` or a position beyond ``max_position_m`` too (status 5). The
+fault table is in docs/ros_interface.md.
+The node exits after its last sample (0) or a fault with a one-line summary, then the same
+numbers as ``summary: {json}`` (interface/summary.py).
 """
 
 from __future__ import annotations
@@ -30,13 +37,13 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
 from ..core import loop
 from ..core.plant import Plant
-from ..interface import cdr, summary
+from ..interface import cdr, events, summary
 from ..interface.layouts import TIMING_FIELDS, mass_names
-from ..interface.protocol import LockstepPlant, RealtimePlant
+from ..interface.protocol import ON_SILENCE, LockstepPlant, PlantLimits, RealtimePlant
 from . import common, messages
 
 NODE_NAME = 'plant_simulator'
@@ -69,8 +76,50 @@ PARAMETERS = (
     common.positive_parameter(
         'force_timeout_s',
         2.0,
-        'Lockstep: wall time to wait for a valid force before applying the last valid one '
+        'Lockstep: wall time to wait for a valid force before the controller counts as silent '
         '(s); sample 0 waits up to discovery_timeout_s',
+    ),
+    common.positive_parameter(
+        'realtime_force_timeout_s',
+        0.05,
+        'Realtime: no valid force for this long makes the controller silent (s); before the '
+        'first force discovery_timeout_s',
+    ),
+    common.NodeParameter(
+        'on_silence',
+        'stop',
+        'A silent controller: stop (end the run, exit status 3) or wait (lockstep: the '
+        'simulated time stands still; realtime: fault_force_n is applied) until it is back',
+        'one of ' + ', '.join(ON_SILENCE),
+        lambda value: value in ON_SILENCE,
+    ),
+    common.NodeParameter(
+        'fault_force_n',
+        0.0,
+        'Realtime, on_silence wait: the force applied while the controller is silent (N)',
+        'a finite number',
+        math.isfinite,
+    ),
+    common.positive_parameter(
+        'max_force_n',
+        1e5,
+        'A valid force beyond this magnitude is not applied and ends the run (exit status 5) (N)',
+    ),
+    common.positive_parameter(
+        'max_position_m',
+        1e3,
+        'A position beyond this magnitude ends the run (exit status 5) (m)',
+    ),
+    common.NodeParameter(
+        'overload_budget',
+        0.05,
+        'Realtime: more deadline misses, or more missing forces, than this fraction of the '
+        'samples of one budget window ends the run (exit status 4); 1: never',
+        'a number in 0..1',
+        lambda value: 0.0 <= value <= 1.0,
+    ),
+    common.positive_parameter(
+        'budget_window_s', 1.0, 'Realtime: length of the overload budget window (s)'
     ),
     common.positive_parameter(
         'discovery_timeout_s',
@@ -98,6 +147,7 @@ PARAMETERS = (
     common.topic_parameter('ground_truth_topic', common.GROUND_TRUTH_TOPIC, 'the ground truth'),
     common.topic_parameter('force_topic', common.FORCE_TOPIC, 'the control force (input)'),
     common.topic_parameter('timing_topic', common.TIMING_TOPIC, 'realtime timing statistics'),
+    common.topic_parameter('events_topic', common.EVENTS_TOPIC, 'fault events (in and out)'),
 )
 
 
@@ -139,6 +189,10 @@ class PlantNode(Node):
         self._force_sub = self.create_subscription(
             WrenchStamped, params['force_topic'], self._on_force, qos, raw=True
         )
+        self._faults = common.FaultReporter(self, params['events_topic'])
+        # what the peers report (a controller whose command is silent), to name the silent one
+        self._peer_reports: dict[str, events.Event] = {}
+        self.create_subscription(String, params['events_topic'], self._on_event, common.EVENT_QOS)
         # lockstep: the plant is the clock; its own clock is set when it publishes /clock
         # rather than through a subscription to itself (common.own_sim_clock)
         self._set_sim_time = common.own_sim_clock(self) if self._mode == common.LOCKSTEP else None
@@ -148,13 +202,33 @@ class PlantNode(Node):
         self._started = False
         self._discovery = common.Deadline(params['discovery_timeout_s'])
         # which force is applied when: the protocol (interface/protocol.py), ROS-free
+        limits = PlantLimits(
+            params['on_silence'],
+            params['fault_force_n'],
+            params['max_force_n'],
+            params['max_position_m'],
+        )
         if self._mode == common.LOCKSTEP:
             self._protocol = LockstepPlant(
-                self._n, params['force_timeout_s'], params['discovery_timeout_s']
+                self._n,
+                self._period_ns,
+                params['force_timeout_s'],
+                params['discovery_timeout_s'],
+                limits,
             )
         else:
-            self._protocol = RealtimePlant(self._n, self._h, params['deadline_tolerance_s'])
+            self._protocol = RealtimePlant(
+                self._n,
+                self._period_ns,
+                params['deadline_tolerance_s'],
+                params['realtime_force_timeout_s'],
+                params['discovery_timeout_s'],
+                params['overload_budget'],
+                max(1, int(round(params['budget_window_s'] / self._h))),
+                limits,
+            )
         self._counts = self._protocol.counts
+        self._subscriber_counts = (0, 0)  # lockstep, while silent: a new one triggers a re-send
         self._publish_s = np.zeros(max(self._n, 1))  # realtime: when each sample went out
         self._timing_from = 1
         self._timing_every = max(1, int(round(params['timing_period_s'] / self._h)))
@@ -171,7 +245,8 @@ class PlantNode(Node):
     # ------------------------------------------------------------------------------- run
 
     def run(self) -> int:
-        """Spin until the last sample or a signal (exit code 0) or a discovery timeout (1)."""
+        """Spin until the last sample or a signal (exit code 0), a discovery timeout (1) or a
+        fault (its status, interface/exit_codes.py)."""
         common.spin_until_shutdown(self, until=self.done, tick=self.tick)
         return self.finish()
 
@@ -181,6 +256,7 @@ class PlantNode(Node):
         For a process that composes this node with others on one executor
         (:func:`~rcac_friction_ros.nodes.common.spin_nodes_until` until :meth:`done`).
         """
+        fault = self._protocol.fault
         if not self._protocol.finished:
             if not self._started and self._discovery.expired():
                 self.get_logger().error(
@@ -197,12 +273,14 @@ class PlantNode(Node):
             if not publisher.wait_for_all_acked(Duration(seconds=max(0.0, acks.remaining_s()))):
                 self.get_logger().debug(f'{publisher.topic_name}: not acknowledged in time')
         values = self._summary_values()
-        self.get_logger().info(self._summary(values))
+        log = self.get_logger().info if fault is None else self.get_logger().error
+        log(self._summary(values))
         self.get_logger().info(summary.summary_line(values))  # the same, for tools
-        return common.EXIT_OK
+        return common.EXIT_OK if fault is None else fault.exit_code
 
     def done(self) -> bool:
-        """The last sample is published and stepped, or discovery timed out."""
+        """The last sample is published and stepped, a fault ended the run, or discovery timed
+        out."""
         return self._protocol.finished or (not self._started and self._discovery.expired())
 
     def tick(self) -> float:
@@ -282,6 +360,11 @@ class PlantNode(Node):
             self._protocol.published(k)
         plant = self._plant
         positions = plant.positions_m.tolist()
+        self._protocol.check_positions(positions)
+        if self._protocol.fault is not None:  # diverged: nothing more goes out
+            self._run_end_s = time.monotonic()
+            self._report_notices()
+            return
         self._measurement_pub.publish(self._measurement_wire.encode(sec, nanosec, positions))
         truth = self._ground_truth_wire.encode(
             sec,
@@ -310,37 +393,104 @@ class PlantNode(Node):
 
     def _on_force(self, data: bytes) -> None:
         """A geometry_msgs/WrenchStamped as CDR bytes (raw subscription)."""
-        sec, nanosec, force_n = messages.read_force_x(data)
-        k = loop.sample_of_ns(sec * loop.NS_PER_S + nanosec, self._period_ns)
-        if not math.isfinite(force_n):
-            self.get_logger().warning(
-                f'rejected a non-finite force {force_n!r} N (stamp of sample {k}); '
-                + (
-                    'waiting for a valid force for this step'
-                    if self._mode == common.LOCKSTEP
-                    else 'holding the last valid force'
-                ),
-                throttle_duration_sec=1.0,
-            )
-        applied = self._protocol.on_force(k, force_n)
+        protocol = self._protocol
+        try:
+            sec, nanosec, force_n = messages.read_force_x(data)
+        except messages.MalformedMessageError as error:
+            protocol.counts.dropped.add(events.MALFORMED)
+            self._faults.dropped(events.MALFORMED, 'a force', protocol.k, str(error))
+            return
+        stamp_ns = sec * loop.NS_PER_S + nanosec
+        dropped = protocol.counts.dropped.total
+        if self._mode == common.LOCKSTEP:
+            applied = protocol.on_force(stamp_ns, force_n)
+        else:
+            applied = None
+            protocol.on_force(stamp_ns, force_n, time.monotonic())
+        if protocol.counts.dropped.total != dropped:
+            self._report_drop(stamp_ns, force_n)
+        if protocol.notices:
+            self._report_notices()
         if applied is not None:  # lockstep: the force of the sample waited for
             self._advance(applied)
+
+    def _report_drop(self, stamp_ns: int, force_n: float) -> None:
+        reason = self._counts.dropped.last
+        if reason == events.OUT_OF_RANGE:
+            return  # a fault: reported with it
+        k = self._protocol.k
+        detail = f'{force_n!r} N stamped {stamp_ns} ns (sample {stamp_ns / self._period_ns:g})'
+        if reason == events.NON_FINITE:
+            detail += (
+                '; waiting for a valid force for this step'
+                if self._mode == common.LOCKSTEP
+                else '; holding the last valid force'
+            )
+        self._faults.dropped(reason, 'a force', k, detail)
+
+    def _on_event(self, message: String) -> None:
+        """A peer's fault event: kept (the latest per node) to name a silent peer."""
+        event = events.parse_event(message.data)
+        if event is not None and event.node != self.get_name():
+            if event.fault == events.PEER_SILENT:
+                self._peer_reports[event.node] = event
+            elif event.fault == events.PEER_RESUMED:
+                self._peer_reports.pop(event.node, None)
+
+    def _report_notices(self) -> None:
+        """Log and publish what the protocol noticed; a silent controller is named, with what
+        it reported itself (e.g. its command is silent)."""
+        for notice in self._protocol.notices:
+            detail = notice.detail
+            if notice.fault in (events.PEER_SILENT, events.FAULT_FORCE):
+                detail += '; ' + self._silent_peer()
+            level = 'error' if self._protocol.fault is not None else 'warning'
+            self._faults.report(notice.fault, notice.sample, detail, level)
+        self._protocol.notices.clear()
+
+    def _silent_peer(self) -> str:
+        topic = self._force_sub.topic_name
+        publishers = sorted(info.node_name for info in self.get_publishers_info_by_topic(topic))
+        text = (
+            f'silent peer: the controller ({topic} publishers: {", ".join(publishers) or "none"})'
+        )
+        for node, event in sorted(self._peer_reports.items()):
+            text += f'; {node} reports: {event.detail}'
+        return text
 
     # -------------------------------------------------------------------------- lockstep
 
     def _lockstep_tick(self) -> float:
         protocol = self._protocol
-        applied, wait_s = protocol.on_tick(time.monotonic())
-        if applied is not None:  # no valid force in time: the last valid one
-            self.get_logger().warning(
-                f'no valid force for sample {protocol.k} within {protocol.wait_s():g} s: '
-                f'applying the last valid force {applied!r} N',
-                throttle_duration_sec=1.0,
-            )
-            self._advance(applied)
-        # /clock(k) is not re-sent: its subscribers were there before sample 0 (discovery) and
-        # it is reliable, so a re-send would only be a duplicate in the recording
+        silent = protocol.silent_since_s is not None
+        wait_s = protocol.on_tick(time.monotonic())
+        if protocol.notices:
+            self._report_notices()
+        if protocol.fault is not None:
+            self._run_end_s = time.monotonic()
+        elif protocol.silent_since_s is not None:
+            self._resend_to_new_subscribers(first=not silent)
+        # otherwise /clock(k) is not re-sent: its subscribers were there before sample 0
+        # (discovery) and it is reliable, so a re-send would only be a duplicate in the recording
         return wait_s
+
+    def _resend_to_new_subscribers(self, first: bool) -> None:
+        """While the controller is silent (on_silence wait): a subscriber that appears on the
+        measurement or /clock topic (a restarted controller or command) gets the current sample
+        again: /clock(k) and measurement(k)."""
+        counts = (
+            self._measurement_pub.get_subscription_count(),
+            self._clock_pub.get_subscription_count(),
+        )
+        previous, self._subscriber_counts = self._subscriber_counts, counts
+        if first or not any(now > before for now, before in zip(counts, previous, strict=True)):
+            return
+        k = self._protocol.k
+        sec, nanosec = loop.split_ns(loop.stamp_ns(k, self._period_ns))
+        self._clock_pub.publish(self._clock_wire.encode(sec, nanosec))
+        positions = self._plant.positions_m.tolist()
+        self._measurement_pub.publish(self._measurement_wire.encode(sec, nanosec, positions))
+        self.get_logger().info(f'a new subscriber: sample {k} sent again (resume)')
 
     # -------------------------------------------------------------------------- realtime
 
@@ -350,7 +500,12 @@ class PlantNode(Node):
         while not protocol.finished:
             now = time.monotonic()
             applied = protocol.step_due(now)
+            if protocol.notices:
+                self._report_notices()
             if applied is None:
+                if protocol.finished:  # a fault ended the run
+                    self._run_end_s = time.monotonic()
+                    break
                 return protocol.due_s() - now
             self._advance(applied)
             in_window = protocol.k - self._timing_from + 1
@@ -391,15 +546,21 @@ class PlantNode(Node):
 
     def _summary_values(self) -> dict:
         """The run's numbers under the keys of interface/summary.py."""
+        if not self._run_end_s:  # a fault ended the run in a force callback
+            self._run_end_s = time.monotonic()
         steady_s = max(self._run_end_s - self._first_step_s, 1e-9)
+        samples = self._protocol.k + 1  # published (all n when the run is complete)
+        fault = self._protocol.fault
         values = {
             summary.MODE: self._mode,
             summary.SCENARIO: self._scenario.name,
-            summary.SAMPLES: self._n,
+            summary.SAMPLES: samples,
             summary.WALL_S: self._run_end_s - self._run_start_s,
-            summary.FIRST_STEP_S: self._first_step_s - self._run_start_s,
-            summary.STEPS_PER_S: (self._n - 1) / steady_s,
+            summary.FIRST_STEP_S: max(0.0, self._first_step_s - self._run_start_s),
+            summary.STEPS_PER_S: max(0, samples - 1) / steady_s,
             summary.REJECTED_FORCES: self._counts.rejected,
+            summary.DROPPED_FORCES: dict(sorted(self._counts.dropped.by_reason.items())),
+            summary.FAULT: None if fault is None else fault._asdict(),
         }
         if self._mode == common.LOCKSTEP:
             values[summary.FORCE_TIMEOUTS] = self._counts.timeouts
@@ -414,15 +575,21 @@ class PlantNode(Node):
         values[summary.DEADLINE_MISSES] = int(misses)
         values[summary.LATE_FORCES] = int(late)
         values[summary.MISSING_FORCES] = int(missing)
+        values[summary.FAULT_FORCE_STEPS] = self._counts.fault_force_steps
         return values
 
     def _summary(self, values: dict) -> str:
         """The human-readable summary line of :meth:`_summary_values`."""
+        fault = values[summary.FAULT]
+        ending = 'done' if fault is None else f'stopped by {fault["fault"]} ({fault["detail"]})'
+        dropped = values[summary.DROPPED_FORCES]
         text = (
-            f'{self._mode} run of {self._scenario.name} done: {values[summary.SAMPLES]} samples '
-            f'in {values[summary.WALL_S]:.2f} s (first step after '
-            f'{values[summary.FIRST_STEP_S]:.3f} s, then {values[summary.STEPS_PER_S]:.0f} '
-            f'steps/s), rejected forces {values[summary.REJECTED_FORCES]}'
+            f'{self._mode} run of {self._scenario.name} {ending}: '
+            f'{values[summary.SAMPLES]} samples in {values[summary.WALL_S]:.2f} s '
+            f'(first step after {values[summary.FIRST_STEP_S]:.3f} s, then '
+            f'{values[summary.STEPS_PER_S]:.0f} steps/s), rejected forces '
+            f'{values[summary.REJECTED_FORCES]}, dropped forces '
+            + (', '.join(f'{reason} {n}' for reason, n in dropped.items()) or '0')
         )
         if self._mode == common.LOCKSTEP:
             return text + (
@@ -433,7 +600,8 @@ class PlantNode(Node):
             f', period p50 {values[summary.PERIOD_P50_MS]:.3f} ms p99 '
             f'{values[summary.PERIOD_P99_MS]:.3f} ms max {values[summary.PERIOD_MAX_MS]:.3f} ms, '
             f'deadline misses {values[summary.DEADLINE_MISSES]}, late forces '
-            f'{values[summary.LATE_FORCES]}, missing forces {values[summary.MISSING_FORCES]}'
+            f'{values[summary.LATE_FORCES]}, missing forces {values[summary.MISSING_FORCES]}, '
+            f'fault-force steps {values[summary.FAULT_FORCE_STEPS]}'
         )
 
 
