@@ -1,25 +1,34 @@
-"""Test harness for ROS 2 nodes: node subprocesses on an isolated domain, and an in-test graph.
+"""Test harness for ROS 2 nodes: node subprocesses on an isolated domain, an in-test graph, and
+``scripts/run_experiment.sh`` runs with what they leave behind.
 
-Used by test_nodes.py and test_experiment.py (plain pytest, no launch_testing).
+Used by test_nodes.py, test_experiment.py and test_faults.py (plain pytest, no launch_testing).
 """
 
 from __future__ import annotations
 
+import fcntl
 import os
 import signal
 import subprocess
 import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 
 import rclpy
 import rclpy.context
+from conftest import allocate_domain_id
 from rclpy.experimental import EventsExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from rcac_friction_ros.nodes import common
 
+REPO = Path(__file__).resolve().parents[1]
+SCRIPT = REPO / 'scripts' / 'run_experiment.sh'
+SCENARIO = 'example_5_1'
+RUN_TIMEOUT_S = 120.0  # four interpreters start (numba, rclpy) on two cores, then the run
+SHM = Path('/dev/shm')
 START_TIMEOUT_S = 40.0  # three interpreters importing numba and rclpy on two cores
 # The in-test recorder keeps every message even when this process is scheduled late: a lockstep
 # run is not paced by its recorders (over 3,000 steps/s here), and with the nodes' depth of
@@ -47,8 +56,11 @@ class Launcher:
         self._tmp_path = tmp_path
         self._processes: list[tuple[subprocess.Popen, Path]] = []
 
-    def start(self, module: str, params_file: Path, *overrides: str) -> subprocess.Popen:
-        """``python -m rcac_friction_ros.nodes.<module> --ros-args --params-file F -p ...``."""
+    def start(
+        self, module: str, params_file: Path, *overrides: str, env: dict | None = None
+    ) -> subprocess.Popen:
+        """``python -m rcac_friction_ros.nodes.<module> --ros-args --params-file F -p ...``,
+        with ``env`` added to the environment."""
         command = [sys.executable, '-m', f'rcac_friction_ros.nodes.{module}', '--ros-args']
         command += ['--params-file', str(params_file)]
         for override in overrides:
@@ -56,7 +68,7 @@ class Launcher:
         log = self._tmp_path / f'{module}_{len(self._processes)}.log'
         with log.open('wb') as output:
             process = subprocess.Popen(
-                command, env=self.env, stdout=output, stderr=subprocess.STDOUT
+                command, env={**self.env, **(env or {})}, stdout=output, stderr=subprocess.STDOUT
             )
         self._processes.append((process, log))
         return process
@@ -116,3 +128,93 @@ class Graph:
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.shutdown(context=self.context)
+
+
+class Experiment:
+    """One ``run_experiment.sh`` process writing to ``out``; its output in ``out.log``."""
+
+    def __init__(self, tmp_path: Path, *args: str, scenario: str = SCENARIO):
+        self.out = tmp_path / 'run'
+        self.log = tmp_path / 'run.log'
+        self.started_ns = time.time_ns()
+        env = {**os.environ, 'ROS_DOMAIN_ID': str(allocate_domain_id())}
+        with self.log.open('wb') as output:
+            self.process = subprocess.Popen(
+                ['bash', str(SCRIPT), scenario, '--out', str(self.out), *args],
+                env=env,
+                stdout=output,
+                stderr=subprocess.STDOUT,
+            )
+
+    def output(self) -> str:
+        text = self.log.read_text(encoding='utf-8', errors='replace')
+        for log in sorted((self.out / 'logs').glob('*.out')):
+            tail = log.read_text(encoding='utf-8', errors='replace').splitlines()[-10:]
+            text += f'\n--- {log.name}:\n' + '\n'.join(tail)
+        return text
+
+    def wait(self, timeout_s: float = RUN_TIMEOUT_S) -> int:
+        try:
+            return self.process.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            raise AssertionError(f'run_experiment.sh still running:\n{self.output()}') from None
+
+    @property
+    def recording(self) -> Path:
+        return self.out / 'recording'
+
+    def node_processes(self) -> list[int]:
+        """Live processes started for this run: their ROS_LOG_DIR is the run's log directory."""
+        marker = f'ROS_LOG_DIR={self.out / "logs"}'.encode()
+        found = []
+        for proc in Path('/proc').iterdir():
+            if not proc.name.isdigit():
+                continue
+            try:
+                environ = (proc / 'environ').read_bytes().split(b'\0')
+            except OSError:  # gone meanwhile, or not ours to read
+                continue
+            if marker in environ:
+                found.append(int(proc.name))
+        return found
+
+
+def _segment_in_use(lock_file: Path) -> bool:
+    """Fast DDS holds an flock on ``<segment>_el`` while a process uses the segment."""
+    try:
+        descriptor = os.open(lock_file, os.O_RDWR)
+    except OSError:
+        return True  # removed meanwhile: not a leak
+    try:
+        fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    else:
+        fcntl.flock(descriptor, fcntl.LOCK_UN)
+        return False
+    finally:
+        os.close(descriptor)
+
+
+def _leaked_segments(since_ns: int) -> list[str]:
+    """Fast DDS segments created since ``since_ns`` that no live process uses."""
+    leaked = []
+    for lock_file in SHM.glob('fastrtps_*_el'):
+        try:
+            created_ns = lock_file.stat().st_mtime_ns
+        except FileNotFoundError:
+            continue
+        if created_ns >= since_ns and not _segment_in_use(lock_file):
+            leaked.append(lock_file.name[: -len('_el')])
+    return sorted(leaked)
+
+
+def assert_nothing_left(run: Experiment) -> None:
+    """No node process of the run alive, no segment of it leaked. Another test's process may
+    be between releasing and removing its segment: a leak is what is still there after 5 s."""
+    assert run.node_processes() == [], run.output()
+    deadline = common.Deadline(5.0)
+    while (leaked := _leaked_segments(run.started_ns)) and not deadline.expired():
+        time.sleep(0.1)  # polling a condition with a deadline
+    assert leaked == [], f'leaked /dev/shm segments {leaked}\n{run.output()}'

@@ -7,20 +7,24 @@ a finished MCAP after SIGINT / SIGTERM, no process and no Fast DDS shared-memory
 
 from __future__ import annotations
 
-import fcntl
 import json
-import os
 import signal
-import subprocess
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 from conftest import allocate_domain_id
 from geometry_msgs.msg import WrenchStamped
 from rclpy.serialization import deserialize_message
-from ros_harness import START_TIMEOUT_S, Graph, Launcher
+from ros_harness import (
+    RUN_TIMEOUT_S,
+    SCENARIO,
+    START_TIMEOUT_S,
+    Experiment,
+    Graph,
+    Launcher,
+    assert_nothing_left,
+)
 
 from rcac_friction_ros.core.analysis import analyse
 from rcac_friction_ros.core.engine import simulate
@@ -28,107 +32,12 @@ from rcac_friction_ros.nodes import common
 from rcac_friction_ros.recording import load_run
 from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 
-REPO = Path(__file__).resolve().parents[1]
-SCRIPT = REPO / 'scripts' / 'run_experiment.sh'
-SCENARIO = 'example_5_1'
-RUN_TIMEOUT_S = 120.0  # four interpreters start (numba, rclpy) on two cores, then the run
 PER_SAMPLE_TOPICS = (
     '/plant/measurement',
     '/plant/ground_truth',
     '/command/reference',
     '/controller/force',
 )
-SHM = Path('/dev/shm')
-
-
-class Experiment:
-    """One ``run_experiment.sh`` process writing to ``out``; its output in ``out.log``."""
-
-    def __init__(self, tmp_path: Path, *args: str):
-        self.out = tmp_path / 'run'
-        self.log = tmp_path / 'run.log'
-        self.started_ns = time.time_ns()
-        env = {**os.environ, 'ROS_DOMAIN_ID': str(allocate_domain_id())}
-        with self.log.open('wb') as output:
-            self.process = subprocess.Popen(
-                ['bash', str(SCRIPT), SCENARIO, '--out', str(self.out), *args],
-                env=env,
-                stdout=output,
-                stderr=subprocess.STDOUT,
-            )
-
-    def output(self) -> str:
-        text = self.log.read_text(encoding='utf-8', errors='replace')
-        for log in sorted((self.out / 'logs').glob('*.out')):
-            tail = log.read_text(encoding='utf-8', errors='replace').splitlines()[-10:]
-            text += f'\n--- {log.name}:\n' + '\n'.join(tail)
-        return text
-
-    def wait(self, timeout_s: float = RUN_TIMEOUT_S) -> int:
-        try:
-            return self.process.wait(timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            self.process.kill()
-            raise AssertionError(f'run_experiment.sh still running:\n{self.output()}') from None
-
-    @property
-    def recording(self) -> Path:
-        return self.out / 'recording'
-
-    def node_processes(self) -> list[int]:
-        """Live processes started for this run: their ROS_LOG_DIR is the run's log directory."""
-        marker = f'ROS_LOG_DIR={self.out / "logs"}'.encode()
-        found = []
-        for proc in Path('/proc').iterdir():
-            if not proc.name.isdigit():
-                continue
-            try:
-                environ = (proc / 'environ').read_bytes().split(b'\0')
-            except OSError:  # gone meanwhile, or not ours to read
-                continue
-            if marker in environ:
-                found.append(int(proc.name))
-        return found
-
-
-def _segment_in_use(lock_file: Path) -> bool:
-    """Fast DDS holds an flock on ``<segment>_el`` while a process uses the segment."""
-    try:
-        descriptor = os.open(lock_file, os.O_RDWR)
-    except OSError:
-        return True  # removed meanwhile: not a leak
-    try:
-        fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        return True
-    else:
-        fcntl.flock(descriptor, fcntl.LOCK_UN)
-        return False
-    finally:
-        os.close(descriptor)
-
-
-def _leaked_segments(since_ns: int) -> list[str]:
-    """Fast DDS segments created since ``since_ns`` that no live process uses."""
-    leaked = []
-    for lock_file in SHM.glob('fastrtps_*_el'):
-        try:
-            created_ns = lock_file.stat().st_mtime_ns
-        except FileNotFoundError:
-            continue
-        if created_ns >= since_ns and not _segment_in_use(lock_file):
-            leaked.append(lock_file.name[: -len('_el')])
-    return sorted(leaked)
-
-
-def assert_nothing_left(run: Experiment) -> None:
-    """No node process of the run alive, no segment of it leaked. Another test's process may
-    be between releasing and removing its segment: a leak is what is still there after 5 s."""
-    assert run.node_processes() == [], run.output()
-    deadline = common.Deadline(5.0)
-    while (leaked := _leaked_segments(run.started_ns)) and not deadline.expired():
-        time.sleep(0.1)  # polling a condition with a deadline
-    assert leaked == [], f'leaked /dev/shm segments {leaked}\n{run.output()}'
 
 
 # ------------------------------------------------------------------------------- lockstep
@@ -162,6 +71,8 @@ def test_lockstep_experiment_records_the_offline_run_to_the_last_bit(lockstep_ru
     clock = summary['topics']['/clock']
     assert clock['messages'] == 3000 and clock['missing'] == 0  # none before the start
     metrics = json.loads((run.out / f'{SCENARIO}.json').read_text(encoding='utf-8'))
+    recording = metrics.pop('recording')  # rcac-analyze's own entry, beside the metrics
+    assert recording['complete'] and recording['dropped_total'] == 0
     assert metrics == json.loads(json.dumps(analyse(offline)))
     assert (run.out / f'{SCENARIO}.png').stat().st_size > 10_000
     assert 'max |force difference| 0 N, max |position difference| 0 m (bit-identical)' in (
@@ -238,7 +149,9 @@ def test_realtime_experiment_records_every_sample_of_every_topic(tmp_path):
 # ---------------------------------------------------------------------------- interrupts
 
 
-@pytest.mark.parametrize('signal_number', [signal.SIGINT, signal.SIGTERM], ids=['INT', 'TERM'])
+@pytest.mark.parametrize(
+    'signal_number', [signal.SIGINT, signal.SIGTERM, signal.SIGHUP], ids=['INT', 'TERM', 'HUP']
+)
 def test_a_signal_mid_run_leaves_a_finished_recording_and_no_process(tmp_path, signal_number):
     run = Experiment(tmp_path, '--duration', '60')
     mcap = run.recording / 'recording_0.mcap'

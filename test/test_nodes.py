@@ -457,20 +457,23 @@ def test_controller_services_and_holding_the_last_finite_force(ros):
     for k in range(16, 30):
         drive(k, 0.1 * k)
     drive(30, 1.7e308)  # RcacNumericalError in the controller: hold the last finite force
-    drive(31, 3.1)
+    # held while the huge z(30) is in the regressor (n_c samples), then adapting again
+    recovered = 31 + 2 * scenario.controller.order
+    for k in range(31, recovered):
+        drive(k, 0.1 * k)
     # a measurement without the scenario's one position, with two, or NaN: dropped unanswered
     # (one event per reason), then the valid one of that sample is answered
     for bad in ([], [3.2, 3.2], [math.nan]):
-        publish(32, bad)
+        publish(recovered, bad)
     graph.spin_until(lambda: len(fault_events) >= 2, 10.0, 'the drop events')
-    drive(32, 3.2)
+    drive(recovered, 3.2)
     values = [deserialize_message(data, WrenchStamped).wrench.force.x for data in forces]
-    assert len(values) == 33 and all(math.isfinite(value) for value in values)
-    assert values[30] == values[29] != 0.0 and values[31] != values[30] != values[32]
+    assert len(values) == recovered + 1 and all(math.isfinite(value) for value in values)
+    assert values[30] == values[29] != 0.0 and values[recovered] != values[30]
     reported = [json.loads(deserialize_message(data, String).data) for data in fault_events]
     assert {(e['node'], e['fault'], e['sample']) for e in reported} == {
-        ('rcac_controller', 'wrong_length', 32),
-        ('rcac_controller', 'non_finite', 32),
+        ('rcac_controller', 'wrong_length', recovered),
+        ('rcac_controller', 'non_finite', recovered),
     }
     graph.spin_until(
         lambda: 'holding the last finite force' in launcher.output(controller),

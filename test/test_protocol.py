@@ -310,7 +310,7 @@ def test_the_command_follows_the_clock_in_turn_and_joins_a_run_under_way():
     assert clock.on_clock(10**20) == events.OUT_OF_WINDOW
     assert clock.on_clock(1 * MS) is None and list(clock.to_publish()) == [4]
     clock.published(4)
-    clock.resend_from_clock()  # a restarted controller while the loop stands still
+    assert clock.on_clock(1 * MS) is None  # repeated: the resume handshake
     assert list(clock.to_publish()) == [1, 2, 3, 4]
     joined = ClockFollower(n_samples=100, period_ns=MS, lead=3)
     joined.published(2)

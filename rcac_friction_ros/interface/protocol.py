@@ -570,8 +570,9 @@ class ControllerAnswers:
 class ClockFollower:
     """Lockstep command: the references to publish for each /clock (see the module docstring).
 
-    The clock must advance one sample at a time (or repeat: the plant's resume handshake); the
-    first clock may be any sample (a restarted command joins a run under way).
+    The clock must advance one sample at a time, or repeat: the plant's resume handshake, after
+    which the references from that sample on are published again (a restarted controller
+    needs them); the first clock may be any sample (a restarted command joins a run under way).
     """
 
     n_samples: int
@@ -597,14 +598,11 @@ class ClockFollower:
             return reason
         if last is None and k > self.next_k:
             self.next_k = k  # joined a run under way: the past is not needed
+        if k == last:
+            self.next_k = min(self.next_k, k)  # the resume handshake: from k on, again
         self.last_clock_k = k
         self.horizon = min(max(self.horizon, k + self.lead), self.n_samples - 1)
         return None
-
-    def resend_from_clock(self) -> None:
-        """A new subscriber while the loop stands still: publish again from the last clock."""
-        if self.last_clock_k is not None:
-            self.next_k = min(self.next_k, self.last_clock_k)
 
     def to_publish(self) -> range:
         """The samples to publish now (then call :meth:`published` with the last)."""

@@ -14,9 +14,9 @@ Before the first sample the node waits until the reference topic has
 
 Lockstep: a /clock that is malformed, off the k h grid, beyond the run or not the next sample
 is dropped, counted and reported (``/rcac/events``). A restarted command joins a run under
-way at the first /clock it sees (the plant re-sends it to a new subscriber); when a subscriber
-appears while the loop stands still (a restarted controller), the references from the last
-/clock on are published again.
+way at the first /clock it sees, and a repeated /clock (the plant's resume handshake, when a
+restarted controller or command subscribes) has the references from that sample on published
+again.
 """
 
 from __future__ import annotations
@@ -35,7 +35,6 @@ from . import common, messages
 
 NODE_NAME = 'command_generator'
 WAITING_NOTICE_S = 5.0
-STALLED_S = 0.5  # lockstep: no /clock for this long, the loop stands still (resume)
 
 PARAMETERS = (
     common.mode_parameter(),
@@ -90,8 +89,6 @@ class CommandNode(Node):
         # lockstep: which references each /clock calls for (interface/protocol.py)
         self._clock = ClockFollower(self._n, self._period_ns, self._lead)
         self._next_k = 0  # realtime: the next sample to publish
-        self._clock_s = time.monotonic()  # lockstep: when the last /clock came
-        self._subscribers = 0
         self._ready = False
         self._start_s = 0.0
         self._waiting = common.Deadline(WAITING_NOTICE_S)
@@ -113,27 +110,11 @@ class CommandNode(Node):
             if not self._subscribers_ready():
                 return 0.01
             self._start_s = time.monotonic()
-            self._subscribers = self._publisher.get_subscription_count()
             if self._lockstep:
                 self._publish_clocked()
-        if self._lockstep:
-            self._resend_to_new_subscribers()
-            return 0.1
-        if self._next_k >= self._n:
+        if self._lockstep or self._next_k >= self._n:
             return 0.1
         return self._realtime_tick()
-
-    def _resend_to_new_subscribers(self) -> None:
-        """A new reference subscriber while the loop stands still (a restarted controller):
-        the references from the last /clock on, again."""
-        count = self._publisher.get_subscription_count()
-        new, self._subscribers = count > self._subscribers, count
-        if new and time.monotonic() - self._clock_s > STALLED_S:
-            self._clock.resend_from_clock()
-            self.get_logger().info(
-                f'a new subscriber: references from sample {self._clock.next_k} sent again'
-            )
-            self._publish_clocked()
 
     def _subscribers_ready(self) -> bool:
         count = self._publisher.get_subscription_count()
@@ -159,7 +140,6 @@ class CommandNode(Node):
         if dropped is not None:
             self._drop(dropped, stamp_ns, f'stamped {stamp_ns} ns')
             return
-        self._clock_s = time.monotonic()
         if self._set_sim_time is not None:
             self._set_sim_time(sec, nanosec)
         if self._ready:

@@ -16,6 +16,7 @@ import math
 import os
 import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -36,6 +37,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from rclpy.time import Time as RosTime
 from rclpy.validate_topic_name import validate_topic_name
 from std_msgs.msg import String
@@ -501,6 +503,30 @@ class FaultReporter:
                 raise
 
 
+class NewSubscriberWatch:
+    """Whether a subscriber joined ``topics`` since the last look (by endpoint GID, so a
+    restarted node that replaces a dead one between two looks is seen too): the resume
+    handshake of the plant and the command. Only called while the loop stands still."""
+
+    def __init__(self, node: Node, topics: Sequence[str]):
+        self._node = node
+        self._topics = tuple(topics)
+        self._known = self._gids()
+
+    def _gids(self) -> set[tuple]:
+        return {
+            tuple(info.endpoint_gid)
+            for topic in self._topics
+            for info in self._node.get_subscriptions_info_by_topic(topic)
+        }
+
+    def joined(self) -> bool:
+        gids = self._gids()
+        new = bool(gids - self._known)
+        self._known = gids
+        return new
+
+
 # ------------------------------------------------------------------------------ supervisor
 
 SUPERVISOR_ENV = 'RCAC_SUPERVISOR_PID'
@@ -569,9 +595,11 @@ def spin_nodes_until(
     it (``timeout_sec`` without ticks). Callbacks never make a tick due earlier, so a tick's
     timeout must hold whatever arrives meanwhile; ticks do not run after every message, which
     keeps several nodes composed in one process (:meth:`tick` of each) cheap. ``until()`` is
-    checked after every ``spin_once``. SIGINT / SIGTERM shut the context down: the loop then
-    ends, or ``spin_once`` raises ExternalShutdownException, which :func:`run_node` treats as
-    a clean exit.
+    checked after every ``spin_once``, and so is :func:`stop_requested` (SIGINT, SIGTERM,
+    SIGHUP under :func:`run_node`, or the supervisor gone): the loop then ends and the node
+    finishes with rclpy still up. A context shut down by others ends it too (``spin_once``
+    may raise ExternalShutdownException, which :func:`run_node` treats as a clean exit). No
+    spin waits beyond MAX_SPIN_WAIT_S, so a signal is seen within it.
 
     Raises
     ------
@@ -594,7 +622,7 @@ def spin_nodes_until(
     watch = SupervisorWatch()
     watch_due_s = -math.inf
     try:
-        while not shut_down[0] and not (until is not None and until()):
+        while not (shut_down[0] or _stop_requested.is_set() or (until is not None and until())):
             now = monotonic()
             if now >= next_due_s:
                 for index, tick in enumerate(ticks):
@@ -713,10 +741,23 @@ class Deadline:
         return self.remaining_s() <= 0.0
 
 
-def hang_up_as_terminate() -> None:
-    """SIGHUP (a closed terminal, a supervisor's hang-up) shuts the node down as SIGTERM does."""
-    if hasattr(signal, 'SIGHUP'):
-        signal.signal(signal.SIGHUP, lambda *_: signal.raise_signal(signal.SIGTERM))
+STOP_SIGNALS = tuple(
+    getattr(signal, name) for name in ('SIGINT', 'SIGTERM', 'SIGHUP') if hasattr(signal, name)
+)
+_stop_requested = threading.Event()
+
+
+def install_stop_handlers() -> None:
+    """SIGINT, SIGTERM and SIGHUP (a closed terminal, a supervisor's hang-up) ask the spin loop
+    to stop: the node then finishes its work (the plant's summary, the recorder's file) while
+    rclpy is still up, instead of rclpy shutting the context down under it. Needs rclpy.init
+    with ``SignalHandlerOptions.NO``."""
+    for number in STOP_SIGNALS:
+        signal.signal(number, lambda *_: _stop_requested.set())
+
+
+def stop_requested() -> bool:
+    return _stop_requested.is_set()
 
 
 def init_or_report(name: str, args: Sequence[str] | None, **options) -> bool:
@@ -739,9 +780,9 @@ def run_node(name: str, create: Callable[[], Node], args: Sequence[str] | None =
     when the signal shuts the context down in the middle of a callback (whose next publish
     then fails). ``node.run()`` returns its own status (interface/exit_codes.py).
     """
-    if not init_or_report(name, args):
+    if not init_or_report(name, args, signal_handler_options=SignalHandlerOptions.NO):
         return EXIT_FAILURE
-    hang_up_as_terminate()
+    install_stop_handlers()
     node = None
     try:
         node = create()

@@ -101,7 +101,7 @@ PARAMETERS = (
     ),
     common.positive_parameter(
         'measurement_timeout_s',
-        2.0,
+        5.0,
         'Wall time without a measurement (after the first) before reporting the plant silent (s)',
     ),
     common.realtime_priority_parameter(),

@@ -34,6 +34,7 @@ import time
 import numpy as np
 from geometry_msgs.msg import WrenchStamped
 from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -190,8 +191,9 @@ class PlantNode(Node):
             WrenchStamped, params['force_topic'], self._on_force, qos, raw=True
         )
         self._faults = common.FaultReporter(self, params['events_topic'])
-        # what the peers report (a controller whose command is silent), to name the silent one
-        self._peer_reports: dict[str, events.Event] = {}
+        # what the peers report (a controller whose command is silent), to name the silent one:
+        # per node, its silences since it last reported one resumed
+        self._peer_reports: dict[str, list[str]] = {}
         self.create_subscription(String, params['events_topic'], self._on_event, common.EVENT_QOS)
         # lockstep: the plant is the clock; its own clock is set when it publishes /clock
         # rather than through a subscription to itself (common.own_sim_clock)
@@ -228,7 +230,7 @@ class PlantNode(Node):
                 limits,
             )
         self._counts = self._protocol.counts
-        self._subscriber_counts = (0, 0)  # lockstep, while silent: a new one triggers a re-send
+        self._new_subscribers = None  # lockstep, while silent: a new one triggers a re-send
         self._publish_s = np.zeros(max(self._n, 1))  # realtime: when each sample went out
         self._timing_from = 1
         self._timing_every = max(1, int(round(params['timing_period_s'] / self._h)))
@@ -247,7 +249,10 @@ class PlantNode(Node):
     def run(self) -> int:
         """Spin until the last sample or a signal (exit code 0), a discovery timeout (1) or a
         fault (its status, interface/exit_codes.py)."""
-        common.spin_until_shutdown(self, until=self.done, tick=self.tick)
+        try:
+            common.spin_until_shutdown(self, until=self.done, tick=self.tick)
+        except ExternalShutdownException:
+            pass  # a signal: the summary of what was run
         return self.finish()
 
     def finish(self) -> int:
@@ -265,13 +270,16 @@ class PlantNode(Node):
                 )
                 return common.EXIT_FAILURE
             self.get_logger().info(f'stopped after {self._protocol.k + 1} of {self._n} samples')
-            return common.EXIT_OK
-        # Reliable delivery repairs need the writer alive: give the subscribers (the recorder)
-        # up to ACK_TIMEOUT_S in all to acknowledge the last samples (acks follow heartbeats).
-        acks = common.Deadline(ACK_TIMEOUT_S)
-        for publisher in (self._measurement_pub, self._ground_truth_pub):
-            if not publisher.wait_for_all_acked(Duration(seconds=max(0.0, acks.remaining_s()))):
-                self.get_logger().debug(f'{publisher.topic_name}: not acknowledged in time')
+            if not self._started:
+                return common.EXIT_OK
+        else:
+            # Reliable delivery repairs need the writer alive: give the subscribers (the
+            # recorder) up to ACK_TIMEOUT_S in all to acknowledge the last samples.
+            acks = common.Deadline(ACK_TIMEOUT_S)
+            for publisher in (self._measurement_pub, self._ground_truth_pub):
+                remaining = Duration(seconds=max(0.0, acks.remaining_s()))
+                if not publisher.wait_for_all_acked(remaining):
+                    self.get_logger().debug(f'{publisher.topic_name}: not acknowledged in time')
         values = self._summary_values()
         log = self.get_logger().info if fault is None else self.get_logger().error
         log(self._summary(values))
@@ -433,7 +441,9 @@ class PlantNode(Node):
         event = events.parse_event(message.data)
         if event is not None and event.node != self.get_name():
             if event.fault == events.PEER_SILENT:
-                self._peer_reports[event.node] = event
+                reports = self._peer_reports.setdefault(event.node, [])
+                if event.detail not in reports and len(reports) < 3:
+                    reports.append(event.detail)
             elif event.fault == events.PEER_RESUMED:
                 self._peer_reports.pop(event.node, None)
 
@@ -454,8 +464,8 @@ class PlantNode(Node):
         text = (
             f'silent peer: the controller ({topic} publishers: {", ".join(publishers) or "none"})'
         )
-        for node, event in sorted(self._peer_reports.items()):
-            text += f'; {node} reports: {event.detail}'
+        for node, details in sorted(self._peer_reports.items()):
+            text += f'; {node} reports: ' + '; '.join(details)
         return text
 
     # -------------------------------------------------------------------------- lockstep
@@ -477,20 +487,20 @@ class PlantNode(Node):
     def _resend_to_new_subscribers(self, first: bool) -> None:
         """While the controller is silent (on_silence wait): a subscriber that appears on the
         measurement or /clock topic (a restarted controller or command) gets the current sample
-        again: /clock(k) and measurement(k)."""
-        counts = (
-            self._measurement_pub.get_subscription_count(),
-            self._clock_pub.get_subscription_count(),
-        )
-        previous, self._subscriber_counts = self._subscriber_counts, counts
-        if first or not any(now > before for now, before in zip(counts, previous, strict=True)):
+        again: /clock(k) and measurement(k); so does everyone once when the silence begins
+        (a controller restarted within the timeout has missed sample k too)."""
+        if first:
+            topics = (self._measurement_pub.topic_name, self._clock_pub.topic_name)
+            self._new_subscribers = common.NewSubscriberWatch(self, topics)
+        elif not self._new_subscribers.joined():
             return
         k = self._protocol.k
         sec, nanosec = loop.split_ns(loop.stamp_ns(k, self._period_ns))
         self._clock_pub.publish(self._clock_wire.encode(sec, nanosec))
         positions = self._plant.positions_m.tolist()
         self._measurement_pub.publish(self._measurement_wire.encode(sec, nanosec, positions))
-        self.get_logger().info(f'a new subscriber: sample {k} sent again (resume)')
+        why = 'the silence began' if first else 'a new subscriber'
+        self.get_logger().info(f'sample {k} sent again (resume: {why})')
 
     # -------------------------------------------------------------------------- realtime
 
@@ -581,7 +591,10 @@ class PlantNode(Node):
     def _summary(self, values: dict) -> str:
         """The human-readable summary line of :meth:`_summary_values`."""
         fault = values[summary.FAULT]
-        ending = 'done' if fault is None else f'stopped by {fault["fault"]} ({fault["detail"]})'
+        if fault is not None:
+            ending = f'stopped by {fault["fault"]} ({fault["detail"]})'
+        else:
+            ending = 'done' if self._protocol.finished else 'stopped by a signal'
         dropped = values[summary.DROPPED_FORCES]
         text = (
             f'{self._mode} run of {self._scenario.name} {ending}: '

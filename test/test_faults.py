@@ -1,0 +1,504 @@
+"""The fault table of docs/ros_interface.md, row by row, through real node processes.
+
+Each test injects one fault into running nodes (SIGKILL, a silent peer, garbage on a topic, an
+overload, a diverging loop, a signal, a vanished supervisor) on a domain of its own and checks
+what the table promises: who detects it, within which bound, what each node does, the exit
+status, what the run keeps. Synchronisation is by waiting on conditions with deadlines; the
+detection times are printed (pytest -s) for the record.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from conftest import allocate_domain_id
+from geometry_msgs.msg import PointStamped, WrenchStamped
+from rclpy.serialization import deserialize_message, serialize_message
+from ros_harness import RUN_TIMEOUT_S, START_TIMEOUT_S, Experiment, Graph, Launcher
+from ros_harness import assert_nothing_left as assert_nothing_left_of
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+
+from rcac_friction_ros.core.engine import simulate
+from rcac_friction_ros.interface import exit_codes, summary
+from rcac_friction_ros.nodes import common
+from rcac_friction_ros.recording import load_run
+from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
+
+PATH = resolve_scenario('example_5_1')
+SCENARIO = load_scenario(PATH)
+PERIOD_NS = common.sample_period_ns(SCENARIO.plant.sample_period_s)
+EXIT_BOUND_S = 15.0  # from a fault to the plant's exit: the timeout, then the ack wait (2 s)
+
+
+@pytest.fixture
+def ros(tmp_path):
+    domain_id = allocate_domain_id()
+    launcher = Launcher(tmp_path, domain_id)
+    graph = Graph(domain_id)
+    try:
+        yield launcher, graph
+    finally:
+        try:
+            launcher.report()
+            launcher.stop_all()
+        finally:
+            graph.close()
+
+
+def _stamp(k: int):
+    return common.stamp_at(k, PERIOD_NS)
+
+
+def _sample(stamp) -> int:
+    return common.sample_of(stamp, PERIOD_NS)
+
+
+def _loop(launcher: Launcher, mode: str, duration_s: float, *plant: str, controller=()):
+    """Command, controller and plant of example_5_1; the in-test graph is no recorder, but
+    collects the measurements (the plant waits for it too)."""
+    sim_time = 'true' if mode == 'lockstep' else 'false'
+    shared = (f'mode:={mode}', f'duration_s:={duration_s}', f'use_sim_time:={sim_time}')
+    command = launcher.start('command_node', PATH, *shared, 'expected_reference_subscribers:=1')
+    control = launcher.start(
+        'controller_node',
+        PATH,
+        *shared,
+        'expected_force_subscribers:=1',
+        'expected_adaptation_subscribers:=0',
+        *controller,
+    )
+    plant = launcher.start(
+        'plant_node',
+        PATH,
+        *shared,
+        'expected_measurement_subscribers:=2',  # the controller and this test
+        'expected_ground_truth_subscribers:=0',
+        'expected_clock_subscribers:=1',
+        'expected_timing_subscribers:=0',
+        *plant,
+    )
+    return command, control, plant
+
+
+def _summary_of(launcher: Launcher, plant) -> dict:
+    values = summary.parse_summary(launcher.output(plant))
+    assert values is not None, launcher.output(plant)
+    return values
+
+
+def _kill_and_time_exit(graph: Graph, victim, plant, timeout_s: float = EXIT_BOUND_S) -> float:
+    """SIGKILL ``victim``; the wall time until the plant exits (s)."""
+    victim.kill()
+    killed = time.monotonic()
+    graph.spin_until(lambda: plant.poll() is not None, timeout_s, 'the plant to exit')
+    return time.monotonic() - killed
+
+
+# ------------------------------------------------------------------------- silent peers
+
+
+def test_a_killed_command_stops_the_lockstep_run_naming_the_command(ros):
+    launcher, graph = ros
+    measurements = graph.collect(common.MEASUREMENT_TOPIC)
+    # the plant's force timeout (2 s) beyond the controller's reference timeout (1 s): the
+    # controller's report is there when the plant names the silent peer
+    command, _, plant = _loop(launcher, 'lockstep', 30.0)
+    graph.spin_until(lambda: len(measurements) >= 500, START_TIMEOUT_S + 10, 'the run')
+    elapsed_s = _kill_and_time_exit(graph, command, plant)
+    output = launcher.output(plant)
+    assert plant.returncode == exit_codes.PEER_LOST, output
+    assert 'rcac_controller reports: no reference within 1 s: the command is silent' in output
+    values = _summary_of(launcher, plant)
+    assert values[summary.FAULT]['fault'] == 'peer_silent' and values[summary.SAMPLES] < 30_000
+    print(f'\nlockstep, command killed: the plant exited {elapsed_s:.2f} s later (timeout 2 s)')
+
+
+def test_a_killed_controller_stops_the_realtime_run_within_its_timeout(ros):
+    launcher, graph = ros
+    measurements = graph.collect(common.MEASUREMENT_TOPIC)
+    _, controller, plant = _loop(
+        launcher, 'realtime', 30.0, 'realtime_force_timeout_s:=0.05', 'overload_budget:=1.0'
+    )
+    graph.spin_until(lambda: len(measurements) >= 1000, START_TIMEOUT_S + 10, 'the run')
+    killed_wall_s = time.time()
+    elapsed_s = _kill_and_time_exit(graph, controller, plant)
+    output = launcher.output(plant)
+    assert plant.returncode == exit_codes.PEER_LOST, output
+    assert 'no valid force for' in output and 'silent peer: the controller' in output
+    # detected by the plant's own clock: the wall time stamp of its log line
+    line = next(line for line in output.splitlines() if 'peer_silent at sample' in line)
+    detected_s = float(line.split('[')[2].split(']')[0]) - killed_wall_s
+    assert detected_s < 1.0, line  # the timeout is 50 ms; the rest is scheduling
+    print(
+        f'\nrealtime, controller killed: detected {detected_s * 1e3:.0f} ms later (timeout '
+        f'50 ms), the plant exited {elapsed_s:.2f} s later'
+    )
+
+
+# ---------------------------------------------------------------------------------- resume
+
+
+def test_a_restarted_controller_resumes_a_lockstep_run_that_waits(ros):
+    launcher, graph = ros
+    measurements = graph.collect(common.MEASUREMENT_TOPIC)
+    forces = graph.collect(common.FORCE_TOPIC)
+    plant_settings = ('force_timeout_s:=0.5', 'on_silence:=wait')
+    _, controller, plant = _loop(launcher, 'lockstep', 5.0, *plant_settings)
+    graph.spin_until(lambda: len(measurements) >= 300, START_TIMEOUT_S + 10, 'the run')
+    controller.kill()
+    controller.wait()
+    graph.spin_until(
+        lambda: 'peer_silent' in launcher.output(plant), 10.0, 'the plant to see the silence'
+    )
+    stopped_at = len(measurements)
+    launcher.start(
+        'controller_node',
+        PATH,
+        'mode:=lockstep',
+        'duration_s:=5.0',
+        'use_sim_time:=true',
+        'expected_force_subscribers:=1',
+        'expected_adaptation_subscribers:=0',
+    )
+    graph.spin_until(lambda: plant.poll() is not None, START_TIMEOUT_S + 30, 'the plant to end')
+    output = launcher.output(plant)
+    assert plant.returncode == 0, output
+    assert 'sent again (resume: ' in output and 'peer_resumed' in output
+    values = _summary_of(launcher, plant)
+    assert values[summary.SAMPLES] == 5000 and values[summary.FAULT] is None
+    answered = {_sample(deserialize_message(data, WrenchStamped).header.stamp) for data in forces}
+    assert answered == set(range(5000))  # every sample answered, by one controller or the other
+    print(f'\nlockstep: controller restarted at sample {stopped_at}; the run completed')
+
+
+def test_a_restarted_controller_resumes_a_realtime_run_after_the_fault_force(ros):
+    launcher, graph = ros
+    measurements = graph.collect(common.MEASUREMENT_TOPIC)
+    fault_events = graph.collect(common.EVENTS_TOPIC)
+    plant_settings = (
+        'on_silence:=wait',
+        'fault_force_n:=0.0',
+        'overload_budget:=1.0',
+        'progress_period_s:=0.5',
+    )
+    _, controller, plant = _loop(launcher, 'realtime', 40.0, *plant_settings)
+    graph.spin_until(lambda: len(measurements) >= 1000, START_TIMEOUT_S + 10, 'the run')
+    controller.kill()
+    controller.wait()
+
+    def reported(fault: str) -> bool:
+        """The plant reported ``fault`` (the controllers report their own)."""
+        plant_events = (json.loads(deserialize_message(d, String).data) for d in fault_events)
+        return any(e['node'] == 'plant_simulator' and e['fault'] == fault for e in plant_events)
+
+    graph.spin_until(lambda: reported('fault_force'), 5.0, 'the fault force')
+    launcher.start(
+        'controller_node',
+        PATH,
+        'mode:=realtime',
+        'duration_s:=40.0',
+        'use_sim_time:=false',
+        'expected_force_subscribers:=1',
+        'expected_adaptation_subscribers:=0',
+    )
+    graph.spin_until(lambda: reported('peer_resumed'), START_TIMEOUT_S, 'the forces to resume')
+    resumed_at = len(measurements)
+    plant.send_signal(signal.SIGINT)  # enough seen: stop the run early
+    graph.spin_until(lambda: plant.poll() is not None, 10.0, 'the plant to stop')
+    values = _summary_of(launcher, plant)
+    assert values[summary.FAULT_FORCE_STEPS] > 100 and values[summary.FAULT] is None
+    print(
+        f'\nrealtime: {values[summary.FAULT_FORCE_STEPS]} steps with the fault force, forces '
+        f'back near sample {resumed_at}'
+    )
+
+
+# ------------------------------------------------------------------------------ bad input
+
+
+def _truncated(message) -> bytes:
+    """The first 10 bytes: the encapsulation header and part of the stamp."""
+    return serialize_message(message)[:10]
+
+
+def _joint_state(k_stamp, positions) -> JointState:
+    msg = JointState(name=[f'mass_{i + 1}' for i in range(len(positions))], position=positions)
+    msg.header.stamp = k_stamp
+    return msg
+
+
+def _garbage(next_k: int, answered_k: int) -> dict[str, list[bytes]]:
+    """Bad messages for each input topic of a lockstep run at sample ``next_k``."""
+    future = common.stamp_at(2_000_000_000_000, PERIOD_NS)  # 2e9 s
+    off_grid = _stamp(next_k)
+    off_grid.nanosec += 1
+    reference, force, clock = PointStamped(), WrenchStamped(), Clock()
+    garbage = {topic: [] for topic in ('measurement', 'reference', 'force', 'clock')}
+    for stamp, value in ((future, 1.0), (off_grid, 1.0), (_stamp(next_k), math.nan)):
+        garbage['measurement'].append(serialize_message(_joint_state(stamp, [value])))
+        reference.header.stamp = force.header.stamp = clock.clock = stamp
+        reference.point.x = force.wrench.force.x = value
+        garbage['reference'].append(serialize_message(reference))
+        garbage['force'].append(serialize_message(force))
+        garbage['clock'].append(serialize_message(clock))
+    for positions in ([], [0.1, 0.2, 0.3]):  # ahead of the plant, the wrong length
+        garbage['measurement'].append(serialize_message(_joint_state(_stamp(next_k), positions)))
+    garbage['measurement'].append(_truncated(_joint_state(_stamp(next_k), [0.0])))
+    reference.header.stamp = _stamp(answered_k)  # a second r for an answered sample
+    reference.point.x = 99.0
+    garbage['reference'] += [serialize_message(reference), _truncated(reference)]
+    force.header.stamp = future
+    force.wrench.force.x = 1e300  # far from the sample waited for: dropped, not applied
+    garbage['force'] += [serialize_message(force), _truncated(force), b'\x00\x01', b'']
+    garbage['clock'] += [_truncated(clock), b'\xff' * 3]
+    return garbage
+
+
+def test_garbage_on_every_input_topic_changes_nothing_in_a_lockstep_run(ros):
+    """Truncated payloads, far-future and off-grid stamps, NaN, wrong lengths and duplicates
+    on measurement, reference, force and /clock, mid-run: every one is dropped and counted,
+    and the run equals the offline engine to the last bit."""
+    launcher, graph = ros
+    truth = graph.collect(common.GROUND_TRUTH_TOPIC)
+    measurements = graph.collect(common.MEASUREMENT_TOPIC)
+    fault_events = graph.collect(common.EVENTS_TOPIC)
+    node = graph.node
+    publishers = {
+        'measurement': node.create_publisher(
+            JointState, common.MEASUREMENT_TOPIC, common.DATA_QOS
+        ),
+        'reference': node.create_publisher(PointStamped, common.REFERENCE_TOPIC, common.DATA_QOS),
+        'force': node.create_publisher(WrenchStamped, common.FORCE_TOPIC, common.DATA_QOS),
+        'clock': node.create_publisher(Clock, common.CLOCK_TOPIC, common.CLOCK_QOS),
+    }
+    duration_s = 4.0
+    _, controller, plant = _loop(
+        launcher, 'lockstep', duration_s, 'expected_ground_truth_subscribers:=1'
+    )
+    graph.spin_until(lambda: len(measurements) >= 200, START_TIMEOUT_S + 10, 'the run')
+    last = _sample(deserialize_message(measurements[-1], JointState).header.stamp)
+    for topic, payloads in _garbage(last + 1, last - 1).items():
+        for payload in payloads:
+            publishers[topic].publish(payload)
+    graph.spin_until(lambda: plant.poll() is not None, START_TIMEOUT_S + 30, 'the plant to end')
+    output = launcher.output(plant)
+    assert plant.returncode == 0, output
+    n = int(round(duration_s / SCENARIO.plant.sample_period_s))
+    graph.spin_until(lambda: len(truth) >= n, 10.0, 'the ground truth')
+    offline = simulate(SCENARIO, duration_s=duration_s)
+    recorded = {}
+    for data in truth:
+        msg = deserialize_message(data, JointState)
+        recorded[_sample(msg.header.stamp)] = msg.position[0]
+    assert sorted(recorded) == list(range(n))
+    assert np.array_equal([recorded[k] for k in range(n)], offline.positions_m[:, 0])
+    dropped = _summary_of(launcher, plant)[summary.DROPPED_FORCES]
+    assert dropped.get('malformed', 0) >= 2 and dropped.get('out_of_window', 0) >= 2, dropped
+    assert dropped.get('off_grid') and dropped.get('non_finite'), dropped
+    graph.spin_until(lambda: len(fault_events) >= 10, 5.0, 'the fault events')
+    reported = {
+        (event['node'], event['fault'])
+        for event in (json.loads(deserialize_message(d, String).data) for d in fault_events)
+    }
+    for reason in ('malformed', 'non_finite', 'off_grid', 'out_of_window', 'wrong_length'):
+        assert ('rcac_controller', reason) in reported, reported
+    assert ('command_generator', 'malformed') in reported, reported
+    assert ('rcac_controller', 'duplicate') in reported, reported
+    assert controller.poll() is None  # alive
+
+
+def test_realtime_far_future_force_is_dropped_and_a_huge_force_stops_the_run(ros):
+    launcher, graph = ros
+    force_pub = graph.node.create_publisher(WrenchStamped, common.FORCE_TOPIC, common.DATA_QOS)
+    answered = []
+    huge = []
+
+    def answer(msg: JointState) -> None:
+        force = WrenchStamped()
+        force.header.stamp = msg.header.stamp
+        force.wrench.force.x = 1e300 if huge else 1.0
+        force_pub.publish(force)
+        answered.append(_sample(msg.header.stamp))
+
+    graph.node.create_subscription(JointState, common.MEASUREMENT_TOPIC, answer, common.DATA_QOS)
+    plant = launcher.start(
+        'plant_node',
+        PATH,
+        'mode:=realtime',
+        'duration_s:=20.0',
+        'overload_budget:=1.0',
+        'expected_measurement_subscribers:=1',
+        'expected_ground_truth_subscribers:=0',
+        'expected_timing_subscribers:=0',
+    )
+    graph.spin_until(lambda: len(answered) >= 500, START_TIMEOUT_S, 'the run')
+    future = WrenchStamped()
+    future.header.stamp = common.stamp_at(2_000_000_000_000, PERIOD_NS)
+    future.wrench.force.x = 5.0
+    force_pub.publish(future)
+    before = len(answered)
+    graph.spin_until(lambda: len(answered) >= before + 1000, 10.0, '1 s more')
+    huge.append(True)
+    graph.spin_until(lambda: plant.poll() is not None, EXIT_BOUND_S, 'the plant to stop')
+    output = launcher.output(plant)
+    assert plant.returncode == exit_codes.DIVERGED, output
+    assert 'beyond max_force_n 100000 N: not applied' in output
+    # the far-future force was dropped and froze nothing: the huge one after it was seen
+    values = _summary_of(launcher, plant)
+    assert values[summary.DROPPED_FORCES] == {'out_of_window': 1, 'out_of_range': 1}, values
+
+
+def test_a_diverging_lockstep_run_stops_at_max_position(ros):
+    launcher, graph = ros
+    force_pub = graph.node.create_publisher(WrenchStamped, common.FORCE_TOPIC, common.DATA_QOS)
+
+    def answer(msg: JointState) -> None:
+        force = WrenchStamped()
+        force.header.stamp = msg.header.stamp
+        force.wrench.force.x = 1e4
+        force_pub.publish(force)
+
+    graph.node.create_subscription(JointState, common.MEASUREMENT_TOPIC, answer, common.DATA_QOS)
+    plant = launcher.start(
+        'plant_node',
+        PATH,
+        'duration_s:=10.0',
+        'max_position_m:=0.5',
+        'expected_measurement_subscribers:=1',
+        'expected_ground_truth_subscribers:=0',
+        'expected_clock_subscribers:=0',
+    )
+    graph.spin_until(lambda: plant.poll() is not None, START_TIMEOUT_S + 10, 'the plant to stop')
+    output = launcher.output(plant)
+    assert plant.returncode == exit_codes.DIVERGED, output
+    assert 'beyond max_position_m 0.5 m' in output
+    assert _summary_of(launcher, plant)[summary.SAMPLES] < 10_000
+
+
+def test_realtime_overload_beyond_the_budget_stops_the_run(ros):
+    """Every sample a deadline miss (a 1 ns tolerance): the first budget window ends it."""
+    launcher, graph = ros
+    plant = launcher.start(
+        'plant_node',
+        PATH,
+        'mode:=realtime',
+        'duration_s:=20.0',
+        'deadline_tolerance_s:=0.000000001',
+        'budget_window_s:=0.2',
+        'expected_measurement_subscribers:=0',
+        'expected_ground_truth_subscribers:=0',
+        'expected_timing_subscribers:=0',
+        'force_topic:=/no_controller',
+    )
+    graph.node.create_publisher(WrenchStamped, '/no_controller', common.DATA_QOS)
+    graph.spin_until(lambda: plant.poll() is not None, START_TIMEOUT_S + 10, 'the plant to stop')
+    output = launcher.output(plant)
+    assert plant.returncode == exit_codes.OVERLOAD, output
+    assert 'deadline misses and 0 missing forces in the last 200 samples, budget 5.0%' in output
+    assert 190 <= _summary_of(launcher, plant)[summary.SAMPLES] <= 210
+
+
+# -------------------------------------------------------------------- signals, supervisor
+
+
+def test_sighup_stops_a_node_cleanly_and_a_vanished_supervisor_too(ros):
+    launcher, graph = ros
+    supervisor = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(600)'])
+    try:
+        watched = launcher.start(
+            'command_node', PATH, env={common.SUPERVISOR_ENV: str(supervisor.pid)}
+        )
+        hung_up = launcher.start('controller_node', PATH)
+        graph.spin_until(
+            lambda: (
+                graph.node.count_publishers(common.FORCE_TOPIC) >= 1
+                and graph.node.count_publishers(common.REFERENCE_TOPIC) >= 1
+            ),
+            START_TIMEOUT_S,
+            'both nodes',
+        )
+        hung_up.send_signal(signal.SIGHUP)
+        supervisor.kill()
+        supervisor.wait()
+        gone = time.monotonic()
+        graph.spin_until(lambda: watched.poll() is not None, 5.0, 'the watching node to exit')
+        print(f'\nsupervisor gone: the node exited {time.monotonic() - gone:.2f} s later')
+        graph.spin_until(lambda: hung_up.poll() is not None, 5.0, 'the hung-up node to exit')
+    finally:
+        supervisor.kill()
+    assert watched.returncode == 0 and hung_up.returncode == 0
+    assert f'supervisor (pid {supervisor.pid}) is gone' in launcher.output(watched)
+
+
+# ---------------------------------------------------------------- run_experiment.sh, faults
+
+
+def _wait_for_progress(run: Experiment) -> None:
+    """Until the plant logs its first progress line (5 s into the run)."""
+    plant_log = run.out / 'logs' / 'plant.out'
+    deadline = common.Deadline(RUN_TIMEOUT_S)
+    while not (plant_log.exists() and 'progress: ' in plant_log.read_text(errors='replace')):
+        assert run.process.poll() is None, run.output()
+        assert not deadline.expired(), run.output()
+        time.sleep(0.05)  # polling a condition with a deadline
+
+
+def _pid_of(run: Experiment, executable: str) -> int:
+    for pid in run.node_processes():
+        try:
+            command = open(f'/proc/{pid}/cmdline', 'rb').read()
+        except OSError:
+            continue
+        if executable.encode() in command:
+            return pid
+    raise AssertionError(f'no {executable} process:\n{run.output()}')
+
+
+@pytest.mark.parametrize(
+    ('node', 'executable', 'mode'),
+    [
+        ('controller', 'rcac_controller', 'lockstep'),
+        ('command', 'command_generator', 'realtime'),
+        ('recorder', 'mcap_recorder', 'lockstep'),
+    ],
+)
+def test_run_experiment_ends_when_a_node_dies_naming_it(tmp_path, node, executable, mode):
+    run = Experiment(tmp_path, '--mode', mode, '--duration', '60')
+    _wait_for_progress(run)
+    os.kill(_pid_of(run, executable), signal.SIGKILL)
+    killed = time.monotonic()
+    code = run.wait(30.0)
+    elapsed_s = time.monotonic() - killed
+    output = run.output()
+    assert code == exit_codes.NODE_DIED, output
+    assert f'the {node} node died during the run (killed by signal 9)' in output
+    loaded = load_run(run.recording)  # finished by the recorder, or recovered from its file
+    assert loaded.result.control_n.size > 1000
+    assert_nothing_left_of(run)
+    print(f'\n{mode}, {node} killed: run_experiment.sh returned {elapsed_s:.2f} s later')
+
+
+def test_sigkill_of_run_experiment_takes_every_node_with_it(tmp_path):
+    run = Experiment(tmp_path, '--duration', '60')
+    _wait_for_progress(run)
+    run.process.kill()
+    run.process.wait()
+    gone = time.monotonic()
+    deadline = common.Deadline(15.0)
+    while run.node_processes():
+        assert not deadline.expired(), run.output()
+        time.sleep(0.05)  # polling a condition with a deadline
+    print(f'\nscript SIGKILLed: every node gone {time.monotonic() - gone:.2f} s later')
+    loaded = load_run(run.recording)
+    assert loaded.recorder_summary['finished'] is True  # the recorder finished its file
+    assert_nothing_left_of(run)
