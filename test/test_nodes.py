@@ -257,6 +257,24 @@ BAD_PARAMETERS = [
         ('progress_period_s:=-1.0',),
         'progress_period_s = -1.0 is invalid: allowed a number >= 0',
     ),
+    (
+        'plant_node',
+        lambda parameters: None,
+        ('force_topic:=/bad/',),
+        "force_topic = '/bad/' is invalid: allowed a ROS 2 topic name",
+    ),
+    (
+        'controller_node',
+        lambda parameters: None,
+        ('measurement_topic:=1st',),
+        "measurement_topic = '1st' is invalid: allowed a ROS 2 topic name",
+    ),
+    (
+        'command_node',
+        lambda parameters: None,
+        ("reference_topic:=''",),
+        "reference_topic = '' is invalid: allowed a ROS 2 topic name",
+    ),
 ]
 
 
@@ -273,7 +291,26 @@ def test_bad_parameters_stop_the_node_with_a_message_naming_parameter_and_range(
             process.wait(timeout=START_TIMEOUT_S)
             output = launcher.output(process)
             assert process.returncode != 0, output
-            assert expected in output, output
+            assert expected in output and 'Traceback' not in output, output
+    finally:
+        launcher.stop_all()
+
+
+def test_a_missing_or_garbage_params_file_stops_a_node_in_one_line(tmp_path):
+    launcher = Launcher(tmp_path, _domain_id())
+    garbage = tmp_path / 'garbage.yaml'
+    garbage.write_bytes(b'{{{\x00\xff: [')
+    try:
+        started = [
+            launcher.start('plant_node', tmp_path / 'missing.yaml'),
+            launcher.start('controller_node', garbage),
+        ]
+        for process in started:
+            process.wait(timeout=START_TIMEOUT_S)
+            output = launcher.output(process)
+            assert process.returncode == exit_codes.FAILURE, output
+            assert "cannot start: failed to initialize rcl: Couldn't parse params file" in output
+            assert 'Traceback' not in output, output
     finally:
         launcher.stop_all()
 
