@@ -3,8 +3,11 @@
 # MCAP, then analyse the recording.
 #
 #   scripts/run_experiment.sh [SCENARIO] [--mode lockstep|realtime] [--duration S] [--out DIR]
+#                             [--node-param NODE KEY:=VALUE ...]
 #
-# SCENARIO is a bundled example name (default example_5_1) or a scenario file. The run is
+# SCENARIO is a bundled example name (default example_5_1) or a scenario file; --node-param
+# passes one node parameter (docs/node_parameters.md) to NODE (plant, controller, command or
+# recorder), e.g. --node-param plant on_silence:=wait. The run is
 # isolated (its own ROS_DOMAIN_ID, localhost discovery, logs under OUT/logs). The plant waits for
 # discovery before its first sample; at the end, on Ctrl-C / SIGTERM / SIGHUP, or when any node
 # dies, every process is stopped with SIGTERM (SIGKILL after a grace period; the Fast DDS shared
@@ -20,7 +23,7 @@ set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 
 usage() {
-  sed -n '2,19p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
+  sed -n '2,23p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
   exit 2
 }
 
@@ -28,8 +31,17 @@ scenario=example_5_1
 mode=lockstep
 duration=''
 out=''
+declare -A node_params=([plant]='' [controller]='' [command]='' [recorder]='')
 while [ $# -gt 0 ]; do
   case "$1" in
+    --node-param)
+      node="${2:?--node-param needs NODE KEY:=VALUE}"; setting="${3:?--node-param needs NODE KEY:=VALUE}"
+      case "$node" in plant|controller|command|recorder) ;;
+        *) echo "run_experiment: --node-param $node: allowed plant, controller, command, recorder" >&2; exit 2 ;;
+      esac
+      [[ "$setting" == *:=* ]] || { echo "run_experiment: --node-param $node $setting: allowed KEY:=VALUE" >&2; exit 2; }
+      node_params[$node]+="${setting}"$'\n'
+      shift 3 ;;
     --mode) mode="${2:?--mode needs lockstep or realtime}"; shift 2 ;;
     --duration) duration="${2:?--duration needs seconds}"; shift 2 ;;
     --out) out="${2:?--out needs a directory}"; shift 2 ;;
@@ -92,7 +104,11 @@ names=()
 declare -A status_of=()
 start() {
   local label="$1"; shift
-  run_node "$@" >"$out/logs/$label.out" 2>&1 &
+  local setting extra_node=()
+  while IFS= read -r setting; do
+    [ -n "$setting" ] && extra_node+=(-p "$setting")
+  done <<<"${node_params[$label]}"
+  run_node "$@" "${extra_node[@]}" >"$out/logs/$label.out" 2>&1 &
   pids+=("$!")
   names+=("$label")
 }

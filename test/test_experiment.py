@@ -129,7 +129,18 @@ def test_replaying_the_recording_into_a_fresh_controller_reproduces_its_forces(
 
 
 def test_realtime_experiment_records_every_sample_of_every_topic(tmp_path):
-    run = Experiment(tmp_path, '--mode', 'realtime', '--duration', '3')
+    # what is recorded, not the timing: the overload budget, which a loaded test machine can
+    # exceed, is off here (test_faults.py tests it)
+    run = Experiment(
+        tmp_path,
+        '--mode',
+        'realtime',
+        '--duration',
+        '3',
+        '--node-param',
+        'plant',
+        'overload_budget:=1.0',
+    )
     code = run.wait()
     assert code == 0, run.output()
     loaded = load_run(run.recording)
