@@ -5,6 +5,13 @@ import json
 import pytest
 
 from rcac_friction_ros.cli.sim import main
+from rcac_friction_ros.scenarios import (
+    dump_scenario,
+    load_scenario,
+    resolve_scenario,
+    scenario_from_parameters,
+    scenario_to_parameters,
+)
 
 DOCUMENTED_KEYS = {
     'rms_z_over_amplitude_last_period',
@@ -53,22 +60,40 @@ def test_list_names_every_bundled_example(capsys):
         (['no_such_example'], 'no bundled example'),
         (['example_5_1', '--duration', '-2'], '--duration -2.0 is invalid'),
         (['example_5_1', '--duration', 'nan'], 'allowed > 0'),
+        (['example_5_1', '--duration', 'inf'], '--duration inf is invalid: allowed > 0 (finite)'),
+        (['example_5_1', '--duration', 'abc'], "argument --duration: invalid float value: 'abc'"),
+        (['example_5_1', '--duration'], 'argument --duration: expected one argument'),
+        (
+            ['example_5_1', '--duration', '1e-9'],
+            '--duration: duration_s = 1e-09 is invalid, 1e-06 samples: allowed >= 0.001 s',
+        ),
         (['example_5_1', '--json', '/no/such/dir/x.json'], 'does not exist'),
+        (['example_5_1', '--json', '.'], '--json .: a directory: allowed a file name'),
         (['example_5_1', '--plot', 'figure.gif'], 'allowed suffixes'),
         (
             ['example_5_1', '--duration', '1e6'],
             '--duration: duration_s = 1000000.0 is invalid, 1e+09 samples: allowed at most '
             '20,000,000 samples',
         ),
+        (
+            ['example_5_1', '--duration', '1e308'],
+            '--duration: duration_s = 1e+308 is invalid, inf samples: allowed at most',
+        ),
+        (['.'], '.: a directory: allowed a scenario file or an example name'),
+        (['/dev/null'], '/dev/null: not a regular file: allowed a scenario file'),
+        (['example_5_1', '--bogus'], 'unrecognized arguments: --bogus'),
         ([], 'a scenario name or file is required'),
     ],
 )
-def test_bad_input_exits_2_with_a_message_and_writes_nothing(
+def test_bad_input_exits_2_with_one_line_and_writes_nothing(
     argv, message, capsys, tmp_path, monkeypatch
 ):
     monkeypatch.chdir(tmp_path)
     assert main(argv) == 2
-    assert message in capsys.readouterr().err
+    out, err = capsys.readouterr()
+    assert err.startswith('rcac-sim: error: ') and err.count('\n') == 1, err
+    assert message in err
+    assert out == ''
     assert list(tmp_path.iterdir()) == []
 
 
@@ -82,3 +107,42 @@ def test_bad_scenario_file_names_the_key(tmp_path, capsys):
     )
     assert main([str(bad)]) == 2
     assert 'plant.masses_kg' in capsys.readouterr().err
+
+
+def test_too_many_substeps_are_refused_at_load_naming_the_key(tmp_path, capsys):
+    # a traceback-free refusal in one line instead of 86 s of work (issue 8)
+    text = resolve_scenario('example_6_1').read_text(encoding='utf-8')
+    assert 'substeps' not in text
+    text = text.replace('      discretisation:', '      substeps: 100000\n      discretisation:')
+    path = tmp_path / 'slow.yaml'
+    path.write_text(text, encoding='utf-8')
+    assert main([str(path), '--duration', '0.5']) == 2
+    out, err = capsys.readouterr()
+    assert err.startswith('rcac-sim: error: slow.yaml: plant.substeps = 100000 is invalid, ')
+    assert err.count('\n') == 1 and out == ''
+    assert 'allowed at most' in err and '(at most 120 s of computation)' in err
+    # the same limit for --duration (PID: no model to build at load)
+    text = resolve_scenario('example_5_1_pid').read_text(encoding='utf-8')
+    text = text.replace('      discretisation:', '      substeps: 100\n      discretisation:')
+    path.write_text(text, encoding='utf-8')
+    assert main([str(path), '--duration', '20000']) == 2
+    err = capsys.readouterr().err
+    assert err.startswith('rcac-sim: error: --duration: plant.substeps = 100 is invalid, ')
+    assert '(20,000,000 samples x 100 sub-steps, 1 mass, pid)' in err and err.count('\n') == 1
+
+
+def test_a_diverging_plant_stops_the_run_with_a_clear_message(tmp_path, capsys):
+    # forward Euler of K = 1e12 N/m at h = 1 ms: the state overflows within 0.1 s
+    params = scenario_to_parameters(load_scenario(resolve_scenario('example_5_1_pid')))
+    params.update({'plant.discretisation': 'euler', 'plant.spring_stiffness_n_per_m': 1.0e12})
+    path = tmp_path / 'diverging.yaml'
+    dump_scenario(scenario_from_parameters(params), path)
+    json_path = tmp_path / 'run.json'
+    assert main([str(path), '--duration', '1', '--json', str(json_path)]) == 1
+    err = capsys.readouterr().err
+    assert (
+        'rcac-sim: the run stopped early: non-finite plant state or friction force (the plant '
+        'diverged) at t = '
+    ) in err
+    metrics = json.loads(json_path.read_text())  # allow_nan=False: every value finite
+    assert metrics['stopped_early'].startswith('non-finite plant state')

@@ -1,13 +1,24 @@
-"""Tests of the ``rcac-friction`` command, run in-process through ``main(argv)``."""
+"""Tests of the ``rcac-friction`` command, run in-process through ``main(argv)`` (one check in a
+real process)."""
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import io
 import math
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+from rcac_friction_ros.cli import friction_tool
 from rcac_friction_ros.cli.friction_tool import MODEL_SETTINGS, main
 from rcac_friction_ros.core.friction import CONFIG_CLASSES, friction_config
 from rcac_friction_ros.core.spec import field_specs
@@ -117,9 +128,9 @@ def test_cli_keys_match_the_parameters_each_model_reads():
     # The tool's keys are the declared settings of each model, and each of them reaches the
     # kernel: changing it changes the model's parameter vector.
     assert set(MODEL_SETTINGS) == {m for m, c in CONFIG_CLASSES.items() if field_specs(c)}
-    for model, settings in MODEL_SETTINGS.items():
+    for model, declared in MODEL_SETTINGS.items():
         baseline = friction_config(model=model).params()
-        for name in settings:
+        for name in declared:
             value = getattr(friction_config(model=model), name)
             if isinstance(value, tuple):  # fractions must keep summing to 1: scale and renorm
                 changed = tuple(v * (i + 2.0) for i, v in enumerate(value))
@@ -147,6 +158,31 @@ BAD_MOTIONS = {
     'decreasing_time': ('t,q\n0,0\n2,1\n1,2\n', 'is not greater than t = 2.0 s on line 3'),
     'one_row': ('t,q\n0,0\n', '1 data row(s); need at least 2'),
     'header_only': ('t,q\n', '0 data row(s); need at least 2'),
+    # a traceback before (csv's field limit)
+    'huge_field': (
+        't,q\n0,' + 'x' * 200_000 + '\n',
+        'motion.csv:2: not valid CSV: field larger than field limit (131072)',
+    ),
+    'huge_number': (
+        't,q\n0,0\n1,' + '9' * 100_000 + '\n',
+        "motion.csv:3: column 'q' (field 2): '9999999999999999999999999999999999999999'... "
+        '(100,000 characters) is not finite',
+    ),
+    'nul_bytes': ('t,q\n0,\x00\x01\n', "motion.csv:2: column 'q' (field 2): '\\x00\\x01' is not"),
+    'unclosed_quote': ('t,q\n"0,0\n', 'motion.csv:2: not valid CSV: unexpected end of data'),
+    'q_1e308': (
+        't,q\n0,0\n1,1e308\n',
+        "motion.csv:3: column 'q' (field 2): 1e+308 m is invalid: allowed |q| <= 1e+50 m",
+    ),
+    't_beyond': ('t,q\n0,0\n1e60,0\n', "column 't' (field 1): 1e+60 s is invalid: allowed |t|"),
+    'velocity_beyond': (
+        't,q\n0,0\n1e-60,1\n',
+        'motion.csv:3: the velocity from line 2 is 1e+60 m/s: allowed |dq/dt| <= 1e+50 m/s',
+    ),
+    'long_header': (
+        'x' * 1000 + '\n0\n1\n',
+        "(header: 'xxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxx'...",
+    ),
 }
 
 
@@ -182,6 +218,80 @@ def test_missing_motion_file_fails_cleanly(tmp_path, capsys):
         capsys, 'dahl', '--input', str(tmp_path / 'nope.csv'), '--output', str(tmp_path / 'f.csv')
     )
     assert_failed_cleanly(tmp_path, status, out, err, 'nope.csv: no such file', [])
+
+
+@pytest.mark.parametrize(
+    ('content', 'fragment'),
+    [
+        (b't,q\n0,0\n1,\xff\n', 'motion.csv: not a UTF-8 text file (byte 10): allowed a CSV'),
+        (b'\x89PNG\r\n\x1a\n\x00\x00', 'motion.csv: not a UTF-8 text file (byte 0)'),
+    ],
+    ids=['latin_1', 'binary'],
+)
+def test_a_motion_file_that_is_not_utf8_fails_cleanly(tmp_path, capsys, content, fragment):
+    motion = tmp_path / 'motion.csv'
+    motion.write_bytes(content)
+    status, out, err = run_tool(
+        capsys, 'gms', '--input', str(motion), '--output', str(tmp_path / 'force.csv')
+    )
+    assert_failed_cleanly(tmp_path, status, out, err, fragment, ['motion.csv'])
+
+
+def test_a_byte_order_mark_is_read_as_utf8(tmp_path, capsys):
+    motion = tmp_path / 'motion.csv'
+    motion.write_bytes(b'\xef\xbb\xbft,q\n0,0\n1,0.5\n')  # as spreadsheet programs write it
+    status, _, err = run_tool(
+        capsys, 'dahl', '--input', str(motion), '--output', str(tmp_path / 'force.csv')
+    )
+    assert (status, err) == (0, '')
+    np.testing.assert_array_equal(read_force_csv(tmp_path / 'force.csv')[1], [0.0, 0.5])
+
+
+@pytest.mark.parametrize(
+    ('name', 'fragment'), [('.', 'a directory: allowed a CSV'), ('/dev/null', 'not a regular')]
+)
+def test_a_motion_path_that_is_not_a_file_fails_cleanly(tmp_path, capsys, name, fragment):
+    source = tmp_path if name == '.' else Path(name)
+    status, out, err = run_tool(
+        capsys, 'dahl', '--input', str(source), '--output', str(tmp_path / 'force.csv')
+    )
+    assert_failed_cleanly(tmp_path, status, out, err, f'{source}: {fragment}', [])
+
+
+def test_too_many_rows_or_bytes_fail_cleanly(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(friction_tool, 'MAX_MOTION_ROWS', 100)  # the bound, cheaply
+    motion = tmp_path / 'motion.csv'
+    ramp_csv(motion)  # 201 rows
+    args = ['--input', str(motion), '--output', str(tmp_path / 'force.csv')]
+    status, out, err = run_tool(capsys, 'static', *args)
+    fragment = 'motion.csv:102: more than 100 data rows: allowed at most 100 samples'
+    assert_failed_cleanly(tmp_path, status, out, err, fragment, ['motion.csv'])
+    monkeypatch.setattr(friction_tool, 'MAX_MOTION_BYTES', 1000)
+    status, out, err = run_tool(capsys, 'static', *args)
+    size = motion.stat().st_size
+    fragment = f'motion.csv: {size:,} bytes is too large: allowed a CSV text file of at most 1,000'
+    assert_failed_cleanly(tmp_path, status, out, err, fragment, ['motion.csv'])
+
+
+def test_a_force_that_is_not_finite_is_never_written(tmp_path, capsys, monkeypatch):
+    # the settings' and motion's bounds rule this out (test_finite_results.py); the last guard
+    def response(self, times_s, positions_m):
+        return np.where(times_s > 1.0, math.nan, 0.0)
+
+    monkeypatch.setattr(friction_tool.FrictionModel, 'response', response)
+    ramp_csv(tmp_path / 'motion.csv')
+    status, out, err = run_tool(
+        capsys,
+        'lugre',
+        '--input',
+        str(tmp_path / 'motion.csv'),
+        '--output',
+        str(tmp_path / 'force.csv'),
+        '--plot',
+        str(tmp_path / 'loop.png'),
+    )
+    fragment = 'data row 102 (t = 1.01 s, q = 2.02 m): the lugre force F = nan N is not finite'
+    assert_failed_cleanly(tmp_path, status, out, err, fragment, ['motion.csv'])
 
 
 def test_existing_output_untouched_on_error(tmp_path, capsys):
@@ -239,6 +349,27 @@ BAD_PARAMS = {
     ),
     'not_a_mapping': ('dahl', '- 1.0\n- 2.0\n', 'expected a mapping'),
     'invalid_yaml': ('dahl', 'coulomb_force_n: [1.0\n', 'params.yaml:2:1: invalid YAML'),
+    'beyond_the_magnitude_limit': (
+        'lugre',
+        'bristle_damping_n_s_per_m: 1.0e+308\n',
+        'bristle_damping_n_s_per_m = 1e+308 is invalid: allowed [0, 1e+50] (finite)',
+    ),
+    'integer_beyond_a_double': (
+        'dahl',
+        'coulomb_force_n: ' + '9' * 400 + '\n',
+        "parameter 'coulomb_force_n' must be a number, got int",
+    ),
+    'alias': (
+        'dahl',
+        'coulomb_force_n: &c 2.0\ndahl_stiffness_n_per_m: *c\n',
+        'params.yaml:2:25: invalid YAML: alias *c is not allowed in a parameter file',
+    ),
+    'duplicate_key': (
+        'dahl',
+        'coulomb_force_n: 2.0\ncoulomb_force_n: 3.0\n',
+        "params.yaml:2:1: invalid YAML: duplicate key 'coulomb_force_n'",
+    ),
+    'deep': ('dahl', '[' * 5000 + ']' * 5000 + '\n', 'params.yaml: nested too deeply'),
 }
 
 
@@ -327,3 +458,107 @@ def test_plot_is_written(tmp_path, capsys):
         'loop.png',
         'motion.csv',
     ]
+
+
+# --------------------------------------------------------------------------------------------
+# Fuzzing: any CSV text or bytes gives finite output (exit 0) or one line (exit 2)
+# --------------------------------------------------------------------------------------------
+
+_FIELDS = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.floats(-1e3, 1e3).map(repr),
+    st.integers(-10, 10**400).map(str),
+    st.sampled_from(['', ' ', '1e308', '-1e60', '1e-320', 'nan', 'inf', '1_0', '"', '"1,2"', 'x']),
+    st.text(max_size=20),
+    st.text(alphabet='9', min_size=300, max_size=400),
+    st.just('x' * 140_000),  # beyond csv's field limit
+)
+_HEADERS = st.sampled_from(['t,q', 'q,t', 't,q,note', 't', 'q,q,t', 'T,Q', '', 't;q'])
+_NEWLINES = st.sampled_from(['\n', '\r\n', '\r'])
+
+
+@st.composite
+def _csv_texts(draw) -> bytes:
+    """A header and rows of mostly numeric fields: sorted times, odd numbers, odd text."""
+    newline = draw(_NEWLINES)
+    rows = [draw(_HEADERS)]
+    for k in range(draw(st.integers(0, 8))):
+        if draw(st.booleans()):  # a plausible row: increasing time, small position
+            rows.append(f'{k * 0.01!r},{draw(st.floats(-1.0, 1.0))!r}')
+        else:
+            rows.append(','.join(draw(st.lists(_FIELDS, min_size=0, max_size=4))))
+    return newline.join(rows).encode('utf-8') + draw(st.sampled_from([b'', b'\n', b'\x00']))
+
+
+@st.composite
+def _mutated_valid_file(draw) -> bytes:
+    """A valid motion file with a few bytes replaced, inserted or removed."""
+    data = bytearray(b't,q\n0.0,0.0\n0.01,0.02\n0.02,0.05\n0.03,0.01\n')
+    for _ in range(draw(st.integers(1, 4))):
+        position = draw(st.integers(0, len(data) - 1))
+        action = draw(st.sampled_from(['replace', 'insert', 'delete']))
+        byte = draw(st.integers(0, 255))
+        if action == 'replace':
+            data[position] = byte
+        elif action == 'insert':
+            data.insert(position, byte)
+        elif len(data) > 1:
+            del data[position]
+    return bytes(data)
+
+
+def _run_in_process(argv: list[str]) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        status = main(argv)
+    return status, out.getvalue(), err.getvalue()
+
+
+@settings(max_examples=300, deadline=None, derandomize=True)
+@given(
+    content=st.one_of(_csv_texts(), _mutated_valid_file(), st.binary(max_size=200)),
+    model=st.sampled_from(sorted(MODEL_SETTINGS)),
+)
+def test_any_motion_file_gives_finite_forces_or_one_line(content, model):
+    """Exit 0 with finite forces written, or exit 2 with one line naming the file and nothing
+    written; never a traceback (hypothesis, derandomized)."""
+    with tempfile.TemporaryDirectory() as directory:
+        motion, output = Path(directory) / 'motion.csv', Path(directory) / 'force.csv'
+        motion.write_bytes(content)
+        status, out, err = _run_in_process(
+            [model, '--input', str(motion), '--output', str(output)]
+        )
+        if status == 0:
+            assert err == ''
+            assert np.all(np.isfinite(read_force_csv(output)))
+        else:
+            assert status == 2, (status, err)
+            assert err.startswith(f'rcac-friction: error: {motion}') and err.count('\n') == 1
+            assert out == '' and sorted(os.listdir(directory)) == ['motion.csv']
+
+
+def test_a_huge_field_in_a_real_process_is_one_line_without_a_traceback(tmp_path):
+    motion = write_text(tmp_path / 'motion.csv', 't,q\n0,' + 'x' * 200_000 + '\n')
+    completed = subprocess.run(
+        [
+            sys.executable,
+            '-m',
+            'rcac_friction_ros.cli.friction_tool',
+            'lugre',
+            '--input',
+            str(motion),
+            '--output',
+            str(tmp_path / 'force.csv'),
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=120,
+    )
+    assert completed.returncode == 2
+    assert completed.stdout == ''
+    assert completed.stderr == (
+        f'rcac-friction: error: {motion}:2: not valid CSV: field larger than field limit '
+        '(131072)\n'
+    )
+    assert sorted(path.name for path in tmp_path.iterdir()) == ['motion.csv']

@@ -746,7 +746,8 @@ def test_mutated_scenarios_load_or_are_refused_with_a_scenario_error(data):
     except ScenarioError as error:
         assert str(error).startswith('fuzz.yaml: ')
         return
-    result = simulate(scenario, duration_s=min(scenario.duration_s, 0.02))
+    short_s = max(0.02, scenario.plant.sample_period_s)  # at least one sample
+    result = simulate(scenario, duration_s=min(scenario.duration_s, short_s))
     assert result.times_s.size > 0 or result.stopped_early
 
 
@@ -776,3 +777,15 @@ def test_a_bad_file_gives_one_line_naming_the_file_and_the_problem(tmp_path, con
     message = str(raised.value)
     assert message.startswith('bad.yaml: ') and '\n' not in message
     assert fragment in message
+
+
+def test_a_path_that_is_not_a_regular_file_is_refused_in_one_line(tmp_path):
+    # /dev/zero would be read forever; a directory gave "no such scenario file"
+    with pytest.raises(ScenarioError, match=r'^zero: not a regular file: allowed a YAML text'):
+        load_scenario('/dev/zero')
+    with pytest.raises(ScenarioError, match=r': a directory: allowed a YAML text file$'):
+        load_scenario(tmp_path)
+    with pytest.raises(ScenarioError, match=r': a directory: allowed a scenario file or an exa'):
+        resolve_scenario(tmp_path)
+    with pytest.raises(ScenarioError, match=r'^/dev/zero: not a regular file'):
+        resolve_scenario('/dev/zero')

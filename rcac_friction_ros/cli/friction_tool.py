@@ -16,17 +16,23 @@ q(0): zero force, zero bristle deflection, Maxwell-slip elements at q(0).
 
 ``--params`` names a YAML mapping of the setting names of the chosen model (its config in
 :mod:`~rcac_friction_ros.core.friction`) to values; without it the paper's values are used.
-Errors in the arguments, the parameter file or the motion file print one line on stderr and
-return 2; the output files are written to temporary files and renamed only once everything
-succeeded.
+
+Limits: a motion file of at most MAX_MOTION_ROWS data rows and MAX_MOTION_BYTES bytes, UTF-8
+CSV; |t| (s), |q| (m) and the velocity of every interval (m/s) at most
+``core.spec.MAGNITUDE_LIMIT``, the bound within which every accepted setting gives finite
+forces. Errors in the arguments, the parameter file or the motion file (and a force or energy
+that is not finite, which the bounds rule out) print one line on stderr and return 2; the
+output files are written to temporary files and renamed only once everything succeeded.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import io
 import math
 import os
+import stat
 import sys
 import tempfile
 from collections.abc import Callable, Sequence
@@ -41,7 +47,8 @@ from ..core.friction import (
     FrictionModel,
     friction_config,
 )
-from ..core.spec import field_specs
+from ..core.spec import MAGNITUDE_LIMIT, field_specs
+from .arguments import OneLineParser
 
 PROGRAM = 'rcac-friction'
 EXIT_USAGE = 2
@@ -55,6 +62,16 @@ MODEL_SETTINGS = {
 
 
 MOTION_COLUMNS = ('t', 'q')
+MOTION_UNITS = {'t': 's', 'q': 'm'}
+MAX_MOTION_ROWS = 1_000_000
+"""Most data rows of a motion file (1000 s at 1 kHz): 6 s and 300 MB for LuGre or GMS at this
+bound (measured, reading, computing and writing)."""
+MAX_MOTION_BYTES = 200_000_000
+"""Largest motion file: 200 bytes a row at the row bound (extra columns included)."""
+MAX_PARAMS_BYTES = 1_000_000
+"""Largest parameter file (a few settings take a few hundred bytes)."""
+MAX_SHOWN_CHARS = 40
+"""Longest input text quoted in a message."""
 
 
 class ToolError(Exception):
@@ -67,7 +84,14 @@ class ToolError(Exception):
 
 
 def _is_number(value: object) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
+    """A YAML int or float within the range of a double (10**400 is not)."""
+    if not isinstance(value, int | float) or isinstance(value, bool):
+        return False
+    try:
+        float(value)
+    except OverflowError:
+        return False
+    return True
 
 
 def _number_error(source: str, key: str, value: object) -> ToolError:
@@ -151,14 +175,25 @@ def load_config(model: str, params_path: Path | None) -> FrictionConfigBase:
         return friction_config(model=model)
     import yaml
 
-    text = _read_text(params_path)
+    from ..scenarios.loader import StrictLoader  # deferred: it loads the controllers (0.7 s)
+
+    class ParameterLoader(StrictLoader):
+        """The scenario files' YAML loader (no aliases, no duplicate keys)."""
+
+        DOCUMENT = 'a parameter file'
+
+    text = _read_text(params_path, MAX_PARAMS_BYTES, 'YAML text file')
     try:
-        document = yaml.safe_load(text)
+        document = yaml.load(text, Loader=ParameterLoader)  # a SafeLoader subclass
     except yaml.YAMLError as error:
         mark = getattr(error, 'problem_mark', None)
         where = f'{params_path}:{mark.line + 1}:{mark.column + 1}' if mark else f'{params_path}'
         problem = getattr(error, 'problem', None) or str(error).splitlines()[0]
         raise ToolError(f'{where}: invalid YAML: {problem}') from None
+    except RecursionError:
+        raise ToolError(
+            f'{params_path}: nested too deeply: allowed a mapping of settings'
+        ) from None
     overrides = parameter_overrides(document, model, str(params_path))
     try:
         return friction_config(model=model, **overrides)
@@ -171,15 +206,74 @@ def load_config(model: str, params_path: Path | None) -> FrictionConfigBase:
 # --------------------------------------------------------------------------------------------
 
 
-def _read_text(path: Path) -> str:
+def _read_text(path: Path, max_bytes: int, kind: str) -> str:
+    """The UTF-8 text (a byte-order mark dropped) of the regular file ``path``, at most
+    ``max_bytes`` long; ToolError naming the file otherwise."""
     try:
-        return path.read_text(encoding='utf-8')
+        status = path.stat()
+        if not stat.S_ISREG(status.st_mode):
+            what = 'a directory' if stat.S_ISDIR(status.st_mode) else 'not a regular file'
+            raise ToolError(f'{path}: {what}: allowed a {kind}')
+        if status.st_size > max_bytes:
+            raise ToolError(
+                f'{path}: {status.st_size:,} bytes is too large: allowed a {kind} of at most '
+                f'{max_bytes:,} bytes'
+            )
+        data = path.read_bytes()
     except FileNotFoundError:
         raise ToolError(f'{path}: no such file') from None
-    except UnicodeDecodeError:
-        raise ToolError(f'{path}: not a UTF-8 text file') from None
     except OSError as error:
         raise ToolError(f'{path}: cannot read: {error.strerror}') from None
+    try:
+        return data.decode('utf-8-sig')
+    except UnicodeDecodeError as error:
+        raise ToolError(
+            f'{path}: not a UTF-8 text file (byte {error.start}): allowed a {kind}'
+        ) from None
+
+
+def _shown(text: str) -> str:
+    """``text`` quoted for a message, cut to MAX_SHOWN_CHARS characters."""
+    if len(text) <= MAX_SHOWN_CHARS:
+        return repr(text)
+    return f'{text[:MAX_SHOWN_CHARS]!r}... ({len(text):,} characters)'
+
+
+def _motion_rows(path: Path):
+    """(line, fields) of every non-blank row of the motion file, the header first."""
+    rows = csv.reader(
+        io.StringIO(_read_text(path, MAX_MOTION_BYTES, 'CSV text file'), newline=''), strict=True
+    )
+    while True:
+        try:
+            row = next(rows)
+        except StopIteration:
+            return
+        except csv.Error as error:
+            raise ToolError(f'{path}:{rows.line_num}: not valid CSV: {error}') from None
+        if any(field.strip() for field in row):
+            yield rows.line_num, row
+
+
+def _motion_value(path: Path, line: int, column: str, index: int, row: list[str]) -> float:
+    """The number in field ``index`` of ``row``: finite, |value| <= MAGNITUDE_LIMIT."""
+    where = f'{path}:{line}: column {column!r} (field {index + 1})'
+    if index >= len(row):
+        raise ToolError(f'{where}: missing (the row has {len(row)} fields)')
+    text = row[index].strip()
+    try:
+        value = float(text)
+    except ValueError:
+        raise ToolError(f'{where}: {_shown(text)} is not a number') from None
+    if not math.isfinite(value):
+        raise ToolError(f'{where}: {_shown(text)} is not finite')
+    if not abs(value) <= MAGNITUDE_LIMIT:
+        unit = MOTION_UNITS[column]
+        raise ToolError(
+            f'{where}: {value!r} {unit} is invalid: allowed |{column}| <= '
+            f'{MAGNITUDE_LIMIT:g} {unit} (the models stay finite within it)'
+        )
+    return value
 
 
 def read_motion(path: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -187,17 +281,18 @@ def read_motion(path: Path) -> tuple[np.ndarray, np.ndarray]:
 
     Returns
     -------
-    times_s, positions_m : (n,) float arrays, n >= 2, t strictly increasing, all finite.
+    times_s, positions_m : (n,) float arrays, 2 <= n <= MAX_MOTION_ROWS, t strictly
+        increasing; |t|, |q| and every interval's |dq/dt| at most MAGNITUDE_LIMIT (s, m, m/s).
 
     Raises
     ------
     ToolError naming the file, and the line and column of the first bad value.
     """
-    rows = csv.reader(_read_text(path).splitlines())
-    header = next((row for row in rows if any(field.strip() for field in row)), None)
-    if header is None:
+    rows = _motion_rows(path)
+    first = next(rows, None)
+    if first is None:
         raise ToolError(f'{path}: empty file; expected a header line with the columns t,q')
-    header_line = rows.line_num
+    header_line, header = first
     names = [field.strip() for field in header]
     indices = {}
     for column in MOTION_COLUMNS:
@@ -208,38 +303,36 @@ def read_motion(path: Path) -> tuple[np.ndarray, np.ndarray]:
             indices[column] = names.index(column)
     missing = [column for column in MOTION_COLUMNS if column not in indices]
     if missing:
+        shown = _shown(','.join(names))
         raise ToolError(
             f'{path}:{header_line}: missing column(s) {", ".join(map(repr, missing))} '
-            f'(header: {",".join(names)}; expected columns t (s) and q (m))'
+            f'(header: {shown}; expected columns t (s) and q (m))'
         )
     times_s: list[float] = []
     positions_m: list[float] = []
     previous_line = header_line
-    for row in rows:
-        if not any(field.strip() for field in row):
-            continue
-        line = rows.line_num
-        values = {}
-        for column, index in indices.items():
-            where = f'{path}:{line}: column {column!r} (field {index + 1})'
-            if index >= len(row):
-                raise ToolError(f'{where}: missing (the row has {len(row)} fields)')
-            text = row[index].strip()
-            try:
-                value = float(text)
-            except ValueError:
-                raise ToolError(f'{where}: {text!r} is not a number') from None
-            if not math.isfinite(value):
-                raise ToolError(f'{where}: {text!r} is not finite')
-            values[column] = value
-        if times_s and not values['t'] > times_s[-1]:
+    for line, row in rows:
+        if len(times_s) == MAX_MOTION_ROWS:
             raise ToolError(
-                f"{path}:{line}: column 't' (field {indices['t'] + 1}): t = {values['t']!r} s "
+                f'{path}:{line}: more than {MAX_MOTION_ROWS:,} data rows: allowed at most '
+                f'{MAX_MOTION_ROWS:,} samples'
+            )
+        t = _motion_value(path, line, 't', indices['t'], row)
+        q = _motion_value(path, line, 'q', indices['q'], row)
+        if times_s and not t > times_s[-1]:
+            raise ToolError(
+                f"{path}:{line}: column 't' (field {indices['t'] + 1}): t = {t!r} s "
                 f'is not greater than t = {times_s[-1]!r} s on line {previous_line}; '
                 'times must increase strictly'
             )
-        times_s.append(values['t'])
-        positions_m.append(values['q'])
+        if times_s and not abs(q - positions_m[-1]) <= MAGNITUDE_LIMIT * (t - times_s[-1]):
+            speed = abs(q - positions_m[-1]) / (t - times_s[-1])
+            raise ToolError(
+                f'{path}:{line}: the velocity from line {previous_line} is {speed:.3g} m/s: '
+                f'allowed |dq/dt| <= {MAGNITUDE_LIMIT:g} m/s (the models stay finite within it)'
+            )
+        times_s.append(t)
+        positions_m.append(q)
         previous_line = line
     if len(times_s) < 2:
         raise ToolError(f'{path}: {len(times_s)} data row(s); need at least 2 samples of t,q')
@@ -358,8 +451,34 @@ def dissipated_energy_j(model: str, positions_m: np.ndarray, forces_n: np.ndarra
     return float(np.sum(0.5 * (forces_n[1:] + forces_n[:-1]) * steps_m))
 
 
+def _check_finite(
+    path: Path,
+    model: str,
+    times_s: np.ndarray,
+    positions_m: np.ndarray,
+    forces_n: np.ndarray,
+    dissipated_j: float,
+) -> None:
+    """ToolError unless every force and the dissipated energy are finite (nothing is written
+    then). The settings' and the motion's bounds are chosen so that this never fires
+    (test_finite_results.py); it stays as the last guard against writing NaN."""
+    bad = np.flatnonzero(~np.isfinite(forces_n))
+    if bad.size:
+        k = int(bad[0])
+        t, q, force = float(times_s[k]), float(positions_m[k]), float(forces_n[k])
+        raise ToolError(
+            f'{path}: data row {k + 1} (t = {t!r} s, q = {q!r} m): the {model} force '
+            f'F = {force!r} N is not finite: allowed settings and motion whose force is finite'
+        )
+    if not math.isfinite(dissipated_j):
+        raise ToolError(
+            f'{path}: the dissipated energy sum F dq = {dissipated_j!r} J is not finite: '
+            'allowed a motion whose energy is finite'
+        )
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog=PROGRAM,
         description=(
             f'Friction force of one model ({", ".join(TITLES[m] for m in MODEL_SETTINGS)}) '
@@ -403,7 +522,9 @@ def run(args: argparse.Namespace, print_line: Callable[[str], None]) -> None:
 
     model = FrictionModel(config, position_m=float(positions_m[0]))
     forces_n = model.response(times_s, positions_m)
-    dissipated_j = dissipated_energy_j(args.model, positions_m, forces_n)
+    with np.errstate(all='ignore'):  # a non-finite sum is reported below, not warned about
+        dissipated_j = dissipated_energy_j(args.model, positions_m, forces_n)
+    _check_finite(args.input, args.model, times_s, positions_m, forces_n, dissipated_j)
 
     outputs = [(args.output, lambda path: write_force_csv(path, times_s, positions_m, forces_n))]
     if args.plot is not None:

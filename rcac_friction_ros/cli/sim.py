@@ -6,8 +6,10 @@
     rcac-sim --list
 
 NAME is a bundled example (``rcac-sim --list``), FILE any scenario file (docs/scenario_schema.md).
-Errors in the arguments or the scenario print one line on stderr and return 2; a run that the
-controller stops (non-finite value, policy 'error') still writes its outputs and returns 1.
+Errors in the arguments or the scenario print one line on stderr and return 2, among them a run
+beyond the work limit (``core.config.MAX_WORK_S``); a run that stops early (a non-finite
+controller value under policy 'error', or a plant that diverged to non-finite values) still
+writes its outputs and returns 1.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from ..core.config import Scenario
 from ..core.engine import simulate
 from ..core.spec import ConfigError
 from ..scenarios import ScenarioError, list_examples, load_scenario, resolve_scenario
+from .arguments import OneLineParser
 from .report import EXIT_USAGE, output_paths, report
 
 PROGRAM = 'rcac-sim'
@@ -48,7 +51,7 @@ class _Progress:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog=PROGRAM, description=__doc__.split('\n\n')[0])
+    parser = OneLineParser(prog=PROGRAM, description=__doc__.split('\n\n')[0])
     parser.add_argument('scenario', nargs='?', help='bundled example name or scenario file')
     parser.add_argument('--list', action='store_true', help='list the bundled examples')
     parser.add_argument(
@@ -76,15 +79,18 @@ def _load(args: argparse.Namespace) -> Scenario:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exit_request:  # --help (0) or a usage error (2, already printed)
+        return int(exit_request.code or 0)
     if args.list:
         for name in list_examples():
             print(name)
         return 0
     if args.scenario is None:
-        parser.print_usage(sys.stderr)
         print(
-            f'{PROGRAM}: error: a scenario name or file is required (see --list)', file=sys.stderr
+            f'{PROGRAM}: error: a scenario name or file is required (see --list, --help)',
+            file=sys.stderr,
         )
         return EXIT_USAGE
     try:

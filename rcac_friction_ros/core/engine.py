@@ -8,6 +8,7 @@ classes and the ROS nodes call per sample.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -22,7 +23,14 @@ from .controllers.registry import controller_record, controller_step
 from .loop import loop_settings, sample_signals
 from .plant import Plant, plant_step
 
-__all__ = ['SimulationResult', 'build_controller', 'simulate']
+__all__ = ['STATUS_NONFINITE_PLANT', 'SimulationResult', 'build_controller', 'simulate']
+
+STATUS_NONFINITE_PLANT = 100
+"""The loop's status when the plant's state or a friction force is no longer finite."""
+_STOP_TEXT = {
+    **STATUS_TEXT,
+    STATUS_NONFINITE_PLANT: 'non-finite plant state or friction force (the plant diverged)',
+}
 
 
 def build_controller(scenario: Scenario):
@@ -106,11 +114,25 @@ class _Histories(NamedTuple):
 
 
 @njit(cache=True)
+def _plant_finite(state, friction_forces):
+    """Whether every state entry and friction force is finite."""
+    for i in range(state.shape[0]):
+        if not math.isfinite(state[i]):
+            return False
+    for j in range(friction_forces.shape[0]):
+        if not math.isfinite(friction_forces[j]):
+            return False
+    return True
+
+
+@njit(cache=True)
 def _run_chunk(k_start, n_steps, settings, command_coeffs, plant, controller, out):
     """Run samples k_start .. k_start + n_steps - 1; returns (samples done, status).
 
     ``controller`` is the active controller's kernel arrays; their type selects its step
-    (``controllers.registry``), so numba compiles one loop per controller type.
+    (``controllers.registry``), so numba compiles one loop per controller type. A plant step
+    that leaves a non-finite state or friction force ends the chunk after that sample
+    (STATUS_NONFINITE_PLANT), whatever the controller's policy: the histories stay finite.
     """
     state, friction_forces = plant.state, plant.friction_forces_n
     out_command, out_control, out_performance = out.command, out.control, out.performance
@@ -138,6 +160,8 @@ def _run_chunk(k_start, n_steps, settings, command_coeffs, plant, controller, ou
         if k % record_every == 0:
             controller_record(controller, out_record[k // record_every])
         plant_step(plant, last_control[0])
+        if not _plant_finite(state, friction_forces):
+            return s + 1, STATUS_NONFINITE_PLANT
     return n_steps, STATUS_OK
 
 
@@ -149,7 +173,8 @@ def simulate(
 ) -> SimulationResult:
     """Run the closed loop offline; ``progress(fraction)`` is called after every chunk.
 
-    On a non-finite controller value under policy 'error' the run stops there and
+    On a non-finite controller value under policy 'error', or a plant state or friction force
+    that is no longer finite (the plant diverged; under either policy), the run stops there and
     ``stopped_early`` says why; the histories are truncated to the samples computed.
     """
     if duration_s is not None:
@@ -189,7 +214,7 @@ def simulate(
         )
         done += ran
         if status != STATUS_OK:
-            stopped = f'{STATUS_TEXT[status]} at t = {done * h:.3f} s'
+            stopped = f'{_STOP_TEXT[status]} at t = {done * h:.3f} s'
             break
         if progress is not None:
             progress(done / n)

@@ -15,6 +15,7 @@ advanced by that mass's displacement over the sub-step (``friction.friction_upda
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -26,6 +27,16 @@ from .friction import FrictionConfigBase, friction_config, friction_update, kind
 from .spec import ConfigError, setting, validate
 
 DISCRETISATIONS = ('euler', 'zoh')
+
+# Work estimates (ns on the reference machine of core.config.MAX_WORK_S), rounded up from
+# measurements: one sub-step of plant_step costs 32 ns for one frictionless mass and 122 us for
+# 100 (the 6 N^2 multiply-adds of x <- A x + B f, about 2 ns each once A no longer fits the
+# cache); numpy's product of two m x m matrices in control_period_model about 1.5 us (Python
+# overhead, m <= 20) or 0.17 ns per multiply-add (m = 200).
+SUBSTEP_WORK_NS = 20.0
+MULTIPLY_ADD_WORK_NS = 2.0
+MATRIX_PRODUCT_WORK_NS = 1500.0
+MATRIX_MULTIPLY_ADD_WORK_NS = 0.2
 
 
 @dataclass(frozen=True)
@@ -91,6 +102,16 @@ class PlantConfig:
             raise ConfigError(
                 'friction', reason=f'{len(self.friction)} models', allowed=f'one per mass ({n})'
             )
+        sub_step_s = self.sample_period_s / self.substeps
+        a_d, b_d = discretise(*continuous_model(self), sub_step_s, self.discretisation)
+        if not (np.all(np.isfinite(a_d)) and np.all(np.isfinite(b_d))):
+            raise ConfigError(
+                'sample_period_s',
+                self.sample_period_s,
+                'a sub-step h / substeps whose A and B are finite (a shorter h, more substeps, '
+                'or larger masses)',
+                reason=f'the {self.discretisation} model over {sub_step_s:g} s is not finite',
+            )
 
     @property
     def n_masses(self) -> int:
@@ -105,6 +126,13 @@ class PlantConfig:
     def performance_index(self) -> int:
         """0-based index of the performance mass."""
         return (self.performance_mass or self.n_masses) - 1
+
+    def substep_work_ns(self) -> float:
+        """Estimated time of one sub-step of :func:`plant_step` (ns): the linear update and
+        every mass's friction update (module constants, measured)."""
+        n = self.n_masses
+        linear = SUBSTEP_WORK_NS + MULTIPLY_ADD_WORK_NS * 6 * n * n
+        return linear + sum(friction.update_work_ns() for friction in self.friction)
 
 
 def continuous_model(config: PlantConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -163,6 +191,15 @@ def control_period_model(config: PlantConfig, decimation: int = 1):
     c_out = np.zeros((1, a_c.shape[0]))
     c_out[0, 2 * config.performance_index] = 1.0
     return a_step, b_step, c_out
+
+
+def control_period_model_work_ns(n_masses: int, n_fine: int) -> float:
+    """Estimated time (ns) of :func:`control_period_model` for ``n_masses`` and n_fine =
+    decimation * substeps fine steps: it sums A^i over them, each power by repeated squaring
+    (about 2 log2(n_fine) + 2 products of 2N x 2N matrices per step)."""
+    size = 2 * n_masses
+    product_ns = MATRIX_PRODUCT_WORK_NS + MATRIX_MULTIPLY_ADD_WORK_NS * size**3
+    return n_fine * (2.0 * math.log2(n_fine) + 2.0) * product_ns
 
 
 def markov_parameters(config: PlantConfig, count: int, decimation: int = 1) -> np.ndarray:

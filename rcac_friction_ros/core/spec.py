@@ -23,6 +23,13 @@ from dataclasses import dataclass
 import numpy as np
 
 SPEC = 'spec'  # the field-metadata key
+MAGNITUDE_LIMIT = 1e50
+"""Largest magnitude of a friction setting (N, N/m, N s/m, m/s, m, ...) and of the motion that
+``rcac-friction`` drives a model along; SMALLEST_MAGNITUDE is the smallest positive one. Far
+beyond physical values, and tight enough that the products a model forms of a few of them
+(sigma_2 |v| f_s / f_C of LuGre, 1e200 at most) stay finite: every model gives finite forces for
+every accepted setting and motion (test_finite_results.py)."""
+SMALLEST_MAGNITUDE = 1e-50
 TYPES = ('double', 'integer', 'bool', 'string', 'double_array')
 _NO_VALUE = object()
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from ..core.config import MAX_SAMPLES, MAX_WORK_S
+from ..core.spec import MAGNITUDE_LIMIT, SMALLEST_MAGNITUDE
 from .schema import ParameterSpec, parameter_schema
 
 
@@ -53,12 +55,25 @@ YAML 1.1 reads `1e5` as a string; an integer for a double is accepted (offline a
 The friction section holds one block per mass, `mass_1` .. `mass_<N>`; a block may only hold
 the parameters of its `model`, and the controller section only those of its `type`. Empty
 lists are left out of files.
+
+Limits checked at load, each naming its key: a run of at least one and at most {max_samples:,}
+samples, and of at most an estimated {max_work_s:g} s of computation (the samples times
+`plant.substeps` plant sub-steps, the masses, their friction models and the controller, as
+measured on the reference machine of `core.config.MAX_WORK_S`); a plant whose discretised model
+over one sub-step is finite; friction settings within {smallest:g} (or 0) .. {largest:g}, where
+every model's force stays finite.
 """
 
 
 def schema_markdown() -> str:
     """``docs/scenario_schema.md``: one table per section, generated from the schema."""
-    lines = [_DOCS_HEADER.rstrip('\n')]
+    header = _DOCS_HEADER.format(
+        max_samples=MAX_SAMPLES,
+        max_work_s=MAX_WORK_S,
+        smallest=SMALLEST_MAGNITUDE,
+        largest=MAGNITUDE_LIMIT,
+    )
+    lines = [header.rstrip('\n')]
     current = None
     for spec in parameter_schema(n_masses=1).values():
         section = spec.name.rpartition('.')[0].replace('mass_1', 'mass_<i>')

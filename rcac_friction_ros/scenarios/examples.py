@@ -46,11 +46,15 @@ def resolve_scenario(name_or_path: str | os.PathLike) -> Path:
     Raises
     ------
     ScenarioError
-        If there is no such file and no such example; the message lists the examples.
+        If there is no such file and no such example (the message lists the examples), or the
+        path names a directory or a device.
     """
     candidate = Path(name_or_path).expanduser()
     if candidate.is_file():
         return candidate.resolve()
+    if candidate.exists():
+        what = 'a directory' if candidate.is_dir() else 'not a regular file'
+        raise ScenarioError(f'{name_or_path}: {what}: allowed a scenario file or an example name')
     if candidate.parent == Path('.') and candidate.suffix in ('', '.yaml'):
         for directory in _config_dirs():
             bundled = directory / f'{candidate.stem}.yaml'

@@ -34,6 +34,7 @@ import difflib
 import numbers
 import os
 import re
+import stat
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -386,10 +387,13 @@ def scenario_to_parameters(scenario: Scenario) -> dict[str, object]:
 # ------------------------------------------------------------------------------------ files
 
 
-class _StrictLoader(yaml.SafeLoader):
+class StrictLoader(yaml.SafeLoader):
     """PyYAML's safe loader, refusing duplicate keys instead of keeping the last one, and
     aliases (``*name``: a scenario file has no use for them, and nested aliases make a few
-    hundred bytes expand into gigabytes)."""
+    hundred bytes expand into gigabytes). ``rcac-friction`` reads its parameter files with a
+    subclass naming its kind of file in ``DOCUMENT``."""
+
+    DOCUMENT = 'a scenario file'
 
     def compose_node(self, parent, index):
         if self.check_event(yaml.events.AliasEvent):
@@ -397,7 +401,7 @@ class _StrictLoader(yaml.SafeLoader):
             raise yaml.composer.ComposerError(
                 None,
                 None,
-                f'alias *{event.anchor} is not allowed in a scenario file',
+                f'alias *{event.anchor} is not allowed in {self.DOCUMENT}',
                 event.start_mark,
             )
         return super().compose_node(parent, index)
@@ -488,7 +492,11 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
     path = Path(path)
     source = path.name
     try:
-        size = path.stat().st_size
+        status = path.stat()
+        if not stat.S_ISREG(status.st_mode):
+            what = 'a directory' if stat.S_ISDIR(status.st_mode) else 'not a regular file'
+            raise ScenarioError(f'{source}: {what}: allowed a YAML text file')
+        size = status.st_size
         if size > MAX_FILE_BYTES:
             raise ScenarioError(
                 f'{source}: {size:,} bytes is too large for a scenario file: allowed at most '
@@ -502,7 +510,7 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
             f'{source}: not UTF-8 text (byte {error.start}): allowed a YAML text file'
         ) from error
     try:
-        document = yaml.load(text, Loader=_StrictLoader)  # a SafeLoader subclass
+        document = yaml.load(text, Loader=StrictLoader)  # a SafeLoader subclass
     except yaml.YAMLError as error:
         raise ScenarioError(f'{source}: not valid YAML: {_yaml_problem(error)}') from error
     except RecursionError as error:

@@ -34,6 +34,8 @@ STATUS_TEXT = {
     STATUS_NONFINITE_OUTPUT: 'non-finite control output',
 }
 NONFINITE_POLICIES = ('error', 'hold')
+UPDATE_WORK_NS = 100.0
+"""A controller step with a fixed number of operations (PID), rounded up (ns)."""
 
 
 class ControllerNumericalError(ArithmeticError):
@@ -50,6 +52,16 @@ class ControllerConfigBase:
 
     def record_labels(self) -> tuple[str, ...]:
         raise NotImplementedError
+
+    def update_work_ns(self, n_masses: int) -> float:
+        """Estimated time of one controller step (ns, the reference machine of
+        ``core.config.MAX_WORK_S``) for a plant of ``n_masses``."""
+        return UPDATE_WORK_NS
+
+    def build_work_ns(self, plant, substeps: int) -> float:
+        """Estimated time (ns) of building the controller for ``plant`` (a PlantConfig) run at
+        ``substeps`` sub-steps a sample."""
+        return 0.0
 
 
 def apply_nonfinite_policy(controller, control: float, status: int, error: type, inputs: str):

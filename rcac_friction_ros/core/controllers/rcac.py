@@ -34,7 +34,12 @@ import numpy as np
 import scipy.signal
 from numba import njit
 
-from ..plant import PlantConfig, control_period_model, markov_parameters
+from ..plant import (
+    PlantConfig,
+    control_period_model,
+    control_period_model_work_ns,
+    markov_parameters,
+)
 from ..spec import ConfigError, setting, validate
 from .base import (
     STATUS_NONFINITE_INPUT,
@@ -445,6 +450,19 @@ class RcacConfig(ControllerConfigBase):
 
     def __post_init__(self):
         validate(self)
+        if not math.isfinite(self.n_theta * self.alpha):  # trace P_0, recorded from the start
+            largest = np.finfo(np.float64).max / self.n_theta
+            raise ConfigError(
+                'alpha',
+                self.alpha,
+                f'<= {largest:.3g} for order {self.order} (trace P_0 = 3 n_c alpha finite)',
+            )
+        if self.filter_mode == 'numerator' and self.markov_parameters:
+            raise ConfigError(
+                'filter_mode',
+                self.filter_mode,
+                "'markov' with markov_parameters given (the numerator is the nominal model's)",
+            )
 
     @property
     def n_theta(self) -> int:
@@ -453,6 +471,40 @@ class RcacConfig(ControllerConfigBase):
     def record_labels(self) -> tuple[str, ...]:
         """Names of the recorded values: trace P, then theta_1 .. theta_3nc."""
         return (*RECORD_LABELS_HEAD, *(f'theta_{i + 1}' for i in range(self.n_theta)))
+
+    def filter_taps_bound(self, n_masses: int) -> int:
+        """At most this many taps of G_f (numerator and denominator) for ``n_masses`` masses.
+
+        The numerator: 2 N for filter_mode 'numerator', else d + filter_terms - 1 with d at
+        most the given Markov parameters or the count taken from the model
+        (:func:`nominal_filter`); a filter pole adds as many denominator taps.
+        """
+        if self.filter_mode == 'numerator':
+            numerator = 2 * n_masses
+        else:
+            model_count = self.relative_degree + self.filter_terms + 2 * n_masses + 2
+            degree = max(self.relative_degree, len(self.markov_parameters), model_count)
+            numerator = degree + self.filter_terms - 1
+        return 2 * numerator if self.filter_pole_rad_s > 0.0 else numerator
+
+    def update_work_ns(self, n_masses: int) -> float:
+        """Estimated time of one RCAC step (ns): 200 + 10 n + 1.1 n^2 for n = 3 n_c (the
+        square-root RLS update), plus 2 n per G_f tap (filtering and shifting Phi).
+
+        Measured per sample with one mass, Dahl friction (loop and plant included): 1.1 us
+        (n_c = 5), 4.7 us (20), 25.6 us (50), 92.6 us (100), 374 us (200).
+        """
+        n = self.n_theta
+        return 200.0 + 10.0 * n + 1.1 * n * n + 2.0 * n * self.filter_taps_bound(n_masses)
+
+    def build_work_ns(self, plant: PlantConfig, substeps: int) -> float:
+        """G_f from the nominal model: :func:`control_period_model` once for the Markov
+        parameters and once more for filter_mode 'numerator'; nothing for given ones."""
+        if self.markov_parameters:
+            return 0.0
+        models = 2 if self.filter_mode == 'numerator' else 1
+        n_fine = substeps * self.decimation
+        return models * control_period_model_work_ns(plant.n_masses, n_fine)
 
 
 def filter_coefficients(

@@ -21,7 +21,11 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..spec import setting
+from ..spec import MAGNITUDE_LIMIT, SMALLEST_MAGNITUDE, setting
+
+UPDATE_WORK_NS = 60.0
+"""One update of a model without elements (Dahl, LuGre, static), rounded up (ns): measured
+5 to 55 ns above the frictionless plant sub-step, LuGre (two exponentials) the slowest."""
 
 
 class FrictionConfigBase:
@@ -44,27 +48,34 @@ class FrictionConfigBase:
         """Largest |F| the model can produce from a relaxed start (inf: rate dependent)."""
         return math.inf
 
+    def update_work_ns(self) -> float:
+        """Estimated time of one ``update`` kernel call (ns, the reference machine of
+        ``core.config.MAX_WORK_S``); a model with elements overrides it."""
+        return UPDATE_WORK_NS
 
-# Settings shared by several models: declared once, used by name in each config.
+
+# Settings shared by several models: declared once, used by name in each config. Every
+# physical setting of a model lies within SMALLEST_MAGNITUDE (or 0) .. MAGNITUDE_LIMIT
+# (core/spec.py), so that no product in a kernel overflows.
 def coulomb_force_n():
     return setting(
         1.0,
         'Coulomb friction level: f_C of Eqs. (6) and (9) and of the static map',
         unit='N',
         symbol='f_C',
-        low=0.0,
-        low_open=True,
+        low=SMALLEST_MAGNITUDE,
+        high=MAGNITUDE_LIMIT,
     )
 
 
-def stiction_force_n(low_open: bool = False):
+def stiction_force_n(positive: bool = False):
     return setting(
         1.5,
         'Break-away (stiction) level: f_s of Eq. (9) and of the static map',
         unit='N',
         symbol='f_s',
-        low=0.0,
-        low_open=low_open,
+        low=SMALLEST_MAGNITUDE if positive else 0.0,
+        high=MAGNITUDE_LIMIT,
     )
 
 
@@ -74,8 +85,8 @@ def stribeck_velocity_mps():
         'Stribeck velocity: v_s of Eq. (9) and of the static map',
         unit='m/s',
         symbol='v_s',
-        low=0.0,
-        low_open=True,
+        low=SMALLEST_MAGNITUDE,
+        high=MAGNITUDE_LIMIT,
     )
 
 
@@ -87,4 +98,5 @@ def viscous_n_s_per_m():
         unit='N s/m',
         symbol='sigma_3',
         low=0.0,
+        high=MAGNITUDE_LIMIT,
     )

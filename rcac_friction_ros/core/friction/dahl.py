@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ..spec import setting, validate
+from ..spec import MAGNITUDE_LIMIT, SMALLEST_MAGNITUDE, setting, validate
 from .base import FrictionConfigBase, coulomb_force_n
 
 NAME = 'dahl'
@@ -25,8 +25,8 @@ class DahlConfig(FrictionConfigBase):
         'sigma of Eq. (6), slope of the force-deflection curve at F_f = 0',
         unit='N/m',
         symbol='sigma',
-        low=0.0,
-        low_open=True,
+        low=SMALLEST_MAGNITUDE,
+        high=MAGNITUDE_LIMIT,
     )
     coulomb_force_n: float = coulomb_force_n()
     dahl_shape_exponent: float = setting(
@@ -34,6 +34,7 @@ class DahlConfig(FrictionConfigBase):
         'epsilon of Eq. (6), shape of the hysteresis loop (>= 1: Lipschitz, rate independent)',
         symbol='epsilon',
         low=1.0,
+        high=MAGNITUDE_LIMIT,
     )
 
     def __post_init__(self):

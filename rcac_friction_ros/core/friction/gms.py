@@ -64,7 +64,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ..spec import ConfigError, setting, validate
+from ..spec import MAGNITUDE_LIMIT, SMALLEST_MAGNITUDE, ConfigError, setting, validate
 from .base import (
     FrictionConfigBase,
     coulomb_force_n,
@@ -97,14 +97,14 @@ class GmsConfig(FrictionConfigBase):
     model = NAME
 
     coulomb_force_n: float = coulomb_force_n()
-    stiction_force_n: float = stiction_force_n(low_open=True)  # s(v) > 0 for every v
+    stiction_force_n: float = stiction_force_n(positive=True)  # s(v) > 0 for every v
     stribeck_velocity_mps: float = stribeck_velocity_mps()
     stribeck_shape_exponent: float = setting(
         2.0,
         'Stribeck shape exponent: delta of s(v) = F_C + (F_S - F_C) exp(-|v/v_s|^delta)',
         symbol='delta',
-        low=0.0,
-        low_open=True,
+        low=SMALLEST_MAGNITUDE,
+        high=MAGNITUDE_LIMIT,
     )
     viscous_n_s_per_m: float = viscous_n_s_per_m()
     gms_element_stiffness_n_per_m: tuple[float, ...] = setting(
@@ -112,8 +112,8 @@ class GmsConfig(FrictionConfigBase):
         'GMS element stiffnesses: k_i, the sticking slope dF_i/dq of element i',
         unit='N/m',
         symbol='k_i',
-        low=0.0,
-        low_open=True,
+        low=SMALLEST_MAGNITUDE,
+        high=MAGNITUDE_LIMIT,
         min_items=1,
         max_items=1000,
     )
@@ -133,8 +133,8 @@ class GmsConfig(FrictionConfigBase):
         'GMS attraction rate: C of the sliding law dF_i/dt = C (sgn(v) alpha_i - F_i/s(v))',
         unit='N/s',
         symbol='C',
-        low=0.0,
-        low_open=True,
+        low=SMALLEST_MAGNITUDE,
+        high=MAGNITUDE_LIMIT,
     )
 
     def __post_init__(self):
@@ -197,13 +197,23 @@ class GmsConfig(FrictionConfigBase):
             return math.inf
         return max(self.stiction_force_n, self.coulomb_force_n)
 
+    def update_work_ns(self) -> float:
+        """60 ns + 2.5 ns per element, rounded up from 2.2 ns per element (1000 elements:
+        2.2 us per update, measured with ``core.config.MAX_WORK_S``)."""
+        return 60.0 + 2.5 * self.n_elements
+
 
 @njit(cache=True)
 def stribeck_force_n(params, velocity_mps):
-    """s(v) = F_C + (F_S - F_C) exp(-|v / v_s|^delta), in N (> 0)."""
+    """s(v) = F_C + (F_S - F_C) exp(-|v / v_s|^delta), in N (> 0).
+
+    Never below min(F_C, F_S): with F_S far below F_C the sum cancels to 0 when rounded (F_C =
+    1e50, F_S = 1e-50), and s divides the slide law's rate.
+    """
     coulomb, stiction = params[_COULOMB], params[_STICTION]
     ratio = abs(velocity_mps / params[_STRIBECK])
-    return coulomb + (stiction - coulomb) * math.exp(-(ratio ** params[_SHAPE]))
+    level = coulomb + (stiction - coulomb) * math.exp(-(ratio ** params[_SHAPE]))
+    return max(level, min(coulomb, stiction))
 
 
 @njit(cache=True)

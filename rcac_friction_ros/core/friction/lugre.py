@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ..spec import setting, validate
+from ..spec import MAGNITUDE_LIMIT, SMALLEST_MAGNITUDE, setting, validate
 from .base import (
     FrictionConfigBase,
     coulomb_force_n,
@@ -34,8 +34,8 @@ class LugreConfig(FrictionConfigBase):
         'sigma_1 of Eqs. (8)-(9), bristle stiffness',
         unit='N/m',
         symbol='sigma_1',
-        low=0.0,
-        low_open=True,
+        low=SMALLEST_MAGNITUDE,
+        high=MAGNITUDE_LIMIT,
     )
     bristle_damping_n_s_per_m: float = setting(
         math.sqrt(1.0e5),
@@ -43,10 +43,11 @@ class LugreConfig(FrictionConfigBase):
         unit='N s/m',
         symbol='sigma_2',
         low=0.0,
+        high=MAGNITUDE_LIMIT,
     )
     viscous_n_s_per_m: float = viscous_n_s_per_m()
     coulomb_force_n: float = coulomb_force_n()
-    stiction_force_n: float = stiction_force_n(low_open=True)
+    stiction_force_n: float = stiction_force_n(positive=True)
     stribeck_velocity_mps: float = stribeck_velocity_mps()
 
     def __post_init__(self):
@@ -68,10 +69,15 @@ class LugreConfig(FrictionConfigBase):
 
 @njit(cache=True)
 def _rho(params, velocity_mps):
-    """rho(v) of Eq. (9), in m: the steady bristle deflection at velocity v."""
+    """rho(v) of Eq. (9), in m: the steady bristle deflection at velocity v.
+
+    Its force level is never below min(f_C, f_s): with f_s far below f_C the sum cancels to 0
+    when rounded, and rho divides the bristle update.
+    """
     sigma1, coulomb, stiction, stribeck = params[0], params[3], params[4], params[5]
     ratio = velocity_mps / stribeck
-    return (coulomb + (stiction - coulomb) * math.exp(-ratio * ratio)) / sigma1
+    level = coulomb + (stiction - coulomb) * math.exp(-ratio * ratio)
+    return max(level, min(coulomb, stiction)) / sigma1
 
 
 @njit(cache=True)

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ..spec import ConfigError, setting, validate
+from ..spec import MAGNITUDE_LIMIT, SMALLEST_MAGNITUDE, ConfigError, setting, validate
 from .base import FrictionConfigBase
 
 NAME = 'maxwell_slip'
@@ -24,8 +24,8 @@ class MaxwellSlipConfig(FrictionConfigBase):
         'lambda_i of Eq. (10), one per element',
         unit='N/m',
         symbol='lambda_i',
-        low=0.0,
-        low_open=True,
+        low=SMALLEST_MAGNITUDE,
+        high=MAGNITUDE_LIMIT,
         min_items=1,
         max_items=1000,
     )
@@ -35,6 +35,7 @@ class MaxwellSlipConfig(FrictionConfigBase):
         unit='m',
         symbol='Delta_i',
         low=0.0,
+        high=MAGNITUDE_LIMIT,
         max_items=1000,
         note='one per element',
     )
@@ -69,6 +70,11 @@ class MaxwellSlipConfig(FrictionConfigBase):
 
     def force_bound_n(self) -> float:
         return float(np.dot(self.element_stiffness_n_per_m, self.element_deadband_m))
+
+    def update_work_ns(self) -> float:
+        """20 ns + 1 ns per element, rounded up from 0.85 ns per element (1000 elements:
+        873 ns per update, measured with ``core.config.MAX_WORK_S``)."""
+        return 20.0 + 1.0 * len(self.element_stiffness_n_per_m)
 
 
 @njit(cache=True)

@@ -29,6 +29,9 @@ class NoFrictionConfig(FrictionConfigBase):
     def force_bound_n(self) -> float:
         return 0.0
 
+    def update_work_ns(self) -> float:
+        return 0.0
+
 
 @njit(cache=True)
 def update(params, state, dq_m, dt_s):
