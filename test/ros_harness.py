@@ -160,6 +160,15 @@ class Experiment:
             self.process.kill()
             raise AssertionError(f'run_experiment.sh still running:\n{self.output()}') from None
 
+    def wait_for_progress(self) -> None:
+        """Until the plant logs its first progress line (5 s into the run: well under way)."""
+        plant_log = self.out / 'logs' / 'plant.out'
+        deadline = common.Deadline(RUN_TIMEOUT_S)
+        while not (plant_log.exists() and 'progress: ' in plant_log.read_text(errors='replace')):
+            assert self.process.poll() is None, self.output()
+            assert not deadline.expired(), self.output()
+            time.sleep(0.05)  # polling a condition with a deadline
+
     @property
     def recording(self) -> Path:
         return self.out / 'recording'

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import signal
-import time
 
 import numpy as np
 import pytest
@@ -17,7 +16,6 @@ from conftest import allocate_domain_id
 from geometry_msgs.msg import WrenchStamped
 from rclpy.serialization import deserialize_message
 from ros_harness import (
-    RUN_TIMEOUT_S,
     SCENARIO,
     START_TIMEOUT_S,
     Experiment,
@@ -165,13 +163,7 @@ def test_realtime_experiment_records_every_sample_of_every_topic(tmp_path):
 )
 def test_a_signal_mid_run_leaves_a_finished_recording_and_no_process(tmp_path, signal_number):
     run = Experiment(tmp_path, '--duration', '60')
-    mcap = run.recording / 'recording_0.mcap'
-    deadline = common.Deadline(RUN_TIMEOUT_S)
-    # the first compressed chunk written: the run is well under way (60 s take about 25 s)
-    while not (mcap.exists() and mcap.stat().st_size > 50_000):
-        assert run.process.poll() is None, run.output()
-        assert not deadline.expired(), run.output()
-        time.sleep(0.05)  # polling a condition with a deadline
+    run.wait_for_progress()  # 5 s into the run: well under way (60 s take about 25 s)
     run.process.send_signal(signal_number)
     code = run.wait(30.0)
     assert code == 128 + signal_number, run.output()

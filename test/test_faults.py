@@ -22,7 +22,7 @@ import pytest
 from conftest import allocate_domain_id
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from rclpy.serialization import deserialize_message, serialize_message
-from ros_harness import RUN_TIMEOUT_S, START_TIMEOUT_S, Experiment, Graph, Launcher
+from ros_harness import START_TIMEOUT_S, Experiment, Graph, Launcher
 from ros_harness import assert_nothing_left as assert_nothing_left_of
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -443,16 +443,6 @@ def test_sighup_stops_a_node_cleanly_and_a_vanished_supervisor_too(ros):
 # ---------------------------------------------------------------- run_experiment.sh, faults
 
 
-def _wait_for_progress(run: Experiment) -> None:
-    """Until the plant logs its first progress line (5 s into the run)."""
-    plant_log = run.out / 'logs' / 'plant.out'
-    deadline = common.Deadline(RUN_TIMEOUT_S)
-    while not (plant_log.exists() and 'progress: ' in plant_log.read_text(errors='replace')):
-        assert run.process.poll() is None, run.output()
-        assert not deadline.expired(), run.output()
-        time.sleep(0.05)  # polling a condition with a deadline
-
-
 def _pid_of(run: Experiment, executable: str) -> int:
     for pid in run.node_processes():
         try:
@@ -473,8 +463,10 @@ def _pid_of(run: Experiment, executable: str) -> int:
     ],
 )
 def test_run_experiment_ends_when_a_node_dies_naming_it(tmp_path, node, executable, mode):
-    run = Experiment(tmp_path, '--mode', mode, '--duration', '60')
-    _wait_for_progress(run)
+    # the overload budget off: a loaded test machine may exceed it (tested above)
+    budget = ('--node-param', 'plant', 'overload_budget:=1.0')
+    run = Experiment(tmp_path, '--mode', mode, '--duration', '60', *budget)
+    run.wait_for_progress()
     os.kill(_pid_of(run, executable), signal.SIGKILL)
     killed = time.monotonic()
     code = run.wait(30.0)
@@ -490,7 +482,7 @@ def test_run_experiment_ends_when_a_node_dies_naming_it(tmp_path, node, executab
 
 def test_sigkill_of_run_experiment_takes_every_node_with_it(tmp_path):
     run = Experiment(tmp_path, '--duration', '60')
-    _wait_for_progress(run)
+    run.wait_for_progress()
     run.process.kill()
     run.process.wait()
     gone = time.monotonic()

@@ -329,6 +329,7 @@ def test_realtime_plant_rejects_a_nan_force_and_keeps_running(ros):
         path,
         'mode:=realtime',
         'duration_s:=1.5',
+        'overload_budget:=1.0',  # a loaded test machine may miss deadlines: not the point here
         'expected_measurement_subscribers:=1',
         'expected_ground_truth_subscribers:=0',
     )
