@@ -26,6 +26,7 @@ setup(
             'rcac-sim = rcac_friction_ros.cli.sim:main',
             'rcac-friction = rcac_friction_ros.cli.friction_tool:main',
             'rcac-analyze = rcac_friction_ros.cli.analyze:main',
+            'rcac-recover = rcac_friction_ros.cli.recover:main',
             'plant_simulator = rcac_friction_ros.nodes.plant_node:main',
             'rcac_controller = rcac_friction_ros.nodes.controller_node:main',
             'command_generator = rcac_friction_ros.nodes.command_node:main',

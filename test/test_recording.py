@@ -36,7 +36,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
 from rcac_friction_ros import __version__
 from rcac_friction_ros.cli.analyze import main as analyze_main
@@ -44,6 +44,7 @@ from rcac_friction_ros.core.analysis import analyse
 from rcac_friction_ros.core.config import Scenario
 from rcac_friction_ros.core.engine import simulate
 from rcac_friction_ros.interface.cdr import decode_columns, encode_columns, walk
+from rcac_friction_ros.interface.events import Event
 from rcac_friction_ros.interface.topics import DEFAULT_TOPICS, message_definition
 from rcac_friction_ros.recording import (
     RecordingError,
@@ -174,6 +175,7 @@ class FakeRun:
     """Publishes the topics of docs/ros_interface.md with known values, sample by sample."""
 
     N_THETA = 60  # example_5_1: n_c = 20
+    EVENT_SAMPLES = (100, 1500)  # a fault event on /rcac/events at these samples
 
     def __init__(self, ros: RosTestNode):
         node = ros.node
@@ -195,6 +197,7 @@ class FakeRun:
                 Float64MultiArray, '/controller/adaptation', _qos(1000)
             ),
             '/plant/timing': node.create_publisher(Float64MultiArray, '/plant/timing', _qos(1000)),
+            '/rcac/events': node.create_publisher(String, '/rcac/events', _qos(100)),
         }
         self.sent = {topic: [] for topic in self.publishers}
 
@@ -250,6 +253,12 @@ class FakeRun:
             timing = Float64MultiArray(data=[1.0, 1.2, 3.0, 0.0, 0.0, 0.0, float(k + 1)])
             self.publishers['/plant/timing'].publish(timing)
             self.sent['/plant/timing'].append(timing)
+        if k in self.EVENT_SAMPLES:
+            count = self.EVENT_SAMPLES.index(k) + 1
+            text = Event('fake_plant', 'off_grid', k, count, 'a test event').to_json()
+            event = String(data=text)
+            self.publishers['/rcac/events'].publish(event)
+            self.sent['/rcac/events'].append(event)
 
     def publish_paced(self, samples: range, rate_hz: float = 1000.0, on_sample=None) -> None:
         """One sample every 1 / rate_hz on absolute deadlines (pacing, as a plant runs)."""
@@ -316,7 +325,14 @@ def test_recorder_writes_a_complete_rosbag2_mcap_of_a_synthetic_run(tmp_path, do
         run = FakeRun(ros)
         run.wait_matched(ros, 30.0)
         recorder.wait_for_line('run has a publisher', 30.0)
-        run.publish_paced(range(n))
+
+        def far_future_measurement(k):  # the recorder once died of MemoryError on this
+            if k == 1000:
+                stray = JointState(name=['mass_1'], position=[0.0])
+                stray.header.stamp.sec = 2_000_000_000
+                run.publishers['/plant/measurement'].publish(stray)
+
+        run.publish_paced(range(n), on_sample=far_future_measurement)
         run.wait_acknowledged(10.0)
         recorder.process.send_signal(signal.SIGINT)
         assert recorder.wait(30.0) == 0, recorder.output()
@@ -325,9 +341,11 @@ def test_recorder_writes_a_complete_rosbag2_mcap_of_a_synthetic_run(tmp_path, do
         ros.close()
     log = recorder.output()
     assert '0 missing, 0 duplicate samples' in log, log
+    assert '/plant/measurement: 2001 messages, 0 missing, 0 duplicates, 1 out_of_window' in log
     mcap_path = bag / 'synthetic_0.mcap'
     sent = run.sent
     counts = {topic: len(messages) for topic, messages in sent.items()}
+    counts['/plant/measurement'] += 1  # the far-future one
 
     # mcap: header, summary, schemas, channels, metadata records
     with open(mcap_path, 'rb') as stream:
@@ -399,9 +417,15 @@ def test_recorder_writes_a_complete_rosbag2_mcap_of_a_synthetic_run(tmp_path, do
             ]
             assert forces == [m.wrench.force.x for m in sent['/controller/force']]
 
-    # read_run: the histories from the stamps, nothing lost
+    # read_run: the histories from the stamps, nothing lost, the stray message dropped
     loaded = load_run(bag)
-    assert loaded.complete, loaded.problems()
+    assert not loaded.cut_short and not any(item.missing for item in loaded.integrity.values())
+    assert {topic: reasons for topic, reasons in loaded.dropped.items() if reasons} == {
+        '/plant/measurement': {'out_of_window': 1}
+    }
+    assert loaded.events.counts == {'off_grid': {'fake_plant': 2}}
+    assert loaded.events.reported == {'off_grid': {'fake_plant': 2}}
+    assert [json.loads(line)['sample'] for line in loaded.events.first] == [100, 1500]
     result = loaded.result
     assert result.times_s.size == n
     expected = [FakeRun.values(k) for k in range(n)]
@@ -528,7 +552,8 @@ def test_gaps_and_duplicates_are_reported_and_left_nan(tmp_path, offline_run):
         np.delete(loaded.result.control_n, 100), np.delete(short.control_n, 100)
     )
     np.testing.assert_array_equal(loaded.result.positions_m, short.positions_m)
-    assert any('/controller/force' in line and '1 missing' in line for line in loaded.problems())
+    missing = '/controller/force: 1 of 2000 samples missing (k = 100)'
+    assert missing in loaded.problems()
 
 
 def test_recording_package_imports_no_ros():
@@ -555,6 +580,10 @@ def test_rcac_analyze_writes_the_metrics_and_figure_of_rcac_sim(tmp_path, offlin
     out = capsys.readouterr().out
     assert 'RMS z / amplitude' in out and 'example_5_3' in out
     metrics = json.loads(json_path.read_text())
+    recording = metrics.pop('recording')  # beside the metrics of rcac-sim
+    assert recording['complete'] and recording['samples'] == offline_run.times_s.size
+    assert recording['dropped_total'] == 0 and recording['events']['messages'] == 0
+    assert recording['files'][0]['state'] == 'complete'
     assert metrics == json.loads(json.dumps(analyse(offline_run)))
     assert {'rms_z_over_amplitude_last_period', 't_1pct_s', 'peak_abs_u_n', 'tones'} <= set(
         metrics

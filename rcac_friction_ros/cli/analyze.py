@@ -7,9 +7,14 @@
 RUN_DIR is a bag directory written by ``mcap_recorder`` (or ``write_result_to_mcap``), RUN.mcap
 its MCAP file. The run is rebuilt from the header stamps and the scenario in the file's
 metadata (:func:`rcac_friction_ros.recording.load_run`), then analysed exactly like an offline
-run: same table, same JSON keys, same figure. Gaps and duplicates in the recording are listed
-on stderr. Bad input (no such file, not an MCAP file, no scenario metadata, missing topics)
-prints one line on stderr and returns 2; a run the controller stopped returns 1.
+run: same table, same JSON keys, same figure, and in the JSON a ``recording`` entry (files,
+per-topic integrity, messages dropped per topic and reason, fault events). On stderr: an
+unfinished recording (a killed recorder: read as far as it is intact, ``rcac-recover`` makes
+it complete), missing samples, one line for the bad messages dropped (truncated, NaN, wrong
+length, stamps off the grid or outside the run, duplicates) and the fault events of
+/rcac/events (counts per fault and node, the first few). Bad input (no such file, not an MCAP
+file, a damaged one, bad metadata.yaml, no scenario metadata, missing topics) prints one line
+on stderr and returns 2; a run the controller stopped returns 1.
 
 ``--compare-offline`` also simulates the recorded scenario offline over the recorded samples
 and prints the largest differences of force and positions: a lockstep run is bit-identical,
@@ -26,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.engine import SimulationResult, simulate
-from ..recording import RecordingError, load_run
+from ..recording import LoadedRun, RecordingError, load_run
 from ..scenarios import ScenarioError
 from .report import EXIT_USAGE, output_paths, report
 
@@ -72,6 +77,24 @@ def _print_difference(difference: dict[str, float | int]) -> None:
     )
 
 
+def _print_recording_notes(loaded: LoadedRun) -> None:
+    """Recovery, problems, drops and fault events, on stderr."""
+    if loaded.recovery:
+        print(
+            f'{PROGRAM}: recovered by rcac-recover from {loaded.recovery.get("source", "?")} '
+            f'({loaded.recovery.get("source_state", "?")}): '
+            f'{loaded.recovery.get("messages", "?")} messages',
+            file=sys.stderr,
+        )
+    for line in loaded.problems():
+        print(f'{PROGRAM}: warning: {line}', file=sys.stderr)
+    events = loaded.events
+    if events.messages:
+        print(f'{PROGRAM}: {events.describe()}', file=sys.stderr)
+        for line in events.first:
+            print(f'{PROGRAM}: event: {line}', file=sys.stderr)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
@@ -91,9 +114,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         ),
         file=sys.stderr,
     )
-    for line in loaded.problems():
-        print(f'{PROGRAM}: warning: {line}', file=sys.stderr)
-    code = report(result, json_path, plot_path, PROGRAM)
+    _print_recording_notes(loaded)
+    code = report(result, json_path, plot_path, PROGRAM, extra={'recording': loaded.report()})
     if args.compare_offline:
         _print_difference(offline_difference(result))
     return code

@@ -11,10 +11,21 @@ version and the start time go into the file's metadata records.
 
 The subscription callback only appends (topic, bytes, receive time) to a list; the main loop
 writes the list out after every ``spin_once`` and counts, from the stamps, gaps and duplicates
-of the per-sample topics. SIGINT / SIGTERM stop the loop: the messages already received are
-taken and written, the file is finished (summary, index, metadata.yaml) and the drops are
-reported; exit 0. The node installs its own signal handlers (rclpy's are off) so that a signal
-never interrupts the MCAP writer half-way through a record.
+of the per-sample topics (bounded by the run's n_samples: a stamp outside the run is counted,
+never sized from). The file survives a SIGKILL: the writer closes the chunk being filled at
+least every ``flush_period_s`` (default 0.5 s) and writes through to the OS, so after a kill at
+any moment the file holds what was received until about ``flush_period_s`` before it, and
+``rcac-recover`` rewrites it as a complete bag (``fsync``: on disk as well, for power loss).
+/rcac/events (fault events) is recorded but not waited for: nodes publish there only on a fault.
+
+SIGINT / SIGTERM / SIGHUP stop the loop: the messages already received are taken and written,
+the file is finished (summary, index, metadata.yaml) and the drops are reported. Exit 0, or
+RECORDING_INCOMPLETE (6, interface/exit_codes.py) with one warning line when samples are
+missing on a per-sample topic before its last message (or anywhere, once the run reached its
+last sample): lost by the recorder, or never published (stamps cannot tell them apart). Bad
+parameters (``topics:=[]``, an invalid topic name) give one fatal line and exit 1. The node
+installs its own signal handlers (rclpy's are off) so that a signal never interrupts the MCAP
+writer half-way through a record, and stops when run_experiment.sh (its supervisor) is gone.
 """
 
 from __future__ import annotations
@@ -30,7 +41,7 @@ from pathlib import Path
 import rclpy
 import rclpy.logging
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.exceptions import InvalidParameterTypeException
+from rclpy.exceptions import InvalidParameterTypeException, InvalidTopicNameException
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -42,19 +53,25 @@ from rclpy.qos import (
     ReliabilityPolicy,
 )
 from rclpy.signals import SignalHandlerOptions
+from rclpy.validate_full_topic_name import validate_full_topic_name
 
 from .. import __version__
 from ..core.config import Scenario
 from ..core.loop import NS_PER_S
+from ..core.spec import ConfigError
+from ..interface import exit_codes
 from ..interface.cdr import STAMP_FIRST_TYPES, leading_time_ns
 from ..interface.topics import (
     CLOCK,
     DATA_QOS_DEPTH,
     DEFAULT_TOPIC_NAMES,
+    EVENTS,
     MEASUREMENT,
     TopicSpec,
+    message_definition,
     parse_topic_entries,
     qos_dict,
+    type_hash,
 )
 from ..recording.integrity import SampleTracker
 from ..recording.metadata import (
@@ -68,6 +85,8 @@ from ..recording.metadata import (
 from ..recording.writer import COMPRESSION, DEFAULT_CHUNK_SIZE_BYTES, RunWriter
 from ..scenarios import ScenarioError, scenario_from_parameters
 from . import common, messages
+
+DEFAULT_FLUSH_PERIOD_S = 0.5
 
 NODE_NAME = 'mcap_recorder'
 
@@ -104,8 +123,26 @@ PARAMETERS = (
         'an integer >= 1024',
         lambda value: value >= 1024,
     ),
+    common.NodeParameter(
+        'flush_period_s',
+        DEFAULT_FLUSH_PERIOD_S,
+        'Close the MCAP chunk being filled and write it to the file at least this often (s): '
+        'after a SIGKILL the file holds what was received until about this long before',
+        'a number in [0.01, 3600] (s)',
+        lambda value: 0.01 <= value <= 3600.0,
+        low=0.01,
+        high=3600.0,
+    ),
+    common.NodeParameter(
+        'fsync',
+        False,
+        'After every flush, wait until the file is on disk (survives a power loss; a disk '
+        'write every flush_period_s)',
+        'true or false',
+    ),
 )
 TOPICS_PARAMETER = 'topics'
+NOT_AWAITED = frozenset((EVENTS,))  # recorded, but published only on a fault
 IDLE_SPIN_S = 0.1
 PUBLISHER_CHECK_S = 0.1  # while waiting for publishers, look this often
 DRAIN_SPIN_S = 0.0  # take what is queued, do not wait for more
@@ -171,7 +208,10 @@ class RecorderNode(Node):
             compression=params['compression'],
             chunk_size_bytes=params['chunk_size_bytes'],
             custom_data=self._custom_data(),
+            flush_period_s=params['flush_period_s'],
+            fsync=params['fsync'],
         ).open()
+        self._spin_timeout_s = min(IDLE_SPIN_S, params['flush_period_s'])
         sim_time = self.get_parameter('use_sim_time').value
         self._writer.add_metadata(
             INFO_RECORD,
@@ -203,14 +243,18 @@ class RecorderNode(Node):
         else:
             self._receive_ns = lambda: self._receive_clock.now().nanoseconds
         self._pending: list[tuple[int, bytes, int]] = []
+        n_samples = self._scenario.n_samples if self._scenario is not None else 0
         self._trackers = {
-            spec.name: SampleTracker(spec.name)
+            spec.name: SampleTracker(spec.name, n_samples)
             for spec in self._topics
             if spec.per_sample
             and spec.published_in(self._mode)
             and spec.msgtype in STAMP_FIRST_TYPES | {'rosgraph_msgs/msg/Clock'}
         }
         self._received = dict.fromkeys((spec.name for spec in self._topics), 0)
+        for spec in self._topics:  # the type store's first use costs 0.1-1 s of CPU: not at
+            message_definition(spec.msgtype)  # the first message, when a stall would fill
+            type_hash(spec.msgtype)  # the subscriptions' queues
         self._raw_subscriptions = [
             self.create_subscription(
                 common.message_class(spec.msgtype),
@@ -248,15 +292,26 @@ class RecorderNode(Node):
                 f'{NODE_NAME}: {TOPICS_PARAMETER} is invalid: allowed a list of strings',
                 TOPICS_PARAMETER,
             ) from error
-        try:
-            topics = parse_topic_entries(entries)
-        except ValueError as error:
-            raise common.NodeParameterError(f'{NODE_NAME}: {error}', TOPICS_PARAMETER) from error
-        if not topics:
+        if not entries:  # topics:=[] arrives as None (an array of no type)
             raise common.NodeParameterError(
                 f'{NODE_NAME}: {TOPICS_PARAMETER} is empty: allowed at least one topic',
                 TOPICS_PARAMETER,
             )
+        try:
+            topics = parse_topic_entries(entries)
+            for spec in topics:
+                validate_full_topic_name(spec.name)
+        except InvalidTopicNameException as error:
+            reason = str(error).splitlines()[0].removeprefix('Invalid topic name: ')
+            raise common.NodeParameterError(
+                f'{NODE_NAME}: {TOPICS_PARAMETER}: {spec.name!r} is invalid ({reason}): allowed '
+                '/name or /name:pkg/msg/Type',
+                TOPICS_PARAMETER,
+            ) from error
+        except ValueError as error:
+            raise common.NodeParameterError(
+                f'{NODE_NAME}: {TOPICS_PARAMETER}: {error}', TOPICS_PARAMETER
+            ) from error
         return topics
 
     def _declare_scenario(self, duration_s: float) -> Scenario | None:
@@ -269,7 +324,11 @@ class RecorderNode(Node):
             return None
         scenario = scenario_from_parameters(values, NODE_NAME)
         if duration_s > 0.0:
-            scenario = scenario.with_duration(duration_s)
+            try:
+                scenario = scenario.with_duration(duration_s)
+            except ConfigError as error:
+                message = f'{NODE_NAME}: {error.body()}'
+                raise common.NodeParameterError(message, 'duration_s') from error
         return scenario
 
     def _custom_data(self) -> dict[str, str]:
@@ -309,7 +368,9 @@ class RecorderNode(Node):
         missing = [
             spec.name
             for spec in self._topics
-            if spec.published_in(self._mode) and self.count_publishers(spec.name) == 0
+            if spec.published_in(self._mode)
+            and spec.name not in NOT_AWAITED
+            and self.count_publishers(spec.name) == 0
         ]
         if not missing:
             self.get_logger().info(
@@ -326,14 +387,22 @@ class RecorderNode(Node):
             self._waiting_for_publishers = False
 
     def run(self, stop: threading.Event) -> int:
-        """Record until ``stop`` is set (a signal) or the context shuts down; finish; 0."""
+        """Record until ``stop`` is set (a signal) or the context shuts down; finish; the exit
+        status (0, or RECORDING_INCOMPLETE if messages were lost)."""
         executor = EventsExecutor(context=self.context)
         executor.add_node(self)
         shut_down = common.shutdown_flag(self.context)
+        writer = self._writer
+        supervisor = common.SupervisorWatch()  # run_experiment.sh: stop when it is gone
+        supervisor_check = common.Deadline(0.0)
         try:
             while not stop.is_set() and not shut_down[0]:
-                executor.spin_once(timeout_sec=IDLE_SPIN_S)
+                executor.spin_once(timeout_sec=self._spin_timeout_s)
                 self._write_pending()
+                writer.flush_if_due()
+                if supervisor_check.expired():
+                    common.stop_if_supervisor_gone(supervisor, self.get_logger())
+                    supervisor_check.restart(common.SUPERVISOR_CHECK_S)
                 if self._waiting_for_publishers and self._publisher_check.expired():
                     self._check_publishers()
                     self._publisher_check = common.Deadline(PUBLISHER_CHECK_S)
@@ -343,8 +412,8 @@ class RecorderNode(Node):
         finally:
             executor.remove_node(self)
             executor.shutdown()
-            self.finish()
-        return common.EXIT_OK
+            lost = self.finish()
+        return exit_codes.RECORDING_INCOMPLETE if lost else exit_codes.OK
 
     def _drain(self, executor) -> None:
         """Take the messages already received: until DRAIN_EMPTY_SPINS spins in a row bring
@@ -358,13 +427,18 @@ class RecorderNode(Node):
 
     # ----------------------------------------------------------------------------- finish
 
+    def _extent(self) -> int | None:
+        """Samples 0 .. last k of /plant/measurement (the run's extent), None without any."""
+        if MEASUREMENT not in self._trackers:
+            return None
+        last = self._trackers[MEASUREMENT].last_sample()
+        return None if last is None else last + 1
+
     def drop_report(self) -> dict[str, dict]:
-        """Per topic: messages, and for per-sample topics the gaps and duplicates of k against
-        0 .. last k of /plant/measurement (the run's extent)."""
-        extent = None
-        if MEASUREMENT in self._trackers:
-            last = self._trackers[MEASUREMENT].last_sample()
-            extent = None if last is None else last + 1
+        """Per topic: messages, and for per-sample topics the missing samples against 0 ..
+        last k of /plant/measurement (the run's extent), gaps, duplicates, stamps off the grid
+        or outside the run's n_samples."""
+        extent = self._extent()
         report = {}
         for spec in self._topics:
             entry = {'messages': self._received[spec.name]}
@@ -374,10 +448,18 @@ class RecorderNode(Node):
             report[spec.name] = entry
         return report
 
-    def finish(self) -> None:
-        """Finish the file (idempotent): every topic registered, summary record, index."""
+    def lost(self, report: dict[str, dict]) -> dict[str, int]:
+        """Per-sample topic -> samples lost: missing before the topic's own last message (a
+        gap), or missing anywhere once the run reached its last sample (n_samples)."""
+        run_ended = self._scenario is not None and self._extent() == self._scenario.n_samples
+        key = 'missing' if run_ended else 'gaps'
+        return {name: entry[key] for name, entry in report.items() if entry.get(key)}
+
+    def finish(self) -> int:
+        """Finish the file (idempotent): every topic registered, summary record, index;
+        returns the number of samples lost (see :meth:`lost`), 0 when already finished."""
         if not self._writer.is_open:
-            return
+            return 0
         self._write_pending()
         for spec in self._topics:
             if not self._writer.has_topic(spec.name):
@@ -385,12 +467,14 @@ class RecorderNode(Node):
         report = self.drop_report()
         drops = sum(entry.get('missing', 0) for entry in report.values())
         duplicates = sum(entry.get('duplicates', 0) for entry in report.values())
+        lost = self.lost(report)
         self._writer.add_metadata(
             SUMMARY_RECORD,
             {
                 'finished': 'true',
                 'finished_time_ns': str(time.time_ns()),
                 'missing_total': str(drops),
+                'lost_total': str(sum(lost.values())),
                 'duplicates_total': str(duplicates),
                 'topics': json.dumps(report),
             },
@@ -401,33 +485,48 @@ class RecorderNode(Node):
             line = f'{name}: {entry["messages"]} messages'
             if 'missing' in entry:
                 line += f', {entry["missing"]} missing, {entry["duplicates"]} duplicates'
-                if entry['off_grid']:
-                    line += f', {entry["off_grid"]} stamps off the k h grid'
+                others = {
+                    reason: count
+                    for reason, count in entry['dropped'].items()
+                    if reason != 'duplicate'
+                }
+                if others:
+                    line += ', ' + ', '.join(f'{count} {why}' for why, count in others.items())
             logger.info(line)
         text = (
             f'wrote {summary.message_count} messages to {summary.mcap_path}: '
             f'{drops} missing, {duplicates} duplicate samples'
         )
         (logger.warning if drops or duplicates else logger.info)(text)
+        if lost:
+            logger.warning(
+                f'recording incomplete: {sum(lost.values())} samples missing ('
+                + ', '.join(f'{name} {count}' for name, count in lost.items())
+                + '; lost, or never published): exit status '
+                + str(exit_codes.RECORDING_INCOMPLETE)
+            )
+        return sum(lost.values())
+
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
 def main(args=None) -> int:
-    """Console script ``mcap_recorder``: record until SIGINT / SIGTERM; the exit code."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    """Console script ``mcap_recorder``: record until SIGINT / SIGTERM / SIGHUP; the exit code
+    (interface/exit_codes.py)."""
+    if not common.init_or_report(NODE_NAME, args, signal_handler_options=SignalHandlerOptions.NO):
+        return exit_codes.FAILURE
     stop = threading.Event()
-    previous = {
-        number: signal.signal(number, lambda *_: stop.set())
-        for number in (signal.SIGINT, signal.SIGTERM)
-    }
+    previous = {number: signal.signal(number, lambda *_: stop.set()) for number in STOP_SIGNALS}
     node = None
     try:
         node = RecorderNode()
         return node.run(stop)
     except (common.NodeParameterError, ScenarioError, RecordingError) as error:
         rclpy.logging.get_logger(NODE_NAME).fatal(str(error))
-        return common.EXIT_FAILURE
+        return exit_codes.FAILURE
     except (KeyboardInterrupt, ExternalShutdownException):
-        return common.EXIT_OK
+        return exit_codes.OK
     finally:
         if node is not None:
             node.finish()

@@ -15,6 +15,11 @@ throttle the replay to one batch per DDS heartbeat period, about 3 s with Fast D
 After the last message the node waits until the subscribers have acknowledged everything (at
 most ``ack_timeout_s``; with Fast DDS this takes up to one heartbeat period), so messages lost
 on the way can still be repaired, then exits 0.
+
+The bag is checked before the first message (every chunk against its CRC): a file that is not
+a recording, is damaged, or has a bad metadata.yaml gives one fatal line naming the file and
+exit 2 (USAGE); an unfinished one (a killed recorder) is replayed as far as it is intact, with
+a warning naming ``rcac-recover``, which makes it a complete bag.
 """
 
 from __future__ import annotations
@@ -31,9 +36,10 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 
 from ..core.loop import split_ns
+from ..interface import exit_codes
 from ..interface.topics import CLOCK, CLOCK_QOS_DEPTH, DATA_QOS_DEPTH
 from ..recording.metadata import RecordingError
-from ..recording.reader import iter_messages, recording_topics
+from ..recording.reader import iter_messages, recording_topics, scan_recording
 from . import common
 
 NODE_NAME = 'mcap_replay'
@@ -100,22 +106,32 @@ class ReplayNode(Node):
         super().__init__(NODE_NAME, **kwargs)
         params = common.declare_node_parameters(self, PARAMETERS)
         self._params = params
+        self._topic_publishers = {}
+        self._clock_pub = None
+        self.published = {}
         try:
-            catalog = recording_topics(params['bag'])
-        except RecordingError as error:
-            raise common.NodeParameterError(f'{NODE_NAME}: bag: {error}', 'bag') from error
+            self._scans = scan_recording(params['bag'])
+        except RecordingError as error:  # run() says why and returns USAGE
+            self._bag_error = f'{NODE_NAME}: bag: {error}'
+            return
+        self._bag_error = ''
+        for scan in self._scans:
+            if not scan.readable_as_is:
+                self.get_logger().warning(
+                    f'{scan.path}: {scan.state} recording ({scan.problem}): replaying what is '
+                    f'intact; rcac-recover {params["bag"]} writes a complete bag'
+                )
+        catalog = recording_topics(self._scans)
         selected = self._declare_topics(catalog)
         if params['publish_clock'] and CLOCK in selected:
             selected.remove(CLOCK)
             self.get_logger().info('publish_clock: the recorded /clock is not replayed')
-        self._topic_publishers = {}
         for name in selected:
             info = catalog[name]
             depth = CLOCK_QOS_DEPTH if name == CLOCK else DATA_QOS_DEPTH
             self._topic_publishers[name] = self.create_publisher(
                 common.message_class(info.msgtype), name, replay_qos(info.offered_qos, depth)
             )
-        self._clock_pub = None
         if params['publish_clock']:
             self._clock_pub = self.create_publisher(
                 Clock,
@@ -169,8 +185,8 @@ class ReplayNode(Node):
     # ------------------------------------------------------------------------------- run
 
     def _sleep_until(self, target_s: float) -> bool:
-        """Wait until time.monotonic() >= target_s; False if the context shut down first."""
-        while self.context.ok():
+        """Wait until time.monotonic() >= target_s; False if asked to stop first."""
+        while not self._stopping():
             remaining = target_s - time.monotonic()
             if remaining <= 0.0:
                 return True
@@ -182,7 +198,7 @@ class ReplayNode(Node):
         if needed == 0:
             return True
         deadline = common.Deadline(self._params['subscriber_wait_timeout_s'])
-        while self.context.ok():
+        while not self._stopping():
             short = [
                 name
                 for name, publisher in self._topic_publishers.items()
@@ -205,7 +221,14 @@ class ReplayNode(Node):
     def _acknowledged(self, publisher) -> bool:
         return publisher.wait_for_all_acked(Duration(seconds=self._params['ack_timeout_s']))
 
+    def _stopping(self) -> bool:
+        """A signal (the stop handlers of common.run_node) or the context's shutdown."""
+        return common.stop_requested() or not self.context.ok()
+
     def run(self) -> int:
+        if self._bag_error:
+            self.get_logger().fatal(self._bag_error)
+            return exit_codes.USAGE
         if not self._wait_for_subscribers():
             return common.EXIT_FAILURE
         fast = self._params['as_fast_as_possible']
@@ -213,9 +236,9 @@ class ReplayNode(Node):
         start_s = time.monotonic()
         first_ns = last_clock_ns = None
         for topic, log_time_ns, data in iter_messages(
-            self._params['bag'], topics=list(self._topic_publishers)
+            self._scans, topics=list(self._topic_publishers)
         ):
-            if not self.context.ok():
+            if self._stopping():
                 break
             if first_ns is None:
                 first_ns, start_s = log_time_ns, time.monotonic()
@@ -230,7 +253,7 @@ class ReplayNode(Node):
             self.published[topic] += 1
         elapsed_s = time.monotonic() - start_s
         for topic, publisher in self._topic_publishers.items():
-            if self.context.ok() and not self._acknowledged(publisher):
+            if not self._stopping() and not self._acknowledged(publisher):
                 self.get_logger().warning(f'{topic}: not every message acknowledged')
         total = sum(self.published.values())
         speed = f', {total / elapsed_s:.0f} messages/s' if elapsed_s > 0 and total else ''
@@ -239,7 +262,7 @@ class ReplayNode(Node):
 
 
 def main(args=None) -> int:
-    """Console script ``mcap_replay``: replay a recording; the exit code."""
+    """Console script ``mcap_replay``: replay a recording; the exit code (a bad bag: 2)."""
     return common.run_node(NODE_NAME, ReplayNode, args)
 
 

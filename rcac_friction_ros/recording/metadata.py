@@ -11,6 +11,10 @@ Records (MCAP metadata records, string -> string maps):
 - ``recording_summary`` (at the end): per-topic message counts and sample gaps as JSON,
   ``finished`` = ``true``.
 - ``run_result`` (optional): ``held_samples``, ``stopped_early`` of an offline run.
+- ``recovery`` (a bag ``rcac-recover`` wrote): ``recovered`` = ``true``, ``source`` (the file
+  read), ``source_state`` (``unfinished``, ``summary_damaged``, ``damaged``), ``problem``,
+  ``messages`` (recovered), ``source_bytes``, ``read_bytes`` (up to where it was intact),
+  ``skipped_chunks``, ``orphan_messages``, ``recovered_time_ns``, ``tool``.
 - ``rosbag2``: ``serialized_metadata``, the bag's metadata in rosbag2's YAML (version 9), which
   ``ros2 bag info FILE.mcap`` reads.
 """
@@ -34,6 +38,7 @@ INFO_RECORD = PACKAGE
 SCENARIO_RECORD = 'scenario'
 SUMMARY_RECORD = 'recording_summary'
 RESULT_RECORD = 'run_result'
+RECOVERY_RECORD = 'recovery'
 ROSBAG2_RECORD = 'rosbag2'
 
 PROFILE = 'ros2'
@@ -62,7 +67,7 @@ def scenario_from_record(record: dict[str, str], source: str) -> Scenario:
     """
     try:
         params = {key: json.loads(value) for key, value in record.items()}
-    except json.JSONDecodeError as error:
+    except (ValueError, RecursionError) as error:  # JSONDecodeError is a ValueError
         raise RecordingError(f'{source}: scenario record is not JSON: {error}') from error
     try:
         return scenario_from_parameters(params, f'{source} (scenario record)')
@@ -96,6 +101,7 @@ __all__ = [
     'INFO_RECORD',
     'MESSAGE_ENCODING',
     'PROFILE',
+    'RECOVERY_RECORD',
     'RESULT_RECORD',
     'ROSBAG2_RECORD',
     'ROSBAG2_VERSION',

@@ -10,12 +10,22 @@ Layout (what ``ros2 bag record -s mcap`` writes and ``ros2 bag info`` / ``ros2 b
 
 The MCAP file alone is a complete recording too: it carries the bag metadata in its
 ``rosbag2`` metadata record and the scenario in its own records (see :mod:`.metadata`).
+
+Losing at most a moment: the MCAP writer writes through to the OS (no buffer of its own in
+between), so a Header, a metadata record or a finished chunk is in the file, and survives the
+process being killed, as soon as it is written; with ``flush_period_s`` the chunk being filled
+is closed and written at least that often (``mcap.writer.Writer.flush``, public API), so after a
+SIGKILL at any moment the file holds every message written more than ``flush_period_s`` before
+(what :mod:`.mcap_file` reads, ``rcac-recover`` rewrites). ``fsync`` also asks the OS to put each
+flush on the disk (power loss; costs a disk write every period). The data section and summary
+carry CRCs, so a damaged file is told apart from a cut one.
 """
 
 from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -44,6 +54,48 @@ COMPRESSION = {
 LIBRARY = f'rcac_friction_ros {__version__} (python mcap)'
 
 
+class _WriteThrough:
+    """The file as the MCAP writer's output stream, without a buffer: every ``write`` reaches
+    the OS at once. (``mcap.writer.Writer`` wraps a raw file object in a BufferedWriter; this
+    is not one, so it is used as is.) The writer writes a few times per chunk, not per message.
+    """
+
+    def __init__(self, path: Path):
+        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o666)
+        self._position = 0
+
+    def write(self, data) -> int:
+        view = memoryview(data)
+        while view:
+            written = os.write(self._fd, view)
+            view = view[written:]
+        self._position += len(data)
+        return len(data)
+
+    def tell(self) -> int:
+        return self._position
+
+    def flush(self) -> None:
+        """Nothing is buffered here."""
+
+    def fileno(self) -> int:
+        return self._fd
+
+    def close(self) -> None:
+        if self._fd >= 0:
+            os.close(self._fd)
+            self._fd = -1
+
+
+def _fsync_directory(directory: Path) -> None:
+    """Make a new directory entry durable (the file's name survives a power loss)."""
+    descriptor = os.open(directory, os.O_RDONLY)
+    try:
+        os.fsync(descriptor)
+    finally:
+        os.close(descriptor)
+
+
 def mcap_file_name(directory: Path) -> str:
     """``DIR_0.mcap``, rosbag2's name for the first (here: only) file of bag ``DIR``."""
     return f'{directory.name}_0.mcap'
@@ -51,7 +103,9 @@ def mcap_file_name(directory: Path) -> str:
 
 @dataclass
 class _TopicRecord:
-    spec: TopicSpec
+    name: str
+    msgtype: str
+    message_encoding: str
     channel_id: int
     offered_qos: list[dict]
     messages: int = 0
@@ -67,6 +121,14 @@ class BagSummary:
     start_time_ns: int
     duration_ns: int
     messages_per_topic: dict[str, int] = field(default_factory=dict)
+
+
+def _type_hash_or_empty(msgtype: str) -> str:
+    """REP 2011 hash of a type the Jazzy type store knows, else '' (a foreign recording)."""
+    try:
+        return type_hash(msgtype)
+    except (KeyError, ValueError, TypeError):
+        return ''
 
 
 def _qos_yaml(profiles: list[dict]) -> str:
@@ -85,6 +147,11 @@ class RunWriter:
     compression : chunk compression, 'zstd' (default), 'lz4' or 'none'.
     chunk_size_bytes : uncompressed chunk size.
     custom_data : string pairs for metadata.yaml's ``custom_data``.
+    flush_period_s : close and write the chunk being filled at least this often (s), checked
+        on every :meth:`write` and :meth:`flush_if_due`; None: chunks end by size only.
+    fsync : after every flush, wait until the OS has the file on disk.
+    file_name : the MCAP file's name inside the bag directory (default ``DIR_0.mcap``).
+    clock : monotonic time (s) for ``flush_period_s``.
     """
 
     def __init__(
@@ -94,6 +161,10 @@ class RunWriter:
         compression: str = 'zstd',
         chunk_size_bytes: int = DEFAULT_CHUNK_SIZE_BYTES,
         custom_data: dict[str, str] | None = None,
+        flush_period_s: float | None = None,
+        fsync: bool = False,
+        file_name: str | None = None,
+        clock: Callable[[], float] = time.monotonic,
     ):
         if compression not in COMPRESSION:
             raise ValueError(
@@ -101,16 +172,26 @@ class RunWriter:
             )
         if chunk_size_bytes < 1024:
             raise ValueError(f'chunk_size_bytes = {chunk_size_bytes} is invalid: allowed >= 1024')
+        if flush_period_s is not None and not flush_period_s > 0.0:
+            raise ValueError(f'flush_period_s = {flush_period_s} is invalid: allowed > 0')
         path = Path(path)
         self.directory: Path | None = None if path.suffix == '.mcap' else path
-        self.mcap_path = path if self.directory is None else path / mcap_file_name(path)
+        if self.directory is None:
+            self.mcap_path = path
+        else:
+            self.mcap_path = path / (file_name or mcap_file_name(path))
         self._compression = compression
         self._chunk_size = int(chunk_size_bytes)
         self.custom_data = dict(custom_data or {})
-        self._stream = None
+        self._flush_period_s = flush_period_s
+        self._fsync = bool(fsync)
+        self._clock = clock
+        self._flush_due_s = float('inf')
+        self.flushes = 0
+        self._stream: _WriteThrough | None = None
         self._writer: Writer | None = None
         self._topics: dict[str, _TopicRecord] = {}
-        self._schemas: dict[str, int] = {}
+        self._schemas: dict[tuple[str, str, bytes], int] = {}
         self._start_ns: int | None = None
         self._end_ns: int | None = None
         self._message_count = 0
@@ -129,7 +210,9 @@ class RunWriter:
         try:
             if directory is not None:
                 directory.mkdir(parents=True, exist_ok=True)
-            self._stream = open(self.mcap_path, 'xb')  # closed in finish()
+            self._stream = _WriteThrough(self.mcap_path)  # closed in finish()
+            if self._fsync:
+                _fsync_directory(self.mcap_path.parent)
         except OSError as error:
             where = directory or self.mcap_path
             raise RecordingError(f'{where}: cannot create: {error.strerror}') from error
@@ -137,8 +220,10 @@ class RunWriter:
             self._stream,
             chunk_size=self._chunk_size,
             compression=COMPRESSION[self._compression],
+            enable_data_crcs=True,
         )
         self._writer.start(profile=PROFILE, library=LIBRARY)
+        self._schedule_flush()
         return self
 
     def __enter__(self) -> RunWriter:
@@ -159,6 +244,26 @@ class RunWriter:
             raise RecordingError(f'{self.mcap_path}: writer is not open')
         return self._writer
 
+    def _schedule_flush(self) -> None:
+        if self._flush_period_s is not None:
+            self._flush_due_s = self._clock() + self._flush_period_s
+
+    def flush(self) -> None:
+        """Close the chunk being filled and write it (with its message indexes) to the file;
+        with ``fsync``, wait until it is on disk. A chunk without messages is not written."""
+        self._require_open().flush()
+        if self._fsync:
+            os.fsync(self._stream.fileno())
+        self.flushes += 1
+        self._schedule_flush()
+
+    def flush_if_due(self) -> bool:
+        """:meth:`flush` if ``flush_period_s`` has passed since the last; whether it did."""
+        if self._clock() < self._flush_due_s:
+            return False
+        self.flush()
+        return True
+
     def has_topic(self, name: str) -> bool:
         return name in self._topics
 
@@ -172,25 +277,66 @@ class RunWriter:
         ``offered_qos``: the publishers' profiles (:func:`~.topics.qos_dict`); default the
         profile docs/ros_interface.md prescribes.
         """
-        writer = self._require_open()
-        if spec.name in self._topics:
-            raise RecordingError(f'{spec.name}: topic registered twice')
-        if spec.msgtype not in self._schemas:
-            definition = message_definition(spec.msgtype).encode()
-            self._schemas[spec.msgtype] = writer.register_schema(
-                name=spec.msgtype, encoding=SCHEMA_ENCODING, data=definition
-            )
         profiles = list(offered_qos) if offered_qos else [default_qos(spec)]
-        channel_id = writer.register_channel(
-            topic=spec.name,
-            message_encoding=MESSAGE_ENCODING,
-            schema_id=self._schemas[spec.msgtype],
-            metadata={
-                'offered_qos_profiles': _qos_yaml(profiles),
-                'topic_type_hash': type_hash(spec.msgtype),
-            },
+        definition = message_definition(spec.msgtype).encode()
+        metadata = {
+            'offered_qos_profiles': _qos_yaml(profiles),
+            'topic_type_hash': type_hash(spec.msgtype),
+        }
+        return self._register(
+            spec.name, spec.msgtype, SCHEMA_ENCODING, definition, metadata, profiles
         )
-        self._topics[spec.name] = _TopicRecord(spec, channel_id, profiles)
+
+    def add_recorded_topic(
+        self,
+        name: str,
+        msgtype: str,
+        *,
+        schema_encoding: str,
+        schema_data: bytes,
+        message_encoding: str,
+        channel_metadata: dict[str, str],
+        offered_qos: list[dict],
+    ) -> int:
+        """Register a topic as another file recorded it (schema, encoding and channel metadata
+        as found there; ``offered_qos`` for metadata.yaml); returns the channel id."""
+        return self._register(
+            name,
+            msgtype,
+            schema_encoding,
+            schema_data,
+            dict(channel_metadata),
+            offered_qos,
+            message_encoding,
+        )
+
+    def _register(
+        self,
+        name: str,
+        msgtype: str,
+        schema_encoding: str,
+        schema_data: bytes,
+        metadata: dict[str, str],
+        offered_qos: list[dict],
+        message_encoding: str = MESSAGE_ENCODING,
+    ) -> int:
+        writer = self._require_open()
+        if name in self._topics:
+            raise RecordingError(f'{name}: topic registered twice')
+        key = (msgtype, schema_encoding, bytes(schema_data))
+        if key not in self._schemas:
+            self._schemas[key] = writer.register_schema(
+                name=msgtype, encoding=schema_encoding, data=bytes(schema_data)
+            )
+        channel_id = writer.register_channel(
+            topic=name,
+            message_encoding=message_encoding,
+            schema_id=self._schemas[key],
+            metadata=metadata,
+        )
+        self._topics[name] = _TopicRecord(
+            name, msgtype, message_encoding, channel_id, list(offered_qos)
+        )
         return channel_id
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
@@ -227,6 +373,8 @@ class RunWriter:
             self._start_ns = log_time_ns
         if self._end_ns is None or log_time_ns > self._end_ns:
             self._end_ns = log_time_ns
+        if self._clock() >= self._flush_due_s:
+            self.flush()
 
     # ----------------------------------------------------------------------------- finish
 
@@ -245,10 +393,10 @@ class RunWriter:
                 {
                     'topic_metadata': {
                         'name': name,
-                        'type': record.spec.msgtype,
-                        'serialization_format': MESSAGE_ENCODING,
+                        'type': record.msgtype,
+                        'serialization_format': record.message_encoding,
                         'offered_qos_profiles': record.offered_qos,
-                        'type_description_hash': type_hash(record.spec.msgtype),
+                        'type_description_hash': _type_hash_or_empty(record.msgtype),
                     },
                     'message_count': record.messages,
                 }
@@ -287,7 +435,6 @@ class RunWriter:
             },
         )
         writer.finish()
-        self._stream.flush()
         os.fsync(self._stream.fileno())
         self._stream.close()
         self._writer = None

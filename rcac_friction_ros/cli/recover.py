@@ -1,0 +1,62 @@
+"""``rcac-recover``: rewrite an unfinished or damaged recording as a complete bag.
+
+::
+
+    rcac-recover RUN_DIR|RUN.mcap [--out DIR | --in-place]
+
+A recorder stopped by SIGKILL, a crash or a power loss leaves an MCAP file without summary and
+``metadata.yaml``; its intact records (all but the last half second or so, see
+:mod:`rcac_friction_ros.recording.writer`) are written to a new bag: ``RUN_DIR_recovered``
+beside the input (``--out DIR`` elsewhere), or over the input with ``--in-place`` (through a
+temporary file renamed over it). The new bag is chunked and indexed with a summary and
+``metadata.yaml``, and carries a ``recovery`` record (what was read, how many messages);
+``rcac-analyze``, ``mcap_replay``, ``ros2 bag`` and ``rosbags`` read it. A complete recording is
+left alone. Prints one line saying what was found and recovered; a path that is not a
+recording prints one line on stderr and returns 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from ..interface import exit_codes
+from ..recording import RecordingError, recover
+
+PROGRAM = 'rcac-recover'
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=PROGRAM, description=__doc__.split('\n\n')[0])
+    parser.add_argument('recording', type=Path, help='bag directory or .mcap file')
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument(
+        '--out', type=Path, metavar='DIR', help='bag directory to write (default RUN_recovered)'
+    )
+    where.add_argument(
+        '--in-place', action='store_true', help='replace the input (temporary file, renamed)'
+    )
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        report = recover(args.recording, args.out, in_place=args.in_place)
+    except RecordingError as error:
+        print(f'{PROGRAM}: error: {error}', file=sys.stderr)
+        return exit_codes.USAGE
+    except OSError as error:
+        print(
+            f'{PROGRAM}: error: {error.filename or args.recording}: {error.strerror}',
+            file=sys.stderr,
+        )
+        return exit_codes.USAGE
+    print(f'{PROGRAM}: {report.describe()}')
+    return exit_codes.OK
+
+
+if __name__ == '__main__':
+    sys.exit(main())
