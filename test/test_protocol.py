@@ -266,7 +266,7 @@ def test_lockstep_measurements_must_come_in_turn_and_references_once():
 def test_realtime_controller_answers_with_the_latest_fresh_reference_only():
     protocol = _controller(lockstep=False, reference_timeout_s=0.05)
     protocol.add_measurement(0, [0.0], 'y0', now_s=0.0)
-    assert _answers(protocol, now_s=0.0) == []  # no reference yet: withheld
+    assert _answers(protocol, now_s=0.0) == [(0, 'y0', None)]  # no reference yet: hold
     protocol.add_reference(5 * MS, 1.0, now_s=0.01)
     protocol.add_reference(2 * MS, 2.0, now_s=0.02)  # the latest received wins, whatever its stamp
     protocol.add_measurement(1 * MS, [0.0], 'y1', now_s=0.03)
@@ -280,6 +280,9 @@ def test_realtime_controller_answers_with_the_latest_fresh_reference_only():
     protocol.add_measurement(3 * MS, [0.0], 'y3', now_s=0.11)
     assert _answers(protocol, now_s=0.11) == [(3, 'y3', 3.0)]
     assert protocol.notices[-1].fault == events.PEER_RESUMED
+    protocol.add_reference(99 * MS, 9.0, now_s=0.2)  # the command's last: held to the end
+    protocol.add_measurement(4 * MS, [0.0], 'y4', now_s=10.0)
+    assert _answers(protocol, now_s=10.0) == [(4, 'y4', 9.0)]
 
 
 def test_a_lockstep_controller_reports_a_silent_command_once():

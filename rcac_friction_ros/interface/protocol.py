@@ -33,10 +33,10 @@ or a position beyond ``max_position_m``.
 Controller (:class:`ControllerAnswers`): measurements are answered in order. In lockstep a
 measurement at an update instant waits for r(k) (references are buffered by sample and dropped
 once answered; a wait beyond ``reference_timeout_s`` is reported once); in realtime it is
-answered at once with the latest reference, and not at all while that is older than
-``reference_timeout_s`` (none yet, or the command is silent): the plant then sees a silent
-controller and applies its fault force. Answers also wait until the node's subscribers are
-there.
+answered at once with the latest reference (none yet: the force is held), and not at all
+while that is older than ``reference_timeout_s`` (the command is silent; r(n - 1), the
+command's last, is held to the end): the plant then sees a silent controller and applies its
+fault force. Answers also wait until the node's subscribers are there.
 
 Command, lockstep (:class:`ClockFollower`): which references to publish for each /clock.
 """
@@ -425,6 +425,7 @@ class ControllerAnswers:
     _measurement_s: float | None = None  # when the last measurement arrived
     _waiting_since_s: float | None = None  # lockstep: the first pending waits for r(k) since
     _reference_silent: bool = False
+    _final_reference: bool = False  # the latest reference is r(n - 1): held to the end
     _plant_silent: bool = False
 
     def add_reference(self, stamp_ns: int, reference_m: float, now_s: float = 0.0) -> str | None:
@@ -442,6 +443,7 @@ class ControllerAnswers:
             self.dropped.add(reason)
             return reason
         self._reference_s = now_s
+        self._final_reference = k == self.n_samples - 1
         if self._reference_silent:
             self._reference_silent = False
             self.notices.append(Notice(events.PEER_RESUMED, k, 'references again'))
@@ -485,8 +487,9 @@ class ControllerAnswers:
         return len(self._pending)
 
     def reference_fresh(self, now_s: float) -> bool:
-        """Realtime: a reference arrived within ``reference_timeout_s``."""
-        return now_s - self._reference_s <= self.reference_timeout_s
+        """Realtime: a reference arrived within ``reference_timeout_s``, or the last one of the
+        run did (the command has finished; the plant's clock may have started later)."""
+        return self._final_reference or now_s - self._reference_s <= self.reference_timeout_s
 
     def next_answer(self, ready: Callable[[], bool], now_s: float = 0.0) -> Answer | None:
         """The next measurement whose inputs are all there, or None; ``ready()`` tells whether
@@ -496,11 +499,11 @@ class ControllerAnswers:
             k, measurement = self._pending[0]
             reference = None
             if not self.lockstep:
-                if not self.reference_fresh(now_s):
+                if self._latest_reference is not None and not self.reference_fresh(now_s):
                     self._pending.popleft()  # withheld: the plant sees a silent controller
                     continue
                 if self.updates_at(k):
-                    reference = self._latest_reference
+                    reference = self._latest_reference  # None before the first: hold
             elif self.updates_at(k):
                 reference = self._references.get(k)
                 if reference is None:

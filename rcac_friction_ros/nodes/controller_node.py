@@ -18,8 +18,9 @@ is not the next sample (lockstep) or not newer than the last (realtime), a dupli
 out-of-window reference is dropped, counted per reason, logged with a rate limit and published
 as a fault event on ``/rcac/events``. A command silent for ``reference_timeout_s`` (lockstep:
 r(k) does not come) or ``realtime_reference_timeout_s`` (realtime: the latest reference is that
-old) is reported once; in realtime no force is published until references come back, so the
-plant sees a silent controller and applies its fault force (docs/ros_interface.md, fault table).
+old) is reported once; in realtime no force is published until references come back (before
+the first reference the held force is), so the plant sees a silent controller and applies its
+fault force (docs/ros_interface.md, fault table).
 
 Hardware-agnostic: topic names, ``force_sign`` and ``measurement_sign`` are parameters; force
 limits and Markov parameters are the scenario's ``controller.*`` keys. The controller's record
