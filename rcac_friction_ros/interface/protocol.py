@@ -31,9 +31,9 @@ Both plants end the run (fault DIVERGED) on a valid force beyond ``max_force_n``
 or a position beyond ``max_position_m``.
 
 Controller (:class:`ControllerAnswers`): measurements are answered in order. In lockstep a
-measurement at an update instant waits for r(k) (references are buffered by sample and dropped
-once answered; a wait beyond ``reference_timeout_s`` is reported once); in realtime it is
-answered at once with the latest reference (none yet: the force is held), and not at all
+measurement at an update instant waits for r(k) (references of the run are buffered by sample
+and dropped once answered; a wait beyond ``reference_timeout_s`` is reported once); in realtime
+it is answered at once with the latest reference (none yet: the force is held), and not at all
 while that is older than ``reference_timeout_s`` (the command is silent; r(n - 1), the
 command's last, is held to the end): the plant then sees a silent controller and applies its
 fault force. Answers also wait until the node's subscribers are there.
@@ -54,10 +54,6 @@ from . import events, exit_codes
 STOP = 'stop'
 WAIT = 'wait'
 ON_SILENCE = (STOP, WAIT)
-
-LOCKSTEP_WINDOW_SAMPLES = 1000
-"""Lockstep: references up to this many samples beyond the last answered one are buffered
-(the QoS depth; the command leads by at most 900)."""
 
 
 class Notice(NamedTuple):
@@ -434,11 +430,11 @@ class ControllerAnswers:
         if reason is None and not math.isfinite(reference_m):
             reason = events.NON_FINITE
         k = stamp_ns // self.period_ns
-        if reason is None and self.lockstep:
-            if k <= self._answered_k or k in self._references:
-                reason = events.DUPLICATE
-            elif k > self._answered_k + LOCKSTEP_WINDOW_SAMPLES:
-                reason = events.OUT_OF_WINDOW
+        # lockstep: any sample of the run ahead of the last answered one is kept (a command
+        # leads by up to 900, a replay or a controller that comes up late by any amount); at
+        # most n_samples are ever held
+        if reason is None and self.lockstep and (k <= self._answered_k or k in self._references):
+            reason = events.DUPLICATE
         if reason is not None:
             self.dropped.add(reason)
             return reason
@@ -510,6 +506,7 @@ class ControllerAnswers:
                     if self._waiting_since_s is None:
                         self._waiting_since_s = now_s
                     return None  # wait for r(k)
+                self._waiting_since_s = None
             if not ready():
                 return None
             self._pending.popleft()

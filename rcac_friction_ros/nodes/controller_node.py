@@ -14,8 +14,8 @@ sample either way).
 
 Every input is validated before use (interface/protocol.py): a malformed payload, a stamp off
 the k h grid or beyond the run, a measurement without one finite position per mass, one that
-is not the next sample (lockstep) or not newer than the last (realtime), a duplicate or
-out-of-window reference is dropped, counted per reason, logged with a rate limit and published
+is not the next sample (lockstep) or not newer than the last (realtime), a second reference for
+a sample (lockstep) is dropped, counted per reason, logged with a rate limit and published
 as a fault event on ``/rcac/events``. A command silent for ``reference_timeout_s`` (lockstep:
 r(k) does not come) or ``realtime_reference_timeout_s`` (realtime: the latest reference is that
 old) is reported once; in realtime no force is published until references come back (before
