@@ -22,7 +22,7 @@ import pytest
 from conftest import allocate_domain_id
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from rclpy.serialization import deserialize_message, serialize_message
-from ros_harness import START_TIMEOUT_S, Experiment, Graph, Launcher
+from ros_harness import RUN_TIMEOUT_S, Experiment, Graph, Launcher
 from ros_harness import assert_nothing_left as assert_nothing_left_of
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -38,6 +38,9 @@ PATH = resolve_scenario('example_5_1')
 SCENARIO = load_scenario(PATH)
 PERIOD_NS = common.sample_period_ns(SCENARIO.plant.sample_period_s)
 EXIT_BOUND_S = 15.0  # from a fault to the plant's exit: the timeout, then the ack wait (2 s)
+# until a run is under way: three or four interpreters start, and with an empty numba cache each
+# compiles its kernels first (a minute on a loaded 2-core machine)
+RUN_START_S = RUN_TIMEOUT_S
 
 
 @pytest.fixture
@@ -113,7 +116,7 @@ def test_a_killed_command_stops_the_lockstep_run_naming_the_command(ros):
     # the plant's force timeout (2 s) beyond the controller's reference timeout (1 s): the
     # controller's report is there when the plant names the silent peer
     command, _, plant = _loop(launcher, 'lockstep', 30.0)
-    graph.spin_until(lambda: len(measurements) >= 500, START_TIMEOUT_S + 10, 'the run')
+    graph.spin_until(lambda: len(measurements) >= 500, RUN_START_S, 'the run')
     elapsed_s = _kill_and_time_exit(graph, command, plant)
     output = launcher.output(plant)
     assert plant.returncode == exit_codes.PEER_LOST, output
@@ -129,7 +132,7 @@ def test_a_killed_controller_stops_the_realtime_run_within_its_timeout(ros):
     _, controller, plant = _loop(
         launcher, 'realtime', 30.0, 'realtime_force_timeout_s:=0.05', 'overload_budget:=1.0'
     )
-    graph.spin_until(lambda: len(measurements) >= 1000, START_TIMEOUT_S + 10, 'the run')
+    graph.spin_until(lambda: len(measurements) >= 1000, RUN_START_S, 'the run')
     killed_wall_s = time.time()
     elapsed_s = _kill_and_time_exit(graph, controller, plant)
     output = launcher.output(plant)
@@ -154,7 +157,7 @@ def test_a_restarted_controller_resumes_a_lockstep_run_that_waits(ros):
     forces = graph.collect(common.FORCE_TOPIC)
     plant_settings = ('force_timeout_s:=0.5', 'on_silence:=wait')
     _, controller, plant = _loop(launcher, 'lockstep', 5.0, *plant_settings)
-    graph.spin_until(lambda: len(measurements) >= 300, START_TIMEOUT_S + 10, 'the run')
+    graph.spin_until(lambda: len(measurements) >= 300, RUN_START_S, 'the run')
     controller.kill()
     controller.wait()
     graph.spin_until(
@@ -170,7 +173,7 @@ def test_a_restarted_controller_resumes_a_lockstep_run_that_waits(ros):
         'expected_force_subscribers:=1',
         'expected_adaptation_subscribers:=0',
     )
-    graph.spin_until(lambda: plant.poll() is not None, START_TIMEOUT_S + 30, 'the plant to end')
+    graph.spin_until(lambda: plant.poll() is not None, RUN_START_S + 30, 'the plant to end')
     output = launcher.output(plant)
     assert plant.returncode == 0, output
     assert 'sent again (resume: ' in output and 'peer_resumed' in output
@@ -192,7 +195,7 @@ def test_a_restarted_controller_resumes_a_realtime_run_after_the_fault_force(ros
         'progress_period_s:=0.5',
     )
     _, controller, plant = _loop(launcher, 'realtime', 40.0, *plant_settings)
-    graph.spin_until(lambda: len(measurements) >= 1000, START_TIMEOUT_S + 10, 'the run')
+    graph.spin_until(lambda: len(measurements) >= 1000, RUN_START_S, 'the run')
     controller.kill()
     controller.wait()
 
@@ -211,7 +214,7 @@ def test_a_restarted_controller_resumes_a_realtime_run_after_the_fault_force(ros
         'expected_force_subscribers:=1',
         'expected_adaptation_subscribers:=0',
     )
-    graph.spin_until(lambda: reported('peer_resumed'), START_TIMEOUT_S, 'the forces to resume')
+    graph.spin_until(lambda: reported('peer_resumed'), RUN_START_S, 'the forces to resume')
     resumed_at = len(measurements)
     plant.send_signal(signal.SIGINT)  # enough seen: stop the run early
     graph.spin_until(lambda: plant.poll() is not None, 10.0, 'the plant to stop')
@@ -285,12 +288,20 @@ def test_garbage_on_every_input_topic_changes_nothing_in_a_lockstep_run(ros):
     _, controller, plant = _loop(
         launcher, 'lockstep', duration_s, 'expected_ground_truth_subscribers:=1'
     )
-    graph.spin_until(lambda: len(measurements) >= 200, START_TIMEOUT_S + 10, 'the run')
+    graph.spin_until(lambda: len(measurements) >= 200, RUN_START_S, 'the run')
+    # every garbage publisher matched with the node it is for (and the measurement one with
+    # this test's own subscription): a message sent before that is lost, not dropped
+    expected = {'measurement': 2, 'reference': 1, 'force': 1, 'clock': 1}
+    graph.spin_until(
+        lambda: all(publishers[t].get_subscription_count() >= n for t, n in expected.items()),
+        10.0,
+        'the garbage publishers to match',
+    )
     last = _sample(deserialize_message(measurements[-1], JointState).header.stamp)
     for topic, payloads in _garbage(last + 1, last - 1).items():
         for payload in payloads:
             publishers[topic].publish(payload)
-    graph.spin_until(lambda: plant.poll() is not None, START_TIMEOUT_S + 30, 'the plant to end')
+    graph.spin_until(lambda: plant.poll() is not None, RUN_START_S + 30, 'the plant to end')
     output = launcher.output(plant)
     assert plant.returncode == 0, output
     n = int(round(duration_s / SCENARIO.plant.sample_period_s))
@@ -341,7 +352,7 @@ def test_realtime_far_future_force_is_dropped_and_a_huge_force_stops_the_run(ros
         'expected_ground_truth_subscribers:=0',
         'expected_timing_subscribers:=0',
     )
-    graph.spin_until(lambda: len(answered) >= 500, START_TIMEOUT_S, 'the run')
+    graph.spin_until(lambda: len(answered) >= 500, RUN_START_S, 'the run')
     future = WrenchStamped()
     future.header.stamp = common.stamp_at(2_000_000_000_000, PERIOD_NS)
     future.wrench.force.x = 5.0
@@ -378,7 +389,7 @@ def test_a_diverging_lockstep_run_stops_at_max_position(ros):
         'expected_ground_truth_subscribers:=0',
         'expected_clock_subscribers:=0',
     )
-    graph.spin_until(lambda: plant.poll() is not None, START_TIMEOUT_S + 10, 'the plant to stop')
+    graph.spin_until(lambda: plant.poll() is not None, RUN_START_S + 10, 'the plant to stop')
     output = launcher.output(plant)
     assert plant.returncode == exit_codes.DIVERGED, output
     assert 'beyond max_position_m 0.5 m' in output
@@ -401,7 +412,7 @@ def test_realtime_overload_beyond_the_budget_stops_the_run(ros):
         'force_topic:=/no_controller',
     )
     graph.node.create_publisher(WrenchStamped, '/no_controller', common.DATA_QOS)
-    graph.spin_until(lambda: plant.poll() is not None, START_TIMEOUT_S + 10, 'the plant to stop')
+    graph.spin_until(lambda: plant.poll() is not None, RUN_START_S + 10, 'the plant to stop')
     output = launcher.output(plant)
     assert plant.returncode == exit_codes.OVERLOAD, output
     assert 'deadline misses and 0 missing forces in the last 200 samples, budget 5.0%' in output
@@ -424,7 +435,7 @@ def test_sighup_stops_a_node_cleanly_and_a_vanished_supervisor_too(ros):
                 graph.node.count_publishers(common.FORCE_TOPIC) >= 1
                 and graph.node.count_publishers(common.REFERENCE_TOPIC) >= 1
             ),
-            START_TIMEOUT_S,
+            RUN_START_S,
             'both nodes',
         )
         hung_up.send_signal(signal.SIGHUP)
