@@ -178,9 +178,12 @@ def test_a_restarted_controller_resumes_a_lockstep_run_that_waits(ros):
     assert plant.returncode == 0, output
     assert 'sent again (resume: ' in output and 'peer_resumed' in output
     values = _summary_of(launcher, plant)
+    # the lockstep plant steps only on a valid force: all 5000 samples were answered
     assert values[summary.SAMPLES] == 5000 and values[summary.FAULT] is None
+    resumed = int(output.split('peer_resumed at sample ')[1].split(':')[0])
     answered = {_sample(deserialize_message(data, WrenchStamped).header.stamp) for data in forces}
-    assert answered == set(range(5000))  # every sample answered, by one controller or the other
+    # the new controller's forces, every one (what the killed one had in flight may be lost)
+    assert set(range(resumed, 5000)) <= answered
     print(f'\nlockstep: controller restarted at sample {stopped_at}; the run completed')
 
 
@@ -469,7 +472,7 @@ def _pid_of(run: Experiment, executable: str) -> int:
     ('node', 'executable', 'mode'),
     [
         ('controller', 'rcac_controller', 'lockstep'),
-        ('command', 'command_generator', 'realtime'),
+        ('command', 'command_generator', 'lockstep'),
         ('recorder', 'mcap_recorder', 'lockstep'),
     ],
 )

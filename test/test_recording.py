@@ -684,8 +684,19 @@ def _subscribe(ros: RosTestNode, topic: str, msg_type, depth: int):
     return received
 
 
-def test_replay_as_fast_as_possible_with_a_topic_filter(tmp_path, domain_id, short_bag):
-    result, bag = short_bag
+@pytest.fixture(scope='module')
+def bag_within_depth(tmp_path_factory, offline_run):
+    """0.9 s of example_5_3: 900 messages per topic, within the publishers' keep-last depth
+    (1000). As fast as possible there is no flow control, so a longer topic can lose messages
+    to a subscriber that a loaded machine schedules late (the writer overwrites them)."""
+    result = simulate(offline_run.scenario, duration_s=0.9)
+    path = tmp_path_factory.mktemp('replay_within_depth') / 'short'
+    write_result_to_mcap(result, path)
+    return result, path
+
+
+def test_replay_as_fast_as_possible_with_a_topic_filter(tmp_path, domain_id, bag_within_depth):
+    result, bag = bag_within_depth
     env = _ros_env(domain_id, tmp_path)
     ros = RosTestNode('replay_listener', domain_id)
     forces = _subscribe(ros, '/controller/force', WrenchStamped, 5000)
