@@ -41,6 +41,9 @@ EXIT_BOUND_S = 15.0  # from a fault to the plant's exit: the timeout, then the a
 # until a run is under way: three or four interpreters start, and with an empty numba cache each
 # compiles its kernels first (a minute on a loaded 2-core machine)
 RUN_START_S = RUN_TIMEOUT_S
+# realtime tests of something else than timing: a loaded test machine misses deadlines, and its
+# realtime loop can diverge (issue 9); the budget and the bounds have tests of their own
+NOT_ABOUT_TIMING = ('overload_budget:=1.0', 'max_force_n:=1e300', 'max_position_m:=1e300')
 
 
 @pytest.fixture
@@ -130,7 +133,7 @@ def test_a_killed_controller_stops_the_realtime_run_within_its_timeout(ros):
     launcher, graph = ros
     measurements = graph.collect(common.MEASUREMENT_TOPIC)
     _, controller, plant = _loop(
-        launcher, 'realtime', 30.0, 'realtime_force_timeout_s:=0.05', 'overload_budget:=1.0'
+        launcher, 'realtime', 30.0, 'realtime_force_timeout_s:=0.05', *NOT_ABOUT_TIMING
     )
     graph.spin_until(lambda: len(measurements) >= 1000, RUN_START_S, 'the run')
     killed_wall_s = time.time()
@@ -191,12 +194,7 @@ def test_a_restarted_controller_resumes_a_realtime_run_after_the_fault_force(ros
     launcher, graph = ros
     measurements = graph.collect(common.MEASUREMENT_TOPIC)
     fault_events = graph.collect(common.EVENTS_TOPIC)
-    plant_settings = (
-        'on_silence:=wait',
-        'fault_force_n:=0.0',
-        'overload_budget:=1.0',
-        'progress_period_s:=0.5',
-    )
+    plant_settings = ('on_silence:=wait', 'fault_force_n:=0.0', *NOT_ABOUT_TIMING)
     _, controller, plant = _loop(launcher, 'realtime', 40.0, *plant_settings)
     graph.spin_until(lambda: len(measurements) >= 1000, RUN_START_S, 'the run')
     controller.kill()
