@@ -19,7 +19,6 @@ import time
 
 import numpy as np
 import pytest
-from conftest import allocate_domain_id
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from rclpy.serialization import deserialize_message, serialize_message
 from ros_harness import RUN_TIMEOUT_S, Experiment, Graph, Launcher
@@ -46,21 +45,6 @@ RUN_START_S = RUN_TIMEOUT_S
 NOT_ABOUT_TIMING = ('overload_budget:=1.0', 'max_force_n:=1e300', 'max_position_m:=1e300')
 
 
-@pytest.fixture
-def ros(tmp_path):
-    domain_id = allocate_domain_id()
-    launcher = Launcher(tmp_path, domain_id)
-    graph = Graph(domain_id)
-    try:
-        yield launcher, graph
-    finally:
-        try:
-            launcher.report()
-            launcher.stop_all()
-        finally:
-            graph.close()
-
-
 def _stamp(k: int):
     return common.stamp_at(k, PERIOD_NS)
 
@@ -69,20 +53,28 @@ def _sample(stamp) -> int:
     return common.sample_of(stamp, PERIOD_NS)
 
 
-def _loop(launcher: Launcher, mode: str, duration_s: float, *plant: str, controller=()):
-    """Command, controller and plant of example_5_1; the in-test graph is no recorder, but
-    collects the measurements (the plant waits for it too)."""
+def _shared(mode: str, duration_s: float) -> tuple[str, ...]:
     sim_time = 'true' if mode == 'lockstep' else 'false'
-    shared = (f'mode:={mode}', f'duration_s:={duration_s}', f'use_sim_time:={sim_time}')
-    command = launcher.start('command_node', PATH, *shared, 'expected_reference_subscribers:=1')
-    control = launcher.start(
+    return (f'mode:={mode}', f'duration_s:={duration_s}', f'use_sim_time:={sim_time}')
+
+
+def _controller(launcher: Launcher, mode: str, duration_s: float):
+    """A controller of example_5_1 answering the plant (no recorder)."""
+    return launcher.start(
         'controller_node',
         PATH,
-        *shared,
+        *_shared(mode, duration_s),
         'expected_force_subscribers:=1',
         'expected_adaptation_subscribers:=0',
-        *controller,
     )
+
+
+def _loop(launcher: Launcher, mode: str, duration_s: float, *plant: str):
+    """Command, controller and plant of example_5_1; the in-test graph is no recorder, but
+    collects the measurements (the plant waits for it too)."""
+    shared = _shared(mode, duration_s)
+    command = launcher.start('command_node', PATH, *shared, 'expected_reference_subscribers:=1')
+    control = _controller(launcher, mode, duration_s)
     plant = launcher.start(
         'plant_node',
         PATH,
@@ -167,15 +159,7 @@ def test_a_restarted_controller_resumes_a_lockstep_run_that_waits(ros):
         lambda: 'peer_silent' in launcher.output(plant), 10.0, 'the plant to see the silence'
     )
     stopped_at = len(measurements)
-    launcher.start(
-        'controller_node',
-        PATH,
-        'mode:=lockstep',
-        'duration_s:=5.0',
-        'use_sim_time:=true',
-        'expected_force_subscribers:=1',
-        'expected_adaptation_subscribers:=0',
-    )
+    _controller(launcher, 'lockstep', 5.0)  # restarted
     graph.spin_until(lambda: plant.poll() is not None, RUN_START_S + 30, 'the plant to end')
     output = launcher.output(plant)
     assert plant.returncode == 0, output
@@ -206,15 +190,7 @@ def test_a_restarted_controller_resumes_a_realtime_run_after_the_fault_force(ros
         return any(e['node'] == 'plant_simulator' and e['fault'] == fault for e in plant_events)
 
     graph.spin_until(lambda: reported('fault_force'), 5.0, 'the fault force')
-    launcher.start(
-        'controller_node',
-        PATH,
-        'mode:=realtime',
-        'duration_s:=40.0',
-        'use_sim_time:=false',
-        'expected_force_subscribers:=1',
-        'expected_adaptation_subscribers:=0',
-    )
+    _controller(launcher, 'realtime', 40.0)  # restarted
     graph.spin_until(lambda: reported('peer_resumed'), RUN_START_S, 'the forces to resume')
     resumed_at = len(measurements)
     plant.send_signal(signal.SIGINT)  # enough seen: stop the run early
@@ -329,20 +305,27 @@ def test_garbage_on_every_input_topic_changes_nothing_in_a_lockstep_run(ros):
     assert controller.poll() is None  # alive
 
 
-def test_realtime_far_future_force_is_dropped_and_a_huge_force_stops_the_run(ros):
-    launcher, graph = ros
+def _answer_measurements(graph: Graph, force_n):
+    """This test as the controller: every measurement answered with ``force_n()`` N; the
+    force publisher and the samples answered."""
     force_pub = graph.node.create_publisher(WrenchStamped, common.FORCE_TOPIC, common.DATA_QOS)
     answered = []
-    huge = []
 
     def answer(msg: JointState) -> None:
         force = WrenchStamped()
         force.header.stamp = msg.header.stamp
-        force.wrench.force.x = 1e300 if huge else 1.0
+        force.wrench.force.x = force_n()
         force_pub.publish(force)
         answered.append(_sample(msg.header.stamp))
 
     graph.node.create_subscription(JointState, common.MEASUREMENT_TOPIC, answer, common.DATA_QOS)
+    return force_pub, answered
+
+
+def test_realtime_far_future_force_is_dropped_and_a_huge_force_stops_the_run(ros):
+    launcher, graph = ros
+    huge = []
+    force_pub, answered = _answer_measurements(graph, lambda: 1e300 if huge else 1.0)
     plant = launcher.start(
         'plant_node',
         PATH,
@@ -372,15 +355,7 @@ def test_realtime_far_future_force_is_dropped_and_a_huge_force_stops_the_run(ros
 
 def test_a_diverging_lockstep_run_stops_at_max_position(ros):
     launcher, graph = ros
-    force_pub = graph.node.create_publisher(WrenchStamped, common.FORCE_TOPIC, common.DATA_QOS)
-
-    def answer(msg: JointState) -> None:
-        force = WrenchStamped()
-        force.header.stamp = msg.header.stamp
-        force.wrench.force.x = 1e4
-        force_pub.publish(force)
-
-    graph.node.create_subscription(JointState, common.MEASUREMENT_TOPIC, answer, common.DATA_QOS)
+    _answer_measurements(graph, lambda: 1e4)
     plant = launcher.start(
         'plant_node',
         PATH,

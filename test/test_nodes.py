@@ -22,7 +22,7 @@ import yaml
 from conftest import allocate_domain_id
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from rclpy.serialization import deserialize_message
-from ros_harness import START_TIMEOUT_S, Graph, Launcher
+from ros_harness import START_TIMEOUT_S, Launcher
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
@@ -38,22 +38,6 @@ from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 def _domain_id() -> int:
     """A domain per test, from this worker's block (conftest): shared domains cross-talk."""
     return allocate_domain_id()
-
-
-@pytest.fixture
-def ros(tmp_path):
-    """(launcher, graph) on a fresh domain; every child is stopped afterwards."""
-    domain_id = _domain_id()
-    launcher = Launcher(tmp_path, domain_id)
-    graph = Graph(domain_id)
-    try:
-        yield launcher, graph
-    finally:
-        try:
-            launcher.report()
-            launcher.stop_all()
-        finally:
-            graph.close()
 
 
 def _messages(raw: list[bytes], message_type) -> list:

@@ -97,16 +97,14 @@ class Drops:
 
     by_reason: dict[str, int] = field(default_factory=dict)
     last: str | None = None  # the reason of the latest drop
+    total: int = 0  # every reason (a node compares it around a call: did that call drop?)
 
     def add(self, reason: str) -> int:
         count = self.by_reason.get(reason, 0) + 1
         self.by_reason[reason] = count
         self.last = reason
+        self.total += 1
         return count
-
-    @property
-    def total(self) -> int:
-        return sum(self.by_reason.values())
 
 
 @dataclass(frozen=True)

@@ -527,7 +527,26 @@ class NewSubscriberWatch:
         return new
 
 
-# ------------------------------------------------------------------------------ supervisor
+# ------------------------------------------------------------------ stopping, supervisor
+
+STOP_SIGNALS = tuple(
+    getattr(signal, name) for name in ('SIGINT', 'SIGTERM', 'SIGHUP') if hasattr(signal, name)
+)
+_stop_requested = threading.Event()
+
+
+def install_stop_handlers() -> None:
+    """SIGINT, SIGTERM and SIGHUP (a closed terminal, a supervisor's hang-up) ask the spin loop
+    to stop: the node then finishes its work (the plant's summary, the recorder's file) while
+    rclpy is still up, instead of rclpy shutting the context down under it. Needs rclpy.init
+    with ``SignalHandlerOptions.NO``."""
+    for number in STOP_SIGNALS:
+        signal.signal(number, lambda *_: _stop_requested.set())
+
+
+def stop_requested() -> bool:
+    return _stop_requested.is_set()
+
 
 SUPERVISOR_ENV = 'RCAC_SUPERVISOR_PID'
 SUPERVISOR_CHECK_S = 0.25
@@ -551,6 +570,7 @@ class SupervisorWatch:
         text = environ.get(SUPERVISOR_ENV, '')
         self.pid = int(text) if text.isdigit() and int(text) > 1 else None
         self._start = None if self.pid is None else _process_start_ticks(self.pid)
+        self._next_check_s = -math.inf
 
     def gone(self) -> bool:
         if self.pid is None:
@@ -564,20 +584,24 @@ class SupervisorWatch:
         start = _process_start_ticks(self.pid)
         return self._start is not None and start != self._start
 
-
-def stop_if_supervisor_gone(watch: SupervisorWatch, logger) -> bool:
-    """Raise SIGTERM in this process (the node's clean shutdown) when the supervisor is gone."""
-    if not watch.gone():
-        return False
-    logger.warning(f'supervisor (pid {watch.pid}) is gone: shutting down as on SIGTERM')
-    watch.pid = None
-    signal.raise_signal(signal.SIGTERM)
-    return True
+    def stop_if_gone(self, logger) -> bool:
+        """Called as often as convenient, looks every SUPERVISOR_CHECK_S: when the supervisor
+        is gone, request the stop a signal requests (:func:`stop_requested`)."""
+        now = time.monotonic()
+        if self.pid is None or now < self._next_check_s:
+            return False
+        self._next_check_s = now + SUPERVISOR_CHECK_S
+        if not self.gone():
+            return False
+        logger.warning(f'supervisor (pid {self.pid}) is gone: shutting down as on SIGTERM')
+        self.pid = None
+        _stop_requested.set()
+        return True
 
 
 # ------------------------------------------------------------------------------- spinning
 
-MAX_SPIN_WAIT_S = 0.25  # signals handled in Python (SIGHUP) and the supervisor: this late at most
+MAX_SPIN_WAIT_S = 0.25  # signals (handled in Python) and the supervisor: seen this late at most
 
 
 def spin_nodes_until(
@@ -620,7 +644,7 @@ def spin_nodes_until(
     shut_down = shutdown_flag(context)
     monotonic = time.monotonic
     watch = SupervisorWatch()
-    watch_due_s = -math.inf
+    logger = nodes[0].get_logger()
     try:
         while not (shut_down[0] or _stop_requested.is_set() or (until is not None and until())):
             now = monotonic()
@@ -629,9 +653,7 @@ def spin_nodes_until(
                     if now >= due_s[index]:
                         due_s[index] = now + max(0.0, tick())
                 next_due_s = min(due_s, default=math.inf)
-            if now >= watch_due_s:
-                watch_due_s = now + SUPERVISOR_CHECK_S
-                stop_if_supervisor_gone(watch, nodes[0].get_logger())
+            watch.stop_if_gone(logger)
             wait_s = timeout_sec if not ticks else next_due_s - now
             executor.spin_once(timeout_sec=min(MAX_SPIN_WAIT_S, max(0.0, wait_s)))
     finally:
@@ -739,25 +761,6 @@ class Deadline:
 
     def expired(self) -> bool:
         return self.remaining_s() <= 0.0
-
-
-STOP_SIGNALS = tuple(
-    getattr(signal, name) for name in ('SIGINT', 'SIGTERM', 'SIGHUP') if hasattr(signal, name)
-)
-_stop_requested = threading.Event()
-
-
-def install_stop_handlers() -> None:
-    """SIGINT, SIGTERM and SIGHUP (a closed terminal, a supervisor's hang-up) ask the spin loop
-    to stop: the node then finishes its work (the plant's summary, the recorder's file) while
-    rclpy is still up, instead of rclpy shutting the context down under it. Needs rclpy.init
-    with ``SignalHandlerOptions.NO``."""
-    for number in STOP_SIGNALS:
-        signal.signal(number, lambda *_: _stop_requested.set())
-
-
-def stop_requested() -> bool:
-    return _stop_requested.is_set()
 
 
 def init_or_report(name: str, args: Sequence[str] | None, **options) -> bool:

@@ -238,14 +238,15 @@ class ControllerNode(Node):
             self._drop(events.MALFORMED, 'a reference', -1, str(error))
             return
         stamp_ns = sec * loop.NS_PER_S + nanosec
-        dropped = self._answers.add_reference(stamp_ns, reference, time.monotonic())
+        now_s = time.monotonic()
+        dropped = self._answers.add_reference(stamp_ns, reference, now_s)
         if dropped is not None:
             self._drop(dropped, 'a reference', stamp_ns, f'r = {reference!r} m')
             return
         if self._answers.notices:
             self._faults.notices(self._answers.notices)
         if self._lockstep and self._answers.pending:
-            self._answer(time.monotonic())
+            self._answer(now_s)
 
     def _drop(self, reason: str, what: str, stamp_ns: int, detail: str) -> None:
         """Count and report a dropped input (rate-limited)."""

@@ -370,7 +370,6 @@ class PlantNode(Node):
         positions = plant.positions_m.tolist()
         self._protocol.check_positions(positions)
         if self._protocol.fault is not None:  # diverged: nothing more goes out
-            self._run_end_s = time.monotonic()
             self._report_notices()
             return
         self._measurement_pub.publish(self._measurement_wire.encode(sec, nanosec, positions))
@@ -449,7 +448,9 @@ class PlantNode(Node):
 
     def _report_notices(self) -> None:
         """Log and publish what the protocol noticed; a silent controller is named, with what
-        it reported itself (e.g. its command is silent)."""
+        it reported itself (e.g. its command is silent). A fault ends the run here."""
+        if self._protocol.fault is not None and not self._run_end_s:
+            self._run_end_s = time.monotonic()
         for notice in self._protocol.notices:
             detail = notice.detail
             if notice.fault in (events.PEER_SILENT, events.FAULT_FORCE):
@@ -476,9 +477,7 @@ class PlantNode(Node):
         wait_s = protocol.on_tick(time.monotonic())
         if protocol.notices:
             self._report_notices()
-        if protocol.fault is not None:
-            self._run_end_s = time.monotonic()
-        elif protocol.silent_since_s is not None:
+        if protocol.fault is None and protocol.silent_since_s is not None:
             self._resend_to_new_subscribers(first=not silent)
         # otherwise /clock(k) is not re-sent: its subscribers were there before sample 0
         # (discovery) and it is reliable, so a re-send would only be a duplicate in the recording
@@ -514,7 +513,6 @@ class PlantNode(Node):
                 self._report_notices()
             if applied is None:
                 if protocol.finished:  # a fault ended the run
-                    self._run_end_s = time.monotonic()
                     break
                 return protocol.due_s() - now
             self._advance(applied)
@@ -556,7 +554,7 @@ class PlantNode(Node):
 
     def _summary_values(self) -> dict:
         """The run's numbers under the keys of interface/summary.py."""
-        if not self._run_end_s:  # a fault ended the run in a force callback
+        if not self._run_end_s:  # a signal stopped the run
             self._run_end_s = time.monotonic()
         steady_s = max(self._run_end_s - self._first_step_s, 1e-9)
         samples = self._protocol.k + 1  # published (all n when the run is complete)

@@ -32,8 +32,6 @@ from __future__ import annotations
 
 import functools
 import json
-import signal
-import threading
 import time
 from datetime import UTC, datetime
 from pathlib import Path
@@ -386,23 +384,22 @@ class RecorderNode(Node):
             )
             self._waiting_for_publishers = False
 
-    def run(self, stop: threading.Event) -> int:
-        """Record until ``stop`` is set (a signal) or the context shuts down; finish; the exit
-        status (0, or RECORDING_INCOMPLETE if messages were lost)."""
+    def run(self) -> int:
+        """Record until a signal or a vanished supervisor (:func:`common.stop_requested`) or
+        the context shuts down; finish; the exit status (0, or RECORDING_INCOMPLETE if
+        messages were lost)."""
         executor = EventsExecutor(context=self.context)
         executor.add_node(self)
         shut_down = common.shutdown_flag(self.context)
         writer = self._writer
         supervisor = common.SupervisorWatch()  # run_experiment.sh: stop when it is gone
-        supervisor_check = common.Deadline(0.0)
+        logger = self.get_logger()
         try:
-            while not stop.is_set() and not shut_down[0]:
+            while not common.stop_requested() and not shut_down[0]:
                 executor.spin_once(timeout_sec=self._spin_timeout_s)
                 self._write_pending()
                 writer.flush_if_due()
-                if supervisor_check.expired():
-                    common.stop_if_supervisor_gone(supervisor, self.get_logger())
-                    supervisor_check.restart(common.SUPERVISOR_CHECK_S)
+                supervisor.stop_if_gone(logger)
                 if self._waiting_for_publishers and self._publisher_check.expired():
                     self._check_publishers()
                     self._publisher_check = common.Deadline(PUBLISHER_CHECK_S)
@@ -508,20 +505,16 @@ class RecorderNode(Node):
         return sum(lost.values())
 
 
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
-
-
 def main(args=None) -> int:
     """Console script ``mcap_recorder``: record until SIGINT / SIGTERM / SIGHUP; the exit code
     (interface/exit_codes.py)."""
     if not common.init_or_report(NODE_NAME, args, signal_handler_options=SignalHandlerOptions.NO):
         return exit_codes.FAILURE
-    stop = threading.Event()
-    previous = {number: signal.signal(number, lambda *_: stop.set()) for number in STOP_SIGNALS}
+    common.install_stop_handlers()  # a signal never interrupts the MCAP writer mid-record
     node = None
     try:
         node = RecorderNode()
-        return node.run(stop)
+        return node.run()
     except (common.NodeParameterError, ScenarioError, RecordingError) as error:
         rclpy.logging.get_logger(NODE_NAME).fatal(str(error))
         return exit_codes.FAILURE
@@ -532,8 +525,6 @@ def main(args=None) -> int:
             node.finish()
             node.destroy_node()
         rclpy.try_shutdown()
-        for number, handler in previous.items():
-            signal.signal(number, handler)
 
 
 if __name__ == '__main__':
