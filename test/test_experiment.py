@@ -127,8 +127,8 @@ def test_replaying_the_recording_into_a_fresh_controller_reproduces_its_forces(
 
 
 def test_realtime_experiment_records_every_sample_of_every_topic(tmp_path):
-    # what is recorded, not the timing: the overload budget and the force bound, which a loaded
-    # test machine can exceed (its realtime loop can diverge, issue 9), are off here
+    # what is recorded, not the timing: the overload budget and the divergence bounds, which
+    # a loaded test machine can exceed (its realtime loop can diverge, issue 9), are off here
     # (test_faults.py tests both)
     run = Experiment(
         tmp_path,
@@ -142,6 +142,9 @@ def test_realtime_experiment_records_every_sample_of_every_topic(tmp_path):
         '--node-param',
         'plant',
         'max_force_n:=1e300',
+        '--node-param',
+        'plant',
+        'max_position_m:=1e300',
     )
     code = run.wait()
     assert code == 0, run.output()

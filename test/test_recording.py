@@ -709,8 +709,10 @@ def test_replay_as_fast_as_possible_with_a_topic_filter(tmp_path, domain_id, bag
             'the replayed forces',
         )
         ros.spin_until(lambda: replay.process.poll() is not None, 30.0, 'the replay to end')
-        ros.executor.spin_once(timeout_sec=0.0)
         assert replay.wait(10.0) == 0, replay.output()
+        # the replay exits once this reader has acknowledged everything: what is missing is
+        # in its queue, not yet taken by the executor (one spin takes one message)
+        ros.spin_until(lambda: len(forces) >= result.times_s.size, 10.0, 'the queued forces')
     finally:
         replay.stop()
         ros.close()
