@@ -305,13 +305,15 @@ def test_garbage_on_every_input_topic_changes_nothing_in_a_lockstep_run(ros):
     assert controller.poll() is None  # alive
 
 
-def _answer_measurements(graph: Graph, force_n):
-    """This test as the controller: every measurement answered with ``force_n()`` N; the
-    force publisher and the samples answered."""
+def _answer_measurements(graph: Graph, force_n, samples: int | None = None):
+    """This test as the controller: every measurement (the first ``samples``) answered with
+    ``force_n()`` N; the force publisher and the samples answered."""
     force_pub = graph.node.create_publisher(WrenchStamped, common.FORCE_TOPIC, common.DATA_QOS)
     answered = []
 
     def answer(msg: JointState) -> None:
+        if samples is not None and len(answered) >= samples:
+            return
         force = WrenchStamped()
         force.header.stamp = msg.header.stamp
         force.wrench.force.x = force_n()
@@ -373,7 +375,8 @@ def test_a_diverging_lockstep_run_stops_at_max_position(ros):
 
 
 def test_realtime_overload_beyond_the_budget_stops_the_run(ros):
-    """Every sample a deadline miss (a 1 ns tolerance): the first budget window ends it."""
+    """Every sample a deadline miss (a 1 ns tolerance), and all but sample 0 unanswered: the
+    first budget window ends the run."""
     launcher, graph = ros
     plant = launcher.start(
         'plant_node',
@@ -382,16 +385,17 @@ def test_realtime_overload_beyond_the_budget_stops_the_run(ros):
         'duration_s:=20.0',
         'deadline_tolerance_s:=0.000000001',
         'budget_window_s:=0.2',
-        'expected_measurement_subscribers:=0',
+        'realtime_force_timeout_s:=100.0',  # only sample 0 is answered: no silence here
+        'expected_measurement_subscribers:=1',
         'expected_ground_truth_subscribers:=0',
         'expected_timing_subscribers:=0',
-        'force_topic:=/no_controller',
     )
-    graph.node.create_publisher(WrenchStamped, '/no_controller', common.DATA_QOS)
+    _answer_measurements(graph, lambda: 0.0, samples=1)  # sample 0 starts the clock
     graph.spin_until(lambda: plant.poll() is not None, RUN_START_S + 10, 'the plant to stop')
     output = launcher.output(plant)
     assert plant.returncode == exit_codes.OVERLOAD, output
-    assert 'deadline misses and 0 missing forces in the last 200 samples, budget 5.0%' in output
+    # samples 1 .. 199 unanswered: 199 missing forces, and every sample a deadline miss
+    assert 'deadline misses and 199 missing forces in the last 200 samples, budget 5.0%' in output
     assert 190 <= _summary_of(launcher, plant)[summary.SAMPLES] <= 210
 
 

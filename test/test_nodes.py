@@ -314,14 +314,20 @@ def test_realtime_plant_rejects_a_nan_force_and_keeps_running(ros):
         'mode:=realtime',
         'duration_s:=1.5',
         'overload_budget:=1.0',  # a loaded test machine may miss deadlines: not the point here
+        'realtime_force_timeout_s:=100.0',  # only sample 0 is answered: no silence here
         'expected_measurement_subscribers:=1',
         'expected_ground_truth_subscribers:=0',
     )
+    # the clock starts once sample 0 is answered: answer it (0 N), then no more
     graph.spin_until(
-        lambda: len(measurements) >= 100 and force_pub.get_subscription_count() >= 1,
+        lambda: measurements and force_pub.get_subscription_count() >= 1,
         START_TIMEOUT_S,
-        'measurements and the plant subscribing to our force',
+        'sample 0 and the plant subscribing to our force',
     )
+    first = WrenchStamped()
+    first.header.stamp = deserialize_message(measurements[0], JointState).header.stamp
+    force_pub.publish(first)
+    graph.spin_until(lambda: len(measurements) >= 100, 10.0, 'the clock to start')
     nan_force = WrenchStamped()
     nan_force.header.stamp = deserialize_message(measurements[-1], JointState).header.stamp
     nan_force.wrench.force.x = math.nan

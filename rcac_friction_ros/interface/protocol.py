@@ -284,8 +284,14 @@ class RealtimePlant(_PlantChecks):
     def sample_period_s(self) -> float:
         return self.period_ns * 1e-9
 
+    @property
+    def answered_first(self) -> bool:
+        """A valid force for sample 0 is there (the node starts the clock after it)."""
+        return self._latest_force_k >= 0
+
     def start(self, now_s: float) -> None:
-        """Sample 0 is published at ``now_s``: the clock of the run starts."""
+        """The clock of the run starts at ``now_s`` (sample 0 published, see
+        :meth:`published`; its force may be there already)."""
         self.start_s = self._last_force_s = now_s
         self.k = 0
         if self.n_samples <= 0:

@@ -80,14 +80,12 @@ PARAMETERS = (
     common.count_parameter(
         'expected_force_subscribers',
         2,
-        'Lockstep: subscribers of the force topic to wait for before the first answer '
-        '(plant + recorder)',
+        'Subscribers of the force topic to wait for before the first answer (plant + recorder)',
     ),
     common.count_parameter(
         'expected_adaptation_subscribers',
         1,
-        'Lockstep: subscribers of the adaptation topic to wait for before the first answer '
-        '(recorder)',
+        'Subscribers of the adaptation topic to wait for before the first answer (recorder)',
     ),
     common.positive_parameter(
         'reference_timeout_s',
@@ -170,7 +168,7 @@ class ControllerNode(Node):
         )
         self._faults = common.FaultReporter(self, params['events_topic'])
         self._force_n = 0.0  # the last finite force (unsigned), held between updates
-        self._ready = not self._lockstep
+        self._ready = False  # both modes: no answer before the subscribers are there
         self._waiting = common.Deadline(WAITING_NOTICE_S)
         self._noticed_waiting = False
         self._errors = 0
@@ -254,7 +252,8 @@ class ControllerNode(Node):
         self._faults.dropped(reason, what, stamp_ns // self._period_ns, where + detail)
 
     def _subscribers_ready(self) -> bool:
-        """Lockstep: wait until the force and adaptation topics have their subscribers."""
+        """Wait until the force and adaptation topics have their subscribers (both modes: the
+        recorder gets every force from k = 0)."""
         if not self._ready:
             self._ready = (
                 self._force_pub.get_subscription_count()

@@ -9,7 +9,8 @@ lockstep, the simulated time (``/clock``); applies the force of ``/controller/fo
   and ground truth(k), waits for the force stamped k h, then steps. A run is deterministic and
   equals the offline engine to the last bit.
 - ``realtime``: the plant steps on the wall clock at 1/h with absolute deadlines (no drift),
-  applying the latest force received (zero-order hold), and publishes ``/plant/timing``.
+  applying the latest force received (zero-order hold), and publishes ``/plant/timing``. The
+  clock starts once the force answering sample 0 has arrived (within ``discovery_timeout_s``).
 
 Every force is validated before use (interface/protocol.py): a malformed payload, a NaN or
 infinite value, a stamp off the k h grid, beyond the run, ahead of the plant or (lockstep) for
@@ -49,6 +50,7 @@ from . import common, messages
 
 NODE_NAME = 'plant_simulator'
 ACK_TIMEOUT_S = 2.0  # at the end: wait this long in all for the last samples to be acked
+FIRST_FORCE_POLL_S = 0.0005  # realtime, before the clock starts: look this often for force(0)
 
 PARAMETERS = (
     common.mode_parameter(),
@@ -202,6 +204,7 @@ class PlantNode(Node):
             common.request_fine_timer_slack()  # deadlines to the microsecond, not 50 us late
 
         self._started = False
+        self._first_published = False  # sample 0 is out (realtime: its force awaited)
         self._discovery = common.Deadline(params['discovery_timeout_s'])
         # which force is applied when: the protocol (interface/protocol.py), ROS-free
         limits = PlantLimits(
@@ -321,18 +324,32 @@ class PlantNode(Node):
         self.get_logger().info(text)
 
     def _wait_for_discovery(self) -> float:
-        if self._discovery_missing():
-            return min(0.01, max(0.0, self._discovery.remaining_s()))
+        """Until the subscribers are there, then publish sample 0; in realtime the wall clock
+        starts only once the force answering sample 0 is there (the controller waits for its
+        own subscribers first), so the loop and the recording are closed from k = 0."""
+        realtime = self._mode == common.REALTIME
+        if not self._first_published:
+            if self._discovery_missing():
+                return min(0.01, max(0.0, self._discovery.remaining_s()))
+            self._first_published = True
+            self._run_start_s = self._publish_s[0] = time.monotonic()
+            self._publish_sample(0)
+            if not realtime:
+                self._begin()
+                return 0.0
+        if not self._protocol.answered_first:
+            return min(FIRST_FORCE_POLL_S, max(0.0, self._discovery.remaining_s()))
+        self._begin()
+        common.apply_realtime_priority(self, self._params['realtime_priority'])
+        self._publish_s[0] = time.monotonic()
+        self._protocol.start(self._publish_s[0])
+        return 0.0
+
+    def _begin(self) -> None:
+        """The run is under way: progress lines from now."""
         self._started = True
         period_s = self._params['progress_period_s']
         self._progress = common.Deadline(period_s) if period_s > 0.0 else None
-        if self._mode == common.REALTIME:
-            common.apply_realtime_priority(self, self._params['realtime_priority'])
-        self._run_start_s = self._publish_s[0] = time.monotonic()
-        if self._mode == common.REALTIME:
-            self._protocol.start(self._run_start_s)
-        self._publish_sample(0)
-        return 0.0
 
     def _discovery_missing(self) -> list[str]:
         """What discovery still waits for: subscribers of each publisher (the clock in
@@ -354,6 +371,9 @@ class PlantNode(Node):
         ]
         force_publishers = self._force_sub.get_publisher_count()
         checks.append((force_publishers, 1, f'{self._force_sub.topic_name} publishers'))
+        if self._first_published:  # realtime: the clock waits for the first force
+            answered = int(self._protocol.answered_first)
+            checks.append((answered, 1, f'a force for sample 0 on {self._force_sub.topic_name}'))
         return [f'{what}: {have} of {want}' for have, want, what in checks if have < want]
 
     # --------------------------------------------------------------------------- samples
