@@ -116,11 +116,15 @@ class Graph:
         self.node.create_subscription(message_type, topic, received.append, COLLECT_QOS, raw=True)
         return received
 
-    def spin_until(self, condition: Callable[[], bool], timeout_s: float, what: str) -> None:
+    def spin_until(
+        self, condition: Callable[[], bool], timeout_s: float, what: str | Callable[[], str]
+    ) -> None:
+        """Spin until ``condition()``; ``what`` (or what it returns at the timeout) names it."""
         deadline = common.Deadline(timeout_s)
         while not condition():
             if deadline.expired():
-                raise AssertionError(f'timed out after {timeout_s:g} s waiting for {what}')
+                waited_for = what() if callable(what) else what
+                raise AssertionError(f'timed out after {timeout_s:g} s waiting for {waited_for}')
             self.executor.spin_once(timeout_sec=min(0.05, max(0.0, deadline.remaining_s())))
 
     def close(self) -> None:

@@ -293,15 +293,23 @@ def test_garbage_on_every_input_topic_changes_nothing_in_a_lockstep_run(ros):
     dropped = _summary_of(launcher, plant)[summary.DROPPED_FORCES]
     assert dropped.get('malformed', 0) >= 2 and dropped.get('out_of_window', 0) >= 2, dropped
     assert dropped.get('off_grid') and dropped.get('non_finite'), dropped
-    graph.spin_until(lambda: len(fault_events) >= 10, 5.0, 'the fault events')
-    reported = {
-        (event['node'], event['fault'])
-        for event in (json.loads(deserialize_message(d, String).data) for d in fault_events)
-    }
-    for reason in ('malformed', 'non_finite', 'off_grid', 'out_of_window', 'wrong_length'):
-        assert ('rcac_controller', reason) in reported, reported
-    assert ('command_generator', 'malformed') in reported, reported
-    assert ('rcac_controller', 'duplicate') in reported, reported
+    expected_reports = {
+        ('rcac_controller', reason)
+        for reason in ('malformed', 'non_finite', 'off_grid', 'out_of_window', 'wrong_length')
+    } | {('rcac_controller', 'duplicate'), ('command_generator', 'malformed')}
+
+    def reported() -> set:
+        return {
+            (event['node'], event['fault'])
+            for event in (json.loads(deserialize_message(d, String).data) for d in fault_events)
+        }
+
+    # the nodes report independently: wait for every expected report, not for a count of them
+    graph.spin_until(
+        lambda: expected_reports <= reported(),
+        10.0,
+        lambda: f'the fault events; still missing: {expected_reports - reported()}',
+    )
     assert controller.poll() is None  # alive
 
 
