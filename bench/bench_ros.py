@@ -53,10 +53,13 @@ from rcac_friction_ros.interface import summary  # noqa: E402
 from rcac_friction_ros.interface.topics import CLOCK, DEFAULT_TOPICS, MEASUREMENT  # noqa: E402
 
 SCENARIO = 'example_5_1'
-TARGET_LOCKSTEP_PROCESSES = 2_000.0  # steps/s
+TARGET_LOCKSTEP_PROCESSES = 3_000.0  # steps/s
 TARGET_LOCKSTEP_COMPOSED = 10_000.0  # steps/s
-TARGET_JITTER_P99_MS = 0.2
-TARGET_MISS_FRACTION = 0.01
+TARGET_JITTER_P99_MS = 0.1
+TARGET_DEADLINE_MISS_FRACTION = 0.001
+TARGET_MISSING_FORCE_FRACTION = 0.005
+TARGET_CPU_MS_PER_SAMPLE = 0.5  # realtime, summed over plant, controller, command, recorder
+TARGET_RMS_Z_OVER_A = 1e-3  # realtime converges as offline does (offline 5.1: 2.6e-4 at 60 s)
 TARGET_COMPUTE_P99_US = 100.0
 START_TIMEOUT_S = 60.0  # five interpreters importing numba and rclpy on two cores
 STOP_TIMEOUT_S = 10.0
@@ -119,6 +122,12 @@ class Children:
     def returncode(self, name: str) -> int | None:
         return self._children[name][0].poll()
 
+    def pid(self, name: str) -> int:
+        return self._children[name][0].pid
+
+    def has(self, name: str) -> bool:
+        return name in self._children
+
     def stop(self, names: list[str] | None = None) -> None:
         """SIGINT to the running ones, wait up to STOP_TIMEOUT_S each, then SIGKILL."""
         chosen = [self._children[name][0] for name in (names or list(self._children))]
@@ -160,11 +169,16 @@ def _worker_command(worker: str, params_file: Path, *extra: str) -> list[str]:
     return [sys.executable, script, '--worker', worker, '--params-file', str(params_file), *extra]
 
 
-def _wait_for(children: Children, name: str, timeout_s: float, label: str, report=None) -> int:
-    """Wait for child ``name`` to exit, printing progress every PROGRESS_EVERY_S; its exit code."""
+def _wait_for(
+    children: Children, name: str, timeout_s: float, label: str, report=None, poll=None
+) -> int:
+    """Wait for child ``name`` to exit, printing progress every PROGRESS_EVERY_S and calling
+    ``poll()`` every 50 ms; its exit code."""
     start = time.monotonic()
     next_note = start + PROGRESS_EVERY_S
     while True:
+        if poll is not None:
+            poll()
         code = children.returncode(name)
         if code is not None:
             return code
@@ -254,6 +268,100 @@ def _recorder_kind(requested: str) -> str:
     return 'mcap' if Path(sys.executable).with_name('mcap_recorder').exists() else 'standin'
 
 
+# ---------------------------------------------------------------------------- CPU per sample
+
+_PROGRESS = re.compile(r'progress: sample (?P<sample>\d+) of')
+_THREAD_NUMBER = re.compile(r'[.\d]+$')
+_TICKS_PER_S = os.sysconf('SC_CLK_TCK')
+LOOP_PROCESSES = ('plant', 'controller', 'command', 'recorder')
+
+
+def _thread_cpu_s(pid: int) -> dict[str, float]:
+    """CPU time (user + system, s) of each thread of ``pid``, by thread name with its
+    trailing number dropped (``dds.shm.1234`` -> ``dds.shm``), summed per name."""
+    threads: dict[str, float] = {}
+    try:
+        tids = os.listdir(f'/proc/{pid}/task')
+    except OSError:
+        return threads
+    for tid in tids:
+        try:
+            with open(f'/proc/{pid}/task/{tid}/stat', encoding='ascii', errors='replace') as f:
+                stat = f.read()
+        except OSError:
+            continue
+        name = _THREAD_NUMBER.sub('', stat[stat.index('(') + 1 : stat.rindex(')')]) or 'thread'
+        fields = stat.rpartition(')')[2].split()
+        threads[name] = threads.get(name, 0.0) + (int(fields[11]) + int(fields[12])) / _TICKS_PER_S
+    return threads
+
+
+class CpuWindow:
+    """CPU of the loop's processes per thread between the plant's first and last progress
+    lines (``progress_period_s`` 1 s): start-up, compilation and the end are left out."""
+
+    def __init__(self, children: Children):
+        self._children = children
+        self._first: tuple[int, dict] | None = None
+        self._last: tuple[int, dict] | None = None
+        self._seen = 0
+
+    def _snapshot(self) -> dict[str, dict[str, float]]:
+        return {
+            name: _thread_cpu_s(self._children.pid(name))
+            for name in LOOP_PROCESSES
+            if self._children.has(name)
+        }
+
+    def poll(self) -> None:
+        """Snapshot at each new progress line of the plant."""
+        lines = _PROGRESS.findall(self._children.log('plant'))
+        if len(lines) <= self._seen:
+            return
+        self._seen = len(lines)
+        taken = (int(lines[-1]), self._snapshot())
+        if self._first is None:
+            self._first = taken
+        else:
+            self._last = taken
+
+    def result(self) -> dict | None:
+        """ms of CPU per sample: per process, per thread, in all; None without a window."""
+        if self._first is None or self._last is None or self._last[0] <= self._first[0]:
+            return None
+        samples = self._last[0] - self._first[0]
+        per_process, per_thread = {}, {}
+        for name, threads in self._last[1].items():
+            before = self._first[1].get(name, {})
+            deltas = {t: cpu - before.get(t, 0.0) for t, cpu in threads.items()}
+            per_process[name] = sum(deltas.values()) / samples * 1e3
+            for thread, delta in deltas.items():
+                per_thread[f'{name}/{thread}'] = delta / samples * 1e3
+        top = dict(sorted(per_thread.items(), key=lambda item: -item[1])[:12])
+        return {
+            'samples': samples,
+            'ms_per_sample': sum(per_process.values()),
+            'per_process_ms': per_process,
+            'top_threads_ms': top,
+        }
+
+
+def _converged(bag: Path, work: Path) -> dict:
+    """rcac-analyze's metrics of a recording: RMS z / A over the last period, peak |u|."""
+    out = work / f'{bag.name}_metrics.json'
+    analyze = Path(sys.executable).with_name('rcac-analyze')
+    done = subprocess.run(
+        [str(analyze), str(bag), '--json', str(out)], capture_output=True, text=True, check=False
+    )
+    if not out.exists():
+        return {'error': (done.stderr or done.stdout).strip().splitlines()[-1:]}
+    metrics = json.loads(out.read_text())
+    return {
+        'rms_z_over_amplitude_last_period': metrics.get('rms_z_over_amplitude_last_period'),
+        'peak_abs_u_n': metrics.get('peak_abs_u_n'),
+    }
+
+
 # ------------------------------------------------------------------------------ (a) + (c)
 
 
@@ -270,12 +378,20 @@ def run_processes(
     (realtime: plant and controller with ``realtime_priority``, 0 for the normal scheduler)."""
     n = int(round(duration_s / _sample_period_s(params_file)))
     label = f'({"a" if mode == "lockstep" else "c"}) {mode}, 4 processes, recorder {recorder}'
-    run_dir = work / f'{mode}_{recorder}'
+    run_dir = work / f'{mode}_{recorder}_{realtime_priority}'
+    index = 1
+    while run_dir.exists():
+        index += 1
+        run_dir = work / f'{mode}_{recorder}_{realtime_priority}_{index}'
     run_dir.mkdir()
     shared = [f'duration_s:={duration_s}', f'mode:={mode}']
     if mode == 'lockstep':
         shared.append('use_sim_time:=true')
     loop = [f'realtime_priority:={realtime_priority}'] if mode == 'realtime' else []
+    # measured, not stopped: an overload or a divergence is a result here
+    plant_only = ['progress_period_s:=1.0']
+    if mode == 'realtime':
+        plant_only += ['overload_budget:=1.0', 'max_force_n:=1e300', 'max_position_m:=1e300']
     _progress(f'{label}: starting ({duration_s:g} s simulated)')
     timing_lines: list[dict] = []
     with Children(run_dir, env) as children:
@@ -288,7 +404,10 @@ def run_processes(
             children.start('monitor', _worker_command('monitor', params_file))
         children.start('command', _node_command('command_node', params_file, *shared))
         children.start('controller', _node_command('controller_node', params_file, *shared, *loop))
-        children.start('plant', _node_command('plant_node', params_file, *shared, *loop))
+        children.start(
+            'plant', _node_command('plant_node', params_file, *shared, *loop, *plant_only)
+        )
+        cpu = CpuWindow(children)
 
         def report() -> str:
             if mode != 'realtime':
@@ -304,13 +423,16 @@ def run_processes(
             )
 
         timeout_s = START_TIMEOUT_S + (n / 300.0 if mode == 'lockstep' else duration_s * 1.5)
-        code = _wait_for(children, 'plant', timeout_s, label, report)
+        code = _wait_for(children, 'plant', timeout_s, label, report, cpu.poll)
         plant_log = children.log('plant')
         if code != 0:
             raise RuntimeError(f'{label}: plant exit {code}\n{children.tail("plant", 20)}')
         children.stop()  # SIGINT: the recorder finishes its file
         result = {'mode': mode, 'duration_s': duration_s, 'plant': _parse_plant(plant_log)}
+        result['cpu'] = cpu.result()
         result['recorder'] = _recorder_result(children, recorder, n)
+        if recorder == 'mcap' and result['recorder'].get('ok'):
+            result['convergence'] = _converged(run_dir / 'bag', run_dir)
         if mode == 'realtime':
             timing_lines[:] = _json_lines(children.out('monitor'))
             result['timing_topic'] = timing_lines
@@ -346,6 +468,26 @@ def lockstep_processes(params_file, work, env, duration_s, recorder) -> dict:
         result = run_processes(params_file, work, env, 'lockstep', duration_s, 'standin')
         result['mcap_recorder_error'] = failed
     return result
+
+
+def realtime_median(runs: list[dict]) -> dict:
+    """(c) over several runs: the run whose CPU per sample is the median, with the median of
+    every derived fraction and of the CPU per sample beside it."""
+
+    def median(values):
+        values = [v for v in values if v is not None and not math.isnan(v)]
+        return float(np.median(values)) if values else math.nan
+
+    keys = runs[0]['derived'].keys()
+    cpu = [(run.get('cpu') or {}).get('ms_per_sample') for run in runs]
+    rms = [(run.get('convergence') or {}).get('rms_z_over_amplitude_last_period') for run in runs]
+    order = sorted(range(len(runs)), key=lambda i: cpu[i] if cpu[i] is not None else math.inf)
+    middle = dict(runs[order[len(runs) // 2]])
+    middle['median'] = {key: median([run['derived'][key] for run in runs]) for key in keys}
+    middle['median']['cpu_ms_per_sample'] = median(cpu)
+    middle['median']['rms_z_over_amplitude'] = median(rms)
+    middle['runs'] = len(runs)
+    return middle
 
 
 def realtime_processes(params_file, work, env, duration_s, recorder, priority=0) -> dict:
@@ -739,6 +881,13 @@ def _rows(report: dict) -> list[tuple[str, str, str, str]]:
             )
         )
         rows.append(_drops_row('    recorder drops', recorder))
+        rows.append(
+            _cpu_row(
+                '    CPU per sample, 4 processes',
+                (a.get('cpu') or {}).get('ms_per_sample'),
+                target=False,
+            )
+        )
     b = report.get('lockstep_composed')
     if b:
         rate = b['plant'][summary.STEPS_PER_S]
@@ -754,26 +903,29 @@ def _rows(report: dict) -> list[tuple[str, str, str, str]]:
     c = report.get('realtime')
     if c:
         derived, plant = c['derived'], c['plant']
+        median = c.get('median', {})
+        runs = c.get('runs', 1)
         rows.append(
             (
                 f'(c) realtime {c["duration_s"]:g} s'
                 + (f', SCHED_FIFO {c["realtime_priority"]}' if c.get('realtime_priority') else '')
-                + ': achieved rate',
-                f'{derived["achieved_hz"]:,.1f} Hz',
+                + f', median of {runs}: achieved rate',
+                f'{median.get("achieved_hz", derived["achieved_hz"]):,.1f} Hz',
                 '1,000',
                 '',
             )
         )
+        rows.append(_cpu_row('    CPU per sample, 4 processes', median.get('cpu_ms_per_sample')))
         rows.append(
             (
-                '    period p50 / p99 / max',
+                '    period p50 / p99 / max (median run)',
                 f'{plant[summary.PERIOD_P50_MS]:.3f} / {plant[summary.PERIOD_P99_MS]:.3f} / '
                 f'{plant[summary.PERIOD_MAX_MS]:.2f} ms',
                 '',
                 '',
             )
         )
-        jitter = derived['jitter_p99_ms']
+        jitter = median.get('jitter_p99_ms', derived['jitter_p99_ms'])
         rows.append(
             (
                 '    jitter p99 (period p99 - h)',
@@ -785,26 +937,38 @@ def _rows(report: dict) -> list[tuple[str, str, str, str]]:
         rows.append(
             (
                 '    worst 1 s window jitter p99',
-                f'{derived["worst_window_jitter_p99_ms"]:.3f} ms',
+                f'{median.get("worst_window_jitter_p99_ms", math.nan):.3f} ms',
                 '',
                 '',
             )
         )
-        for key, label, count in (
-            ('deadline_miss_fraction', '    plant deadline misses', summary.DEADLINE_MISSES),
-            ('missing_force_fraction', '    control deadline misses', summary.MISSING_FORCES),
+        for key, label, target in (
+            ('deadline_miss_fraction', '    plant deadline misses', TARGET_DEADLINE_MISS_FRACTION),
+            (
+                'missing_force_fraction',
+                '    late or missing forces',
+                TARGET_MISSING_FORCE_FRACTION,
+            ),
         ):
-            fraction = derived[key]
+            fraction = median.get(key, derived[key])
             rows.append(
                 (
                     label,
-                    f'{fraction * 100:.2f} % ({plant[count]:.0f})',
-                    f'<= {TARGET_MISS_FRACTION * 100:g} %',
-                    _verdict(fraction <= TARGET_MISS_FRACTION),
+                    f'{fraction * 100:.2f} %',
+                    f'<= {target * 100:g} %',
+                    _verdict(fraction <= target),
                 )
             )
-        rows.append(('    late forces', f'{derived["late_force_fraction"] * 100:.2f} %', '', ''))
         rows.append(_drops_row(f'    recorder drops ({c["recorder"]["kind"]})', c['recorder']))
+        rms = median.get('rms_z_over_amplitude', math.nan)
+        rows.append(
+            (
+                '    RMS z / A, last period',
+                f'{rms:.2e}',
+                f'<= {TARGET_RMS_Z_OVER_A:g}',
+                _verdict(rms <= TARGET_RMS_Z_OVER_A),
+            )
+        )
     d = report.get('compute')
     if d:
         for key, label, target in (
@@ -822,6 +986,29 @@ def _rows(report: dict) -> list[tuple[str, str, str, str]]:
                 )
             )
     return rows
+
+
+def _cpu_row(label: str, ms: float | None, target: bool = True) -> tuple[str, str, str, str]:
+    if ms is None or math.isnan(ms):
+        return (label, 'no window', '', '')
+    if not target:
+        return (label, f'{ms:.3f} ms', '', '')
+    return (
+        label,
+        f'{ms:.3f} ms',
+        f'<= {TARGET_CPU_MS_PER_SAMPLE:g} ms',
+        _verdict(ms <= TARGET_CPU_MS_PER_SAMPLE),
+    )
+
+
+def _print_cpu(label: str, cpu: dict | None) -> None:
+    """Where the CPU of one sample goes: per process and the busiest threads (ms)."""
+    if not cpu:
+        return
+    processes = ', '.join(f'{name} {ms:.3f}' for name, ms in cpu['per_process_ms'].items())
+    threads = ', '.join(f'{name} {ms:.3f}' for name, ms in cpu['top_threads_ms'].items())
+    print(f'{label}: CPU ms per sample over {cpu["samples"]} samples: {processes}')
+    print(f'    threads: {threads}')
 
 
 def _drops_row(label: str, recorder: dict) -> tuple[str, str, str, str]:
@@ -859,6 +1046,19 @@ def _print_report(report: dict) -> None:
                 f'force timeouts {plant[summary.FORCE_TIMEOUTS]}, stray forces '
                 f'{plant[summary.STRAY_FORCES]}'
             )
+    _print_cpu('(a) lockstep', (report.get('lockstep_processes') or {}).get('cpu'))
+    _print_cpu('(c) realtime, median run', (report.get('realtime') or {}).get('cpu'))
+    for index, run in enumerate(report.get('realtime_runs') or []):
+        cpu = (run.get('cpu') or {}).get('ms_per_sample', math.nan)
+        rms = (run.get('convergence') or {}).get('rms_z_over_amplitude_last_period')
+        derived = run['derived']
+        print(
+            f'(c) run {index + 1}: CPU {cpu:.3f} ms/sample, jitter p99 '
+            f'{derived["jitter_p99_ms"]:.3f} ms, deadline misses '
+            f'{derived["deadline_miss_fraction"] * 100:.2f} %, missing forces '
+            f'{derived["missing_force_fraction"] * 100:.2f} %, RMS z / A '
+            + ('-' if rms is None else f'{rms:.2e}')
+        )
     error = (report.get('lockstep_processes') or {}).get('mcap_recorder_error')
     if error:
         print(f'mcap_recorder did not give a result, the stand-in was used: {error}')
@@ -894,6 +1094,13 @@ def _parse_args(argv):
         default=0,
         metavar='N',
         help='(c): SCHED_FIFO priority of the plant and controller threads (default 0: off)',
+    )
+    parser.add_argument(
+        '--runs',
+        type=int,
+        default=3,
+        metavar='N',
+        help='(c): realtime runs of 60 s; the median is reported (default 3; --quick: 1)',
     )
     parser.add_argument('--keep-logs', action='store_true', help='keep the temporary directory')
     parser.add_argument('--worker', help=argparse.SUPPRESS)
@@ -958,9 +1165,14 @@ def main(argv: list[str] | None = None) -> int:
             failed = (report.get('lockstep_processes') or {}).get('mcap_recorder_error')
             if kind == 'mcap' and failed and args.recorder == 'auto':
                 kind = 'standin'
-            report['realtime'] = realtime_processes(
-                params_file, work, env, 30.0 if quick else 60.0, kind, args.realtime_priority
-            )
+            runs = [
+                realtime_processes(
+                    params_file, work, env, 30.0 if quick else 60.0, kind, args.realtime_priority
+                )
+                for _ in range(1 if quick else args.runs)
+            ]
+            report['realtime'] = realtime_median(runs)
+            report['realtime_runs'] = runs
         if 'd' in args.only:
             report['compute'] = compute(params_file, work, env, 20_000 if quick else 100_000)
     except KeyboardInterrupt:

@@ -263,26 +263,40 @@ def test_lockstep_measurements_must_come_in_turn_and_references_once():
     assert protocol.add_reference(5 * MS, 3.0) == events.DUPLICATE  # already answered
 
 
-def test_realtime_controller_answers_with_the_latest_fresh_reference_only():
+def test_realtime_controller_answers_with_r_k_by_stamp_or_the_newest_before_it():
     protocol = _controller(lockstep=False, reference_timeout_s=0.05)
     protocol.add_measurement(0, [0.0], 'y0', now_s=0.0)
     assert _answers(protocol, now_s=0.0) == [(0, 'y0', None)]  # no reference yet: hold
-    protocol.add_reference(5 * MS, 1.0, now_s=0.01)
-    protocol.add_reference(2 * MS, 2.0, now_s=0.02)  # the latest received wins, whatever its stamp
+    protocol.add_reference(5 * MS, 1.0, now_s=0.01)  # the command is ahead
+    protocol.add_reference(2 * MS, 2.0, now_s=0.02)
     protocol.add_measurement(1 * MS, [0.0], 'y1', now_s=0.03)
-    assert _answers(protocol, now_s=0.03) == [(1, 'y1', 2.0)]
+    assert _answers(protocol, now_s=0.03) == [(1, 'y1', None)]  # no r(j), j <= 1: hold
     assert protocol.add_measurement(1 * MS, [0.0], 'y1', now_s=0.03) == events.DUPLICATE
     protocol.add_measurement(2 * MS, [0.0], 'y2', now_s=0.1)
-    assert _answers(protocol, now_s=0.1) == []  # the reference is 80 ms old: withheld
+    # r(2) is 80 ms old, but the command is ahead (r(5) is there): fresh
+    assert _answers(protocol, now_s=0.1) == [(2, 'y2', 2.0)]
+    protocol.add_measurement(4 * MS, [0.0], 'y4', now_s=0.1)
+    assert _answers(protocol, now_s=0.1) == [(4, 'y4', 2.0)]  # r(4) never came: r(2) held
+    protocol.add_measurement(6 * MS, [0.0], 'y6', now_s=0.1)
+    assert _answers(protocol, now_s=0.1) == []  # not ahead, the newest is 90 ms old: withheld
     protocol.on_tick(0.1)
     assert [n.fault for n in protocol.notices] == [events.PEER_SILENT]
-    protocol.add_reference(3 * MS, 3.0, now_s=0.11)
-    protocol.add_measurement(3 * MS, [0.0], 'y3', now_s=0.11)
-    assert _answers(protocol, now_s=0.11) == [(3, 'y3', 3.0)]
+    protocol.add_reference(7 * MS, 3.0, now_s=0.11)
     assert protocol.notices[-1].fault == events.PEER_RESUMED
+    protocol.add_measurement(7 * MS, [0.0], 'y7', now_s=0.11)
+    assert _answers(protocol, now_s=0.11) == [(7, 'y7', 3.0)]
+    assert protocol.add_reference(3 * MS, 9.0, now_s=0.12) == events.DUPLICATE  # before r(7)
+    assert protocol.add_reference(7 * MS, 9.0, now_s=0.12) == events.DUPLICATE
+    # a command behind the plant (on the wall clock, a little late): r(8) after y(8) was
+    # answered is the newest held one
+    protocol.add_measurement(8 * MS, [0.0], 'y8', now_s=0.12)
+    assert _answers(protocol, now_s=0.12) == [(8, 'y8', 3.0)]
+    assert protocol.add_reference(8 * MS, 4.0, now_s=0.121) is None
+    protocol.add_measurement(9 * MS, [0.0], 'y9', now_s=0.122)
+    assert _answers(protocol, now_s=0.122) == [(9, 'y9', 4.0)]
     protocol.add_reference(99 * MS, 9.0, now_s=0.2)  # the command's last: held to the end
-    protocol.add_measurement(4 * MS, [0.0], 'y4', now_s=10.0)
-    assert _answers(protocol, now_s=10.0) == [(4, 'y4', 9.0)]
+    protocol.add_measurement(10 * MS, [0.0], 'y10', now_s=10.0)
+    assert _answers(protocol, now_s=10.0) == [(10, 'y10', 4.0)]
 
 
 def test_a_lockstep_controller_reports_a_silent_command_once():

@@ -33,10 +33,12 @@ or a position beyond ``max_position_m``.
 Controller (:class:`ControllerAnswers`): measurements are answered in order. In lockstep a
 measurement at an update instant waits for r(k) (references of the run are buffered by sample
 and dropped once answered; a wait beyond ``reference_timeout_s`` is reported once); in realtime
-it is answered at once with the latest reference (none yet: the force is held), and not at all
-while that is older than ``reference_timeout_s`` (the command is silent; r(n - 1), the
-command's last, is held to the end): the plant then sees a silent controller and applies its
-fault force. Answers also wait until the node's subscribers are there.
+it is answered at once, with r(k) if it is there, else the newest r(j), j < k (a command that
+publishes on the wall clock may be a little behind; none yet: the force is held). The command
+is silent when it is not ahead (no r(j), j >= k) and its newest reference is older than
+``reference_timeout_s`` (r(n - 1), the command's last, is held to the end); then the
+measurement is not answered at all: the plant sees a silent controller and applies its fault
+force. Answers also wait until the node's subscribers are there.
 
 Command, lockstep (:class:`ClockFollower`): which references to publish for each /clock.
 """
@@ -420,7 +422,9 @@ class ControllerAnswers:
     _last_reference_k: int | None = None
     _last_taken_k: int | None = None  # the last measurement accepted
     _answered_k: int = -1  # lockstep: r(j) for j <= this is no longer needed
-    _latest_reference: float | None = None  # realtime
+    _held_reference: float | None = None  # realtime: r(j) of the newest j answered or passed
+    _held_k: int = -1
+    _newest_reference_k: int = -1  # the largest k of any reference taken
     _reference_s: float = -math.inf  # when the latest reference arrived
     _measurement_s: float | None = None  # when the last measurement arrived
     _waiting_since_s: float | None = None  # lockstep: the first pending waits for r(k) since
@@ -434,10 +438,13 @@ class ControllerAnswers:
         if reason is None and not math.isfinite(reference_m):
             reason = events.NON_FINITE
         k = stamp_ns // self.period_ns
-        # lockstep: any sample of the run ahead of the last answered one is kept (a command
-        # leads by up to 900, a replay or a controller that comes up late by any amount); at
-        # most n_samples are ever held
-        if reason is None and self.lockstep and (k <= self._answered_k or k in self._references):
+        # any sample of the run ahead of the last answered one is kept (a command leads by up
+        # to 900, a replay or a controller that comes up late by any amount; realtime: a
+        # command whose clock started before the plant's by that much); at most n_samples are
+        # ever held
+        if reason is None and k in self._references:
+            reason = events.DUPLICATE
+        elif reason is None and k <= (self._answered_k if self.lockstep else self._held_k):
             reason = events.DUPLICATE
         if reason is not None:
             self.dropped.add(reason)
@@ -447,8 +454,9 @@ class ControllerAnswers:
         if self._reference_silent:
             self._reference_silent = False
             self.notices.append(Notice(events.PEER_RESUMED, k, 'references again'))
-        if not self.lockstep:
-            self._latest_reference = reference_m
+        self._newest_reference_k = max(self._newest_reference_k, k)
+        if not self.lockstep and k <= self._answered_k:  # behind the plant: the newest held
+            self._held_reference, self._held_k = reference_m, k
             return None
         if self._last_reference_k is not None and k <= self._last_reference_k:
             self._in_order = False
@@ -486,10 +494,32 @@ class ControllerAnswers:
     def pending(self) -> int:
         return len(self._pending)
 
-    def reference_fresh(self, now_s: float) -> bool:
-        """Realtime: a reference arrived within ``reference_timeout_s``, or the last one of the
-        run did (the command has finished; the plant's clock may have started later)."""
-        return self._final_reference or now_s - self._reference_s <= self.reference_timeout_s
+    def reference_fresh(self, now_s: float, k: int | None = None) -> bool:
+        """Realtime: the command is ahead of sample ``k`` (it sent r(j), j >= k), or a
+        reference arrived within ``reference_timeout_s``, or the last one of the run did (the
+        command has finished; the plant's clock may have started later)."""
+        if self._final_reference or now_s - self._reference_s <= self.reference_timeout_s:
+            return True
+        return k is not None and self._newest_reference_k >= k
+
+    def _realtime_reference(self, k: int) -> float | None:
+        """r(k), else the newest r(j), j < k (None before the first); forgets r(j <= k)."""
+        references = self._references
+        if references and self._in_order:
+            while references:
+                first = next(iter(references))
+                if first > k:
+                    break
+                self._held_k = first
+                self._held_reference = references.pop(first)
+        elif references:
+            passed = sorted(j for j in references if j <= k)
+            for j in passed:
+                self._held_k = j
+                self._held_reference = references.pop(j)
+            keys = list(references)
+            self._in_order = all(a < b for a, b in zip(keys, keys[1:], strict=False))
+        return self._held_reference
 
     def next_answer(self, ready: Callable[[], bool], now_s: float = 0.0) -> Answer | None:
         """The next measurement whose inputs are all there, or None; ``ready()`` tells whether
@@ -499,11 +529,16 @@ class ControllerAnswers:
             k, measurement = self._pending[0]
             reference = None
             if not self.lockstep:
-                if self._latest_reference is not None and not self.reference_fresh(now_s):
+                started = self._newest_reference_k >= 0
+                if started and not self.reference_fresh(now_s, k):
                     self._pending.popleft()  # withheld: the plant sees a silent controller
                     continue
-                if self.updates_at(k):
-                    reference = self._latest_reference  # None before the first: hold
+                if not ready():
+                    return None
+                held = self._realtime_reference(k)  # None before the first: hold
+                self._answered_k = k
+                self._pending.popleft()
+                return Answer(k, measurement, held if self.updates_at(k) else None)
             elif self.updates_at(k):
                 reference = self._references.get(k)
                 if reference is None:
@@ -528,7 +563,9 @@ class ControllerAnswers:
                 waited = self._waiting_since_s
                 silent = waited is not None and now_s - waited > self.reference_timeout_s
             else:
-                silent = self._measurement_s is not None and not self.reference_fresh(now_s)
+                silent = self._measurement_s is not None and not self.reference_fresh(
+                    now_s, self._last_taken_k
+                )
             if silent:
                 self._reference_silent = True
                 k = self._pending[0][0] if self._pending else (self._last_taken_k or 0)
