@@ -1,30 +1,37 @@
-"""Speed and timing of the ROS 2 nodes (Example 5.1: 1-DOF, Dahl friction, h = 1 ms, n_c = 20).
+"""Speed, timing and CPU of the ROS 2 nodes (Example 5.1: 1-DOF, Dahl, h = 1 ms, n_c = 20).
 
 Prints, for this machine and its load:
 
 (a) lockstep steps/s with plant, controller and command as three processes plus a recorder
     process (the real ``mcap_recorder`` when it starts and finishes its file, else a stand-in
-    that subscribes raw to the same topics); target >= 2,000 steps/s;
+    that subscribes raw to the same topics); target >= 3,000 steps/s; and the CPU per sample;
 (b) the same nodes composed in ONE process on ONE EventsExecutor
     (:func:`rcac_friction_ros.nodes.common.spin_nodes_until` calling every node's ``tick``),
     with an in-process raw-subscriber stand-in for the recorder; target >= 10,000 steps/s;
-(c) realtime on the wall clock: achieved rate, plant period jitter p99 (p99 of the period
-    minus h; target <= 0.2 ms), plant deadline misses and missing control forces (the force
-    answering sample k not there when k + 1 is due; target <= 1 % each) and recorder drops
-    (target 0), from the plant's ``/plant/timing`` topic and its summary line;
+(c) realtime on the wall clock, 60 s, the median of ``--runs`` (3) runs: CPU per sample summed
+    over plant, controller, command and recorder (target <= 0.5 ms), plant period jitter p99
+    (p99 of the period minus h; target <= 0.1 ms), plant deadline misses (target <= 0.1 %),
+    late or missing control forces (the force answering sample k not there when k + 1 is due;
+    target <= 0.5 %), recorder drops (target 0) and convergence (rcac-analyze of the recording:
+    RMS z / A over the last period <= 1e-3), from the plant's ``/plant/timing`` topic and its
+    summary line. The plant runs with the overload budget and the divergence bounds off, so a
+    bad run is measured rather than stopped;
 (d) the controller's compute per sample at n_c = 20, in-process, fed the offline run's own
     signals: ``RcacController.step`` alone, and the node's measurement path (decoding the CDR
     bytes, the callback: z and w, the step, the force message) with the publishers stubbed
     (target p99 <= 100 us) and with real publishing (no subscribers).
 
-The lockstep rate is the plant's own (its summary: samples after the first force over the time
-since it, so start-up and discovery are left out). Each run has a ROS domain of its own
-(``--domain-id``, else the first unused one found), ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``
-and ``ROS_LOG_DIR`` in a temporary directory; every child process is stopped at the end
-(SIGINT, then SIGKILL after 10 s). Progress goes to stderr, the table to stdout.
+CPU per sample: user + system time of every thread of the four processes (/proc), between the
+plant's first and last progress lines (one a second), over the samples between them; the
+busiest threads are listed. The lockstep rate is the plant's own (its summary: samples after
+the first force over the time since it, so start-up and discovery are left out). Each run has
+a ROS domain of its own (``--domain-id``, else the first unused one found),
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and ``ROS_LOG_DIR`` in a temporary directory;
+every child process is stopped at the end (SIGINT, then SIGKILL after 10 s). Progress goes to
+stderr, the table to stdout.
 
-Usage: ``python bench/bench_ros.py [--quick] [--json FILE] [--only abcd]
-[--recorder auto|mcap|standin] [--keep-logs]``.
+Usage: ``python bench/bench_ros.py [--quick] [--json FILE] [--only abcd] [--runs N]
+[--recorder auto|mcap|standin] [--realtime-priority N] [--keep-logs]``.
 """
 
 from __future__ import annotations
