@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Create or update the repository's .venv from requirements.txt, then install the package.
-# Re-installs only when requirements.txt or setup.py changed since the last run.
+# Re-installs only when requirements.txt or setup.py changed since the last run; then warms
+# numba's cache (rcac-warm-up).
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 venv="$repo/.venv"
@@ -17,4 +18,10 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --no-deps \
     --no-build-isolation -e "$repo"
   echo "$want" > "$stamp"
+fi
+# numba's cache: compile every bundled scenario's kernels once (13-34 s here, by load),
+# so that no node of a run compiles at start; a warm cache is recognised in a second or two.
+# A failure only costs time: each node then compiles its own kernels at start.
+if ! "$venv/bin/python" -m rcac_friction_ros.cli.warm_up; then
+  echo "[setup] numba warm-up failed: the nodes compile their kernels at start" >&2
 fi

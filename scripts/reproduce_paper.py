@@ -1,15 +1,24 @@
-"""Run every bundled paper example; write docs/figures/<name>.png and docs/reproduction.json.
+"""Reproduce the paper: run every bundled paper example offline, analyse and plot it.
 
-Prints the README reproduction table (markdown).
-Usage: .venv/bin/python scripts/reproduce_paper.py
+Prints the README's reproduction table (markdown) on stdout and the progress on stderr, and
+writes reproduction.json (the metrics of every example) and figures/<example>.png into the
+output directory: a new runs/reproduce_paper_<date>_<time>/ unless --out names one. With
+--write-docs it writes docs/reproduction.json and docs/figures/ instead, the results the README
+and docs/ show: use that to update them after a change of the numerics.
+
+The examples run one after the other with the offline engine of rcac-sim (the first run also
+compiles the numba kernels). Exit status: 0 done, 2 bad arguments.
 """
 
+import argparse
 import json
 import re
 import sys
 import time
+from datetime import datetime
 from pathlib import Path
 
+from rcac_friction_ros.cli.arguments import HelpFormatter, docstring_help
 from rcac_friction_ros.core.analysis import analyse
 from rcac_friction_ros.core.engine import simulate
 from rcac_friction_ros.plotting import plot_result
@@ -23,7 +32,41 @@ def paper_examples() -> list[str]:
     return [name for name in list_examples() if PAPER_EXAMPLE.fullmatch(name)]
 
 
-DOCS = Path(__file__).resolve().parents[1] / 'docs'
+REPO = Path(__file__).resolve().parents[1]
+DOCS = REPO / 'docs'
+RUNS = REPO / 'runs'
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    description, epilog = docstring_help(__doc__)
+    parser = argparse.ArgumentParser(
+        prog='scripts/reproduce_paper.py',
+        description=description,
+        epilog=epilog,
+        formatter_class=HelpFormatter,
+    )
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument(
+        '--out',
+        type=Path,
+        metavar='DIR',
+        help='output directory (default: a new runs/reproduce_paper_<date>_<time>/)',
+    )
+    where.add_argument(
+        '--write-docs',
+        action='store_true',
+        help='write docs/reproduction.json and docs/figures/ (the committed results)',
+    )
+    return parser.parse_args(argv)
+
+
+def output_directory(args: argparse.Namespace, now: datetime) -> Path:
+    """docs/ with --write-docs, else --out DIR, else runs/reproduce_paper_<date>_<time>."""
+    if args.write_docs:
+        return DOCS
+    if args.out is not None:
+        return args.out
+    return RUNS / f'reproduce_paper_{now:%Y%m%d_%H%M%S}'
 
 
 def _seconds(value: float | None) -> str:
@@ -45,8 +88,10 @@ def _row(name: str, metrics: dict, wall_s: float) -> str:
     )
 
 
-def main() -> int:
-    (DOCS / 'figures').mkdir(parents=True, exist_ok=True)
+def main(argv: list[str] | None = None) -> int:
+    out = output_directory(parse_args(argv), datetime.now())
+    (out / 'figures').mkdir(parents=True, exist_ok=True)
+    print(f'writing {out}', file=sys.stderr, flush=True)
     print(
         '| example | RMS z / A | t 5 % (s) | t 1 % (s) | peak u (N) | peak u > 1 s (N) | '
         'RMS u (N) | <G_ur / <G_uy (deg) | sum (deg) | gain prod - 1 | abs(1 - M) | wall (s) |'
@@ -59,10 +104,11 @@ def main() -> int:
         result = simulate(load_scenario(resolve_scenario(name)))
         wall_s = time.perf_counter() - start
         metrics = analyse(result)
-        plot_result(result, metrics, DOCS / 'figures' / f'{name}.png')
+        plot_result(result, metrics, out / 'figures' / f'{name}.png')
         everything[name] = metrics
         print(_row(name, metrics, wall_s), flush=True)
-    (DOCS / 'reproduction.json').write_text(json.dumps(everything, indent=1) + '\n')
+    (out / 'reproduction.json').write_text(json.dumps(everything, indent=1) + '\n')
+    print(f'wrote {out / "reproduction.json"} and {out / "figures"}/', file=sys.stderr)
     return 0
 
 

@@ -1,29 +1,66 @@
 #!/usr/bin/env bash
-# Run one scenario as four ROS 2 processes (plant, controller, command, recorder), record it to
-# MCAP, then analyse the recording.
+# Usage: scripts/run_experiment.sh [SCENARIO] [OPTIONS]
 #
-#   scripts/run_experiment.sh [SCENARIO] [--mode lockstep|realtime] [--duration S] [--out DIR]
-#                             [--node-param NODE KEY:=VALUE ...]
+# Run one scenario as four ROS 2 processes (plant, controller, command, MCAP
+# recorder), record it, then analyse the recording (rcac-analyze; in lockstep
+# also against the offline simulator).
 #
-# SCENARIO is a bundled example name (default example_5_1) or a scenario file; --node-param
-# passes one node parameter (docs/node_parameters.md) to NODE (plant, controller, command or
-# recorder), e.g. --node-param plant on_silence:=wait. The run is
-# isolated (its own ROS_DOMAIN_ID, localhost discovery, logs under OUT/logs). The plant waits for
-# discovery before its first sample; at the end, on Ctrl-C / SIGTERM / SIGHUP, or when any node
-# dies, every process is stopped with SIGTERM (SIGKILL after a grace period; the Fast DDS shared
-# memory of dead processes is cleaned), so the MCAP is complete and no process is left behind.
-# The nodes also watch this script (RCAC_SUPERVISOR_PID): if it is killed, even with SIGKILL,
-# they shut down cleanly on their own within a second.
+# Arguments:
+#   SCENARIO              a bundled example name (default example_5_1) or a
+#                         scenario file
 #
-# Exit status (docs/ros_interface.md, fault table): 0 done; 1 a node refused its parameters or
-# discovery timed out; 2 bad arguments; 3 a silent peer; 4 realtime overload; 5 diverged;
-# 6 the recording lost messages or had to be recovered; 7 a node died; 129/130/143 SIGHUP,
-# SIGINT, SIGTERM.
+# Options:
+#   --mode lockstep|realtime
+#                         timing mode (default lockstep: sim time, bit-identical
+#                         to the offline simulator)
+#   --duration S          simulated seconds (default: the scenario's duration_s)
+#   --out DIR             output directory (default
+#                         runs/<scenario>_<mode>_<date>_<time>); DIR/recording
+#                         must not exist yet
+#   --node-param NODE KEY:=VALUE
+#                         one node parameter (docs/node_parameters.md) for NODE
+#                         (plant, controller, command or recorder), e.g.
+#                         plant on_silence:=wait; repeat it for more
+#   --live-view[=PORT]    also serve the run to Foxglove (live_view, needs
+#                         foxglove-sdk) on PORT (default 8765; 0: a free one),
+#                         from the plant's first progress line on; the run
+#                         does not need it
+#   -h, --help            print this text and exit
+#
+# Writes DIR/recording (a rosbag2 MCAP bag), DIR/<scenario>.json (metrics),
+# DIR/<scenario>.png and the nodes' logs under DIR/logs. The run is isolated
+# (its own ROS_DOMAIN_ID, localhost discovery). The plant waits for discovery
+# before its first sample; at the end, on Ctrl-C / SIGTERM / SIGHUP, or when
+# any node dies, every process is stopped with SIGTERM (SIGKILL after a grace
+# period; the Fast DDS shared memory of dead processes is cleaned), so the MCAP
+# is complete and no process is left behind. The nodes also watch this script
+# (RCAC_SUPERVISOR_PID): if it is killed, even with SIGKILL, they shut down
+# cleanly on their own within a second.
+#
+# Exit status (docs/ros_interface.md, fault table):
+#   0              done
+#   1              a node refused its parameters or discovery timed out
+#   2              bad arguments (unknown option or scenario, an existing
+#                  DIR/recording)
+#   3              a silent peer
+#   4              realtime overload
+#   5              diverged
+#   6              the recording lost messages or had to be recovered
+#   7              a node died
+#   129, 130, 143  SIGHUP, SIGINT, SIGTERM
 set -euo pipefail
+# a signal before the nodes start (the arguments, the set-up, the scenario check; bash runs a
+# trap once the command at hand has finished): nothing to stop yet, the status as below
+trap 'exit 129' HUP
+trap 'exit 130' INT
+trap 'exit 143' TERM
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 
-usage() {
-  sed -n '2,23p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2
+usage() {  # the comment block at the top of this file, without its '# '
+  awk 'NR > 1 && !/^#/ { exit } NR > 1 { sub(/^# ?/, ""); print }' "${BASH_SOURCE[0]}"
+}
+bad_usage() {  # one line on stderr, exit 2
+  echo "run_experiment: $1 (see scripts/run_experiment.sh --help)" >&2
   exit 2
 }
 
@@ -31,22 +68,30 @@ scenario=example_5_1
 mode=lockstep
 duration=''
 out=''
+live_view_port=''  # --live-view[=PORT]: the optional Foxglove server (nodes/live_view_node.py)
 declare -A node_params=([plant]='' [controller]='' [command]='' [recorder]='')
 while [ $# -gt 0 ]; do
   case "$1" in
     --node-param)
-      node="${2:?--node-param needs NODE KEY:=VALUE}"; setting="${3:?--node-param needs NODE KEY:=VALUE}"
+      [ $# -ge 3 ] || bad_usage '--node-param needs NODE KEY:=VALUE'
+      node="$2"; setting="$3"
       case "$node" in plant|controller|command|recorder) ;;
-        *) echo "run_experiment: --node-param $node: allowed plant, controller, command, recorder" >&2; exit 2 ;;
+        *) bad_usage "--node-param $node: allowed plant, controller, command, recorder" ;;
       esac
-      [[ "$setting" == *:=* ]] || { echo "run_experiment: --node-param $node $setting: allowed KEY:=VALUE" >&2; exit 2; }
+      [[ "$setting" == *:=* ]] || bad_usage "--node-param $node $setting: allowed KEY:=VALUE"
       node_params[$node]+="${setting}"$'\n'
       shift 3 ;;
-    --mode) mode="${2:?--mode needs lockstep or realtime}"; shift 2 ;;
-    --duration) duration="${2:?--duration needs seconds}"; shift 2 ;;
-    --out) out="${2:?--out needs a directory}"; shift 2 ;;
-    -h|--help) usage ;;
-    -*) echo "run_experiment: unknown option $1" >&2; usage ;;
+    --mode) [ -n "${2:-}" ] || bad_usage '--mode needs lockstep or realtime'; mode="$2"; shift 2 ;;
+    --duration) [ -n "${2:-}" ] || bad_usage '--duration needs seconds'; duration="$2"; shift 2 ;;
+    --out) [[ -n "${2:-}" && "$2" != -* ]] || bad_usage '--out needs a directory'; out="$2"; shift 2 ;;
+    --live-view) live_view_port=8765; shift ;;
+    --live-view=*)
+      live_view_port="${1#--live-view=}"
+      [[ "$live_view_port" =~ ^[0-9]{1,5}$ ]] && [ "$live_view_port" -le 65535 ] \
+        || bad_usage "$1: allowed a port 0..65535 (0: a free one)"
+      shift ;;
+    -h|--help) usage; exit 0 ;;
+    -*) bad_usage "unknown option $1" ;;
     *) scenario="$1"; shift ;;
   esac
 done
@@ -64,7 +109,7 @@ from rcac_friction_ros.scenarios import ScenarioError, load_scenario, resolve_sc
 try:
     path = resolve_scenario(sys.argv[1]); load_scenario(path)
 except ScenarioError as error:
-    sys.exit(f"run_experiment: {error}")
+    print(f"run_experiment: {error}", file=sys.stderr); sys.exit(2)
 print(path)' "$scenario")"
 name="$(basename "$params" .yaml)"
 out="${out:-$repo/runs/${name}_${mode}_$(date +%Y%m%d_%H%M%S)}"
@@ -137,6 +182,10 @@ stop_all() {
 
 on_signal() {
   echo "[run] $1: stopping every node" >&2
+  local pid
+  for pid in $(jobs -p); do  # a node started just before the signal, not in pids yet
+    [[ " ${pids[*]} " == *" $pid "* ]] || { pids+=("$pid"); names+=("starting"); }
+  done
   stop_all
   exit "$2"
 }
@@ -157,6 +206,25 @@ start controller rcac_controller "${common[@]}" -p "mode:=$mode" "${extra[@]}"
 start command command_generator "${common[@]}" -p "mode:=$mode" "${extra[@]}"
 start plant plant_simulator "${common[@]}" -p "mode:=$mode" "${extra[@]}"
 plant_pid="${pids[3]}"
+
+# --live-view: the Foxglove server, a fifth process the run does not need (not polled below:
+# its exit ends nothing; stopped with the others). It starts once the plant reports progress
+# beyond sample 1 (force(0) arrived: every node's discovery is over), so it never stands in for
+# a subscriber the nodes wait for (expected_*_subscribers count any subscriber). Its log lines
+# (the URL to open, a port in use) go to the terminal too.
+if [ -n "$live_view_port" ]; then
+  echo "[run] live view on port $live_view_port once the plant reports progress ($out/logs/live_view.out)" >&2
+  (
+    until grep -a -q -E 'progress: sample ([2-9]|[0-9]{2,}) of' "$out/logs/plant.out" 2>/dev/null; do
+      kill -0 "$plant_pid" 2>/dev/null || exit 0
+      sleep 0.2
+    done
+    run_node live_view --ros-args -p "port:=$live_view_port" \
+      > >(tee -a "$out/logs/live_view.out" >&2) 2>&1
+  ) &
+  pids+=("$!")
+  names+=(live_view)
+fi
 
 # until the plant exits or another node dies, show the plant's latest progress line
 shown=''

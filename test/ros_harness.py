@@ -27,9 +27,15 @@ from rcac_friction_ros.nodes import common
 REPO = Path(__file__).resolve().parents[1]
 SCRIPT = REPO / 'scripts' / 'run_experiment.sh'
 SCENARIO = 'example_5_1'
-RUN_TIMEOUT_S = 120.0  # four interpreters start (numba, rclpy) on two cores, then the run
 SHM = Path('/dev/shm')
-START_TIMEOUT_S = 40.0  # three interpreters importing numba and rclpy on two cores
+# Start-up, measured on this 2-core machine (docs/ros_interface.md, Start-up): with numba's
+# cache warm (scripts/test.sh warms it: scripts/ensure_venv.sh runs rcac-warm-up) a node is
+# ready 1-3 s after its start, 16 s when four start at once at load 7.5; with an empty cache
+# (pytest on a fresh clone) the controller compiles for 16-27 s and is ready 21 s after its
+# start at load 2, 58 s at load 9 (the plant 46 s, the recorder, which compiles nothing, 34 s).
+COLD_START_S = 58.0
+START_TIMEOUT_S = 2.0 * COLD_START_S  # until started nodes are up: a cold start, twice
+RUN_TIMEOUT_S = START_TIMEOUT_S + 60.0  # run_experiment.sh: that, a test's run and analysis
 # The in-test recorder keeps every message even when this process is scheduled late: a lockstep
 # run is not paced by its recorders (over 3,000 steps/s here), and with the nodes' depth of
 # 1000 a reader whose process stalls for 0.3 s would lose the oldest unread samples.

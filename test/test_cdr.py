@@ -5,7 +5,9 @@ puts there (captured by a raw subscription in this process), but for the alignme
 which rmw leaves as its reused buffer had it; readers must return the fields of whatever
 rclpy serialises, whose padding bytes are not zeroed, for any frame_id and name lengths (every
 alignment case), and of a big-endian payload; other encapsulations go to rclpy on the node side
-(nodes/messages.py).
+(nodes/messages.py). A template's frame id is the node parameter's (interface/layouts.py):
+every template, with frame ids that leave the bytes after the string at each alignment
+(length with the NUL 1, 2, 3, 4 mod 4), equals rclpy's serialisation of the typed message.
 """
 
 from __future__ import annotations
@@ -28,13 +30,24 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from rcac_friction_ros.core import loop
 from rcac_friction_ros.interface import cdr
-from rcac_friction_ros.interface.layouts import adaptation_dimensions, mass_names
+from rcac_friction_ros.interface.layouts import (
+    MAX_FRAME_ID_LENGTH,
+    WORLD_FRAME,
+    adaptation_dimensions,
+    adaptation_fields,
+    adaptation_size,
+    frame_id_problem,
+    mass_names,
+)
 from rcac_friction_ros.interface.topics import typestore
 from rcac_friction_ros.nodes import common, messages
 
 VALUES = [0.0, -0.0, 1.5, -2.25e-300, 1e300, math.pi, math.inf, -math.inf, math.nan]
 STAMPS = [(0, 0), (1, 2), (2_147_483_647, 999_999_999), (-5, 7)]
 FRAME_IDS = ['', 'a', 'ab', 'abc', 'abcd', 'base_link']
+# non-empty, the CDR string (length + 1 NUL) 2, 3, 4, 5 (= 1 mod 4), 6, 8 bytes long: the field
+# after it (a uint32 count or a double aligned to 8) starts after 0 .. 3 bytes of padding
+NODE_FRAME_IDS = ['a', 'ab', 'abc', 'abcd', WORLD_FRAME, 'mass_1_']
 
 
 def _bits(values) -> list[bytes]:
@@ -110,19 +123,20 @@ def test_clock_bytes_equal_a_typed_publish(wire_capture, stamp):
     assert _same_wire_bytes(encoder, encoder.encode(*stamp), wire_capture(msg))
 
 
+@pytest.mark.parametrize('frame_id', ['', *NODE_FRAME_IDS])
 @pytest.mark.parametrize('n_masses', [1, 2, 3])
-def test_joint_state_bytes_equal_a_typed_publish(wire_capture, n_masses):
+def test_joint_state_bytes_equal_a_typed_publish(wire_capture, n_masses, frame_id):
     names = [f'mass_{i + 1}' for i in range(n_masses)]
-    measurement = cdr.JointStateEncoder(names, n_masses)
-    truth = cdr.JointStateEncoder(names, n_masses, n_masses, n_masses)
+    measurement = cdr.JointStateEncoder(names, n_masses, frame_id=frame_id)
+    truth = cdr.JointStateEncoder(names, n_masses, n_masses, n_masses, frame_id=frame_id)
     for index, stamp in enumerate(STAMPS):
         values = [VALUES[(index + j) % len(VALUES)] for j in range(3 * n_masses)]
         position = values[:n_masses]
         velocity = values[n_masses : 2 * n_masses]
         effort = values[2 * n_masses :]
-        typed = wire_capture(_joint_state(names, stamp, position))
+        typed = wire_capture(_joint_state(names, stamp, position, frame_id=frame_id))
         assert _same_wire_bytes(measurement, measurement.encode(*stamp, position), typed)
-        typed = wire_capture(_joint_state(names, stamp, position, velocity, effort))
+        typed = wire_capture(_joint_state(names, stamp, position, velocity, effort, frame_id))
         ours = truth.encode(*stamp, position, velocity, effort)
         assert _same_wire_bytes(truth, ours, typed)
 
@@ -248,8 +262,8 @@ def test_the_adaptation_template_equals_the_controllers_typed_publish(wire_captu
     template = cdr.adaptation_template(record_labels)
     msg = Float64MultiArray()  # as controller_node.py builds it
     msg.layout.dim = [
-        MultiArrayDimension(label=label, size=size, stride=size)
-        for label, size in adaptation_dimensions(record_labels)
+        MultiArrayDimension(label=label, size=size, stride=stride)
+        for label, size, stride in adaptation_dimensions(record_labels)
     ]
     row = [12.0, *VALUES[: len(record_labels)]]
     msg.data = row
@@ -265,8 +279,8 @@ def _rosbags_messages(n_masses: int, record_labels) -> dict[str, object]:
     zeros = np.zeros(n_masses)
     vector = types['geometry_msgs/msg/Vector3'](x=0.0, y=0.0, z=0.0)
     dims = [
-        types['std_msgs/msg/MultiArrayDimension'](label=label, size=size, stride=size)
-        for label, size in adaptation_dimensions(record_labels)
+        types['std_msgs/msg/MultiArrayDimension'](label=label, size=size, stride=stride)
+        for label, size, stride in adaptation_dimensions(record_labels)
     ]
     joint_state = types['sensor_msgs/msg/JointState']
     names = mass_names(n_masses)
@@ -341,3 +355,106 @@ def test_bad_messages_and_values_are_refused():
     template = cdr.message_template(cdr.JOINT_STATE_MSGTYPE, name=['a'], position=1)
     with pytest.raises(cdr.CdrError, match=r'shape \(1, 2\) is invalid: allowed \(1, 1\)'):
         cdr.encode_columns(template, {'position': np.zeros((1, 2))})
+
+
+# ------------------------------------------------------------------ frame ids in templates
+
+
+def _typed_messages(names, frame_id: str, values) -> dict[str, tuple[object, cdr._Encoder, bytes]]:
+    """(typed message, encoder, its bytes) of each stamped type with ``frame_id``, as the plant,
+    command and controller nodes build their encoders."""
+    n = len(names)
+    stamp = (7, 123_456_789)
+    position, velocity, effort = values[:n], values[n : 2 * n], values[2 * n : 3 * n]
+    point = PointStamped()
+    point.header.stamp = Time(sec=stamp[0], nanosec=stamp[1])
+    point.header.frame_id = frame_id
+    point.point.x = values[0]
+    wrench = WrenchStamped()
+    wrench.header = point.header
+    wrench.wrench.force.x = values[1]
+    measurement = cdr.JointStateEncoder(names, n, frame_id=frame_id)
+    truth = cdr.JointStateEncoder(names, n, n, n, frame_id=frame_id)
+    reference = cdr.PointStampedEncoder(frame_id)
+    force = cdr.WrenchStampedEncoder(frame_id)
+    return {
+        'measurement': (
+            _joint_state(names, stamp, position, frame_id=frame_id),
+            measurement,
+            measurement.encode(*stamp, position),
+        ),
+        'ground truth': (
+            _joint_state(names, stamp, position, velocity, effort, frame_id),
+            truth,
+            truth.encode(*stamp, position, velocity, effort),
+        ),
+        'reference': (point, reference, reference.encode(*stamp, values[0])),
+        'force': (wrench, force, force.encode(*stamp, values[1])),
+    }
+
+
+@pytest.mark.parametrize('frame_id', NODE_FRAME_IDS)
+@pytest.mark.parametrize('n_masses', [1, 2, 3])
+def test_templates_with_a_frame_id_equal_rclpy_serialize_message(n_masses, frame_id):
+    """Every per-sample template with the frame id in it: the bytes of serialize_message (but
+    for padding, which rclpy does not zero, and the spare bytes Fast CDR leaves after a message
+    that ends in empty sequences), fields at the same offsets, numbers bit for bit."""
+    length = len(frame_id) + 1  # the CDR string: uint32 length (with the NUL), bytes, NUL
+    assert cdr.message_template(cdr.POINT_STAMPED_MSGTYPE, frame_id=frame_id).counts[0] == (
+        4 + 8,
+        length,
+    )
+    values = [VALUES[(2 + j) % len(VALUES)] for j in range(3 * n_masses)]
+    for what, (typed, encoder, ours) in _typed_messages(
+        mass_names(n_masses), frame_id, values
+    ).items():
+        serialised = serialize_message(typed)
+        assert len(serialised) >= len(ours), what
+        assert _same_wire_bytes(encoder, ours, serialised[: len(ours)]), what
+        theirs = cdr.walk(encoder.template.msgtype, serialised)
+        assert theirs.fields == encoder.template.fields, what
+        assert theirs.counts == encoder.template.counts, what
+    for data, read, expected in (
+        (_typed_messages(['m'], frame_id, values)['reference'][2], cdr.read_point_x, values[0]),
+        (_typed_messages(['m'], frame_id, values)['force'][2], cdr.read_force_x, values[1]),
+    ):
+        sec, nanosec, value = read(data)
+        assert (sec, nanosec) == (7, 123_456_789) and _bits([value]) == _bits([expected])
+
+
+@pytest.mark.parametrize('frame_id', NODE_FRAME_IDS)
+def test_decode_columns_reads_messages_with_a_frame_id(frame_id):
+    names = mass_names(2)
+    encoder = cdr.JointStateEncoder(names, 2, 2, 2, frame_id=frame_id)
+    rows = [[1.5, -2.0], [3.0, 4.0]]
+    messages = [encoder.encode(0, k, row, row, row) for k, row in enumerate(rows)]
+    columns = cdr.decode_columns(cdr.JOINT_STATE_MSGTYPE, messages)
+    assert columns['stamp_nanosec'].tolist() == [0, 1]
+    assert columns['effort'].tolist() == rows
+
+
+def test_frame_ids_are_checked_as_ros_frame_ids():
+    for valid in (WORLD_FRAME, 'mass_1', 'base-link.2', 'robot/base', 'x' * MAX_FRAME_ID_LENGTH):
+        assert frame_id_problem(valid) is None, valid
+    for invalid, problem in (
+        ('', 'empty'),
+        ('/world', "starts with '/'"),
+        ('my frame', "holds ' '"),
+        ('tab\there', "holds '\\t'"),
+        ('w\u00f6rld', "holds 'ö'"),
+        ('x' * (MAX_FRAME_ID_LENGTH + 1), f'{MAX_FRAME_ID_LENGTH + 1} characters long'),
+    ):
+        assert frame_id_problem(invalid) == problem, invalid
+    parameter = common.frame_id_parameter('force_frame_id', 'the force')
+    assert parameter.default == WORLD_FRAME and parameter.valid(WORLD_FRAME)
+    assert not parameter.valid('/world') and not parameter.valid('')
+    assert "not starting with '/'" in parameter.allowed
+
+
+@pytest.mark.parametrize('record_labels', RECORD_LABELS)
+def test_the_adaptation_layout_is_one_dimension_over_its_named_fields(record_labels):
+    size = adaptation_size(record_labels)
+    assert adaptation_dimensions(record_labels) == [('field', size, size)]
+    assert adaptation_fields(record_labels) == ('sample', *record_labels)
+    layout = cdr.adaptation_template(record_labels)
+    assert layout.fields['data'].count == size

@@ -9,13 +9,16 @@ from __future__ import annotations
 
 import json
 import signal
+import time
 
 import numpy as np
 import pytest
+import yaml
 from conftest import allocate_domain_id
 from geometry_msgs.msg import WrenchStamped
 from rclpy.serialization import deserialize_message
 from ros_harness import (
+    REPO,
     SCENARIO,
     START_TIMEOUT_S,
     Experiment,
@@ -26,8 +29,13 @@ from ros_harness import (
 
 from rcac_friction_ros.core.analysis import analyse
 from rcac_friction_ros.core.engine import simulate
+from rcac_friction_ros.interface.cdr import leading_time_ns
+from rcac_friction_ros.interface.topics import typestore
 from rcac_friction_ros.nodes import common
 from rcac_friction_ros.recording import load_run
+from rcac_friction_ros.recording.message_paths import layout_plots, load_layout, path_series
+from rcac_friction_ros.recording.metadata import log_time_offset_ns
+from rcac_friction_ros.recording.reader import read_raw
 from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 
 PER_SAMPLE_TOPICS = (
@@ -121,6 +129,43 @@ def test_replaying_the_recording_into_a_fresh_controller_reproduces_its_forces(
         replayed[common.sample_of(msg.header.stamp, period_ns)] = msg.wrench.force.x
     assert sorted(replayed) == list(range(n))
     assert np.array_equal([replayed[k] for k in range(n)], offline.control_n)
+
+
+@pytest.mark.xdist_group('lockstep_experiment')
+def test_the_lockstep_recording_opens_at_its_date_with_the_layouts_paths_on_every_message(
+    lockstep_run,
+):
+    """Foxglove readiness of a real lockstep recording: log times t0 + k h (t0 the wall clock
+    at the recorder's first message, in the log_time record and metadata.yaml), every stamped
+    message at its own stamp, frame ids 'world', and every path of docs/foxglove_layout.json a
+    finite number in every message of its topic, equal to the offline run's."""
+    run, offline = lockstep_run
+    raw = read_raw(run.recording)
+    offset_ns = log_time_offset_ns(raw.metadata)
+    assert run.started_ns < offset_ns < time.time_ns()
+    info = yaml.safe_load((run.recording / 'metadata.yaml').read_text(encoding='utf-8'))
+    custom = info['rosbag2_bagfile_information']['custom_data']
+    assert custom['rcac_friction_ros.log_time_offset_ns'] == str(offset_ns)
+    store = typestore()
+    for topic in (common.CLOCK_TOPIC, *PER_SAMPLE_TOPICS):
+        recorded = raw.topics[topic]
+        stamps = [leading_time_ns(data) for data in recorded.data]
+        assert stamps == [k * 1_000_000 for k in range(3000)], topic
+        assert [t - offset_ns for t in recorded.log_times_ns] == stamps, topic
+        if topic != common.CLOCK_TOPIC:
+            frames = {
+                store.deserialize_cdr(d, recorded.msgtype).header.frame_id
+                for d in recorded.data[:5]
+            }
+            assert frames == {'world'}, topic
+    layout = load_layout(REPO / 'docs' / 'foxglove_layout.json')
+    paths = [path for panel in layout_plots(layout) for path, _ in panel.series]
+    series = path_series(run.recording, paths)
+    assert all(np.isfinite(values).all() and values.size for _, values in series.values())
+    assert np.array_equal(series['/controller/force.wrench.force.x'][1], offline.control_n)
+    assert np.array_equal(series['/plant/ground_truth.effort[0]'][1], offline.friction_n[:, 0])
+    assert np.array_equal(series['/command/reference.point.x'][1], offline.command_m)
+    assert series['/controller/adaptation.data[22]'][1][-1] == offline.final_theta[20]
 
 
 # ------------------------------------------------------------------------------- realtime

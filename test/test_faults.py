@@ -38,7 +38,8 @@ SCENARIO = load_scenario(PATH)
 PERIOD_NS = common.sample_period_ns(SCENARIO.plant.sample_period_s)
 EXIT_BOUND_S = 15.0  # from a fault to the plant's exit: the timeout, then the ack wait (2 s)
 # until a run is under way: three or four interpreters start, and with an empty numba cache each
-# compiles its kernels first (a minute on a loaded 2-core machine)
+# compiles its kernels first (ros_harness.COLD_START_S: the controller ready after 58 s at load
+# 9, measured), then the plant's discovery
 RUN_START_S = RUN_TIMEOUT_S
 # realtime tests of something else than timing: a loaded test machine misses deadlines, and its
 # realtime loop can diverge (issue 9); the budget and the bounds have tests of their own

@@ -39,7 +39,8 @@ RATE_HZ = 1000.0
 HORIZON_S = 1.0  # the bound: what was published this long before the kill is on disk
 REQUIRED_FRACTION = 0.999
 # The recorder imports rclpy and numba (no compilation): 2-4 s idle here, up to about 20 s
-# with the suite on both cores; 120 s leaves room for a loaded machine.
+# with the suite on both cores, 34 s beside three cold-compiling nodes at load 9
+# (ros_harness.COLD_START_S); 120 s leaves room for a loaded machine.
 RECORDER_START_TIMEOUT_S = 120.0
 EXIT_TIMEOUT_S = 10.0  # SIGKILL ends a process at once; reaping it takes milliseconds
 STOP_TIMEOUT_S = 30.0  # a signalled recorder drains (at most 1 s) and finishes its file

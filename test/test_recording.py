@@ -43,7 +43,12 @@ from rcac_friction_ros.cli.analyze import main as analyze_main
 from rcac_friction_ros.core.analysis import analyse
 from rcac_friction_ros.core.config import Scenario
 from rcac_friction_ros.core.engine import simulate
-from rcac_friction_ros.interface.cdr import decode_columns, encode_columns, walk
+from rcac_friction_ros.interface.cdr import (
+    decode_columns,
+    encode_columns,
+    leading_time_ns,
+    walk,
+)
 from rcac_friction_ros.interface.events import Event
 from rcac_friction_ros.interface.topics import DEFAULT_TOPICS, message_definition
 from rcac_friction_ros.recording import (
@@ -240,12 +245,9 @@ class FakeRun:
             self.publishers[topic].publish(message)
             self.sent[topic].append(message)
         if k % 10 == 0 or last:
-            adaptation = Float64MultiArray()
-            adaptation.layout.dim = [
-                MultiArrayDimension(label='sample', size=1, stride=1),
-                MultiArrayDimension(label='covariance_trace', size=1, stride=1),
-                MultiArrayDimension(label='theta', size=self.N_THETA, stride=self.N_THETA),
-            ]
+            adaptation = Float64MultiArray()  # as the controller: one dimension, named fields
+            size = 2 + self.N_THETA
+            adaptation.layout.dim = [MultiArrayDimension(label='field', size=size, stride=size)]
             adaptation.data = [float(k), 0.5 + k] + [k * 1e-3 + i for i in range(self.N_THETA)]
             self.publishers['/controller/adaptation'].publish(adaptation)
             self.sent['/controller/adaptation'].append(adaptation)
@@ -373,6 +375,13 @@ def test_recorder_writes_a_complete_rosbag2_mcap_of_a_synthetic_run(tmp_path, do
     assert 'example_5_1' in records['rcac_friction_ros']['scenario_yaml']
     assert scenario_from_record(records['scenario'], 'test') == load_scenario(CONFIG)
     assert json.loads(records['recording_summary']['missing_total']) == 0
+    # no use_sim_time: the receive times are wall-clock already, offset 0, and it says so
+    assert records['log_time']['offset_ns'] == '0'
+    assert records['log_time']['origin'].startswith('none')
+    labels = load_scenario(CONFIG).controller.record_labels()
+    fields = json.loads(records['array_fields']['/controller/adaptation'])
+    assert fields == ['sample', *labels] and len(fields) == 2 + FakeRun.N_THETA
+    assert json.loads(records['array_fields']['/plant/timing'])[-1] == 'samples'
     bag_info = yaml.safe_load(records['rosbag2']['serialized_metadata'])
     assert bag_info['version'] == 9 and bag_info['message_count'] == sum(counts.values())
 
@@ -440,6 +449,7 @@ def test_recorder_writes_a_complete_rosbag2_mcap_of_a_synthetic_run(tmp_path, do
 
 def test_sigterm_mid_run_leaves_a_readable_recording_and_no_process(tmp_path, domain_id):
     bag = tmp_path / 'terminated'
+    started_ns = time.time_ns()
     env = _ros_env(domain_id, tmp_path)
     recorder = _start_recorder(bag, env, '-p', 'use_sim_time:=true')
     ros = RosTestNode('fake_run', domain_id)
@@ -464,9 +474,26 @@ def test_sigterm_mid_run_leaves_a_readable_recording_and_no_process(tmp_path, do
         assert summary is not None
         assert 500 <= summary.statistics.message_count < 7 * 1500
         log_times = [message.log_time for _, _, message in reader.iter_messages()]
+        records = {record.name: record.metadata for record in reader.iter_metadata()}
+        stamped = [
+            (channel.topic, message.log_time, message.publish_time, message.data)
+            for _, channel, message in reader.iter_messages()
+            if channel.topic not in ('/controller/adaptation', '/plant/timing', '/rcac/events')
+        ]
     assert (bag / 'metadata.yaml').is_file()
-    # use_sim_time: log times are the /clock times, within the run's 1.5 s
-    assert 0 <= min(log_times) and max(log_times) < 1_500 * SAMPLE_NS
+    # use_sim_time: log times are t0 + the stamps k h (within the run's 1.5 s), t0 the wall
+    # clock at the recorder's first message, written down once; publish times t0 + the receive
+    # times on the sim clock (the last /clock)
+    offset_ns = int(records['log_time']['offset_ns'])
+    assert started_ns < offset_ns < time.time_ns()
+    assert 0 <= min(log_times) - offset_ns and max(log_times) - offset_ns < 1_500 * SAMPLE_NS
+    assert len(stamped) >= 5 * 500
+    for topic, log_ns, publish_ns, data in stamped:
+        assert log_ns - offset_ns == leading_time_ns(data), topic
+        assert 0 <= publish_ns - offset_ns < 1_500 * SAMPLE_NS, topic
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['custom_data']['rcac_friction_ros.log_time_offset_ns'] == str(offset_ns)
+    assert info['starting_time']['nanoseconds_since_epoch'] == min(log_times)
     with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as bag_reader:
         assert bag_reader.message_count == summary.statistics.message_count
     loaded = load_run(bag)
@@ -503,6 +530,101 @@ def test_read_run_of_an_offline_recording_analyses_like_the_original(tmp_path, o
     assert first['/controller/force'].wrench.force.x == offline_run.control_n[0]
     assert first['/plant/measurement'].position.tolist() == offline_run.positions_m[0].tolist()
     assert len(first) == 6
+
+
+def test_an_offline_recording_starts_at_its_date_with_stamps_k_h_and_named_fields(
+    tmp_path, offline_run
+):
+    """Log times t0 + k h (t0 in the log_time record and metadata.yaml), header stamps k h,
+    frame ids 'world', the adaptation's one dimension and its field names in array_fields."""
+    short = simulate(offline_run.scenario, duration_s=0.2)
+    before_ns = time.time_ns()
+    bag = tmp_path / 'dated'
+    write_result_to_mcap(short, bag)
+    with open(bag / 'dated_0.mcap', 'rb') as stream:
+        reader = make_reader(stream)
+        records = {record.name: record.metadata for record in reader.iter_metadata()}
+        offset_ns = int(records['log_time']['offset_ns'])
+        assert before_ns <= offset_ns <= time.time_ns()
+        assert records['rcac_friction_ros']['start_time_ns'] == str(offset_ns)
+        for _, channel, message in reader.iter_messages():
+            if channel.topic == '/clock':
+                stamp = decode_columns('rosgraph_msgs/msg/Clock', [message.data])
+                stamp_ns = int(stamp['clock_sec'][0]) * 10**9 + int(stamp['clock_nanosec'][0])
+                assert message.log_time == message.publish_time == offset_ns + stamp_ns
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['custom_data']['rcac_friction_ros.log_time_offset_ns'] == str(offset_ns)
+    assert info['starting_time']['nanoseconds_since_epoch'] == offset_ns
+    fields = json.loads(records['array_fields']['/controller/adaptation'])
+    assert (
+        fields == ['sample', *short.record_labels]
+        and '/plant/timing' not in records['array_fields']
+    )
+    messages = {}
+    for message in read_ros2_messages(str(bag / 'dated_0.mcap')):
+        messages.setdefault(message.channel.topic, []).append(message)
+    for topic in ('/plant/measurement', '/plant/ground_truth', '/command/reference'):
+        assert {m.ros_msg.header.frame_id for m in messages[topic]} == {'world'}, topic
+        stamps = [
+            m.ros_msg.header.stamp.sec * 10**9 + m.ros_msg.header.stamp.nanosec
+            for m in messages[topic]
+        ]
+        assert stamps == [k * SAMPLE_NS for k in range(200)]
+        assert [m.log_time_ns - offset_ns for m in messages[topic]] == stamps
+    assert {m.ros_msg.header.frame_id for m in messages['/controller/force']} == {'world'}
+    adaptation = messages['/controller/adaptation'][-1].ros_msg
+    assert [(d.label, d.size, d.stride) for d in adaptation.layout.dim] == [
+        ('field', len(fields), len(fields))
+    ]
+    assert adaptation.layout.data_offset == 0 and len(adaptation.data) == len(fields)
+    assert adaptation.data[0] == 199.0  # the sample, then the record
+
+
+def test_a_stamp_grid_logs_stamped_messages_at_their_stamps_and_bad_stamps_as_received(
+    tmp_path,
+):
+    """The lockstep recorder's writer: a message stamped k h of the run is logged at t0 + k h
+    (its receive time t0 + r becomes its publish time); a stamp off the grid, beyond the run or
+    unreadable, and a message without a stamp, are logged at t0 + their receive time."""
+    t0_ns = 1_800_000_000_000_000_000
+    bag = tmp_path / 'grid.mcap'
+    measurement = JointState(name=['mass_1'], position=[0.0])
+    specs = {spec.name: spec for spec in DEFAULT_TOPICS}
+    with RunWriter(bag, log_time_offset=t0_ns, stamp_grid=(SAMPLE_NS, 100)) as writer:
+        for topic in ('/plant/measurement', '/controller/adaptation'):
+            writer.add_topic(specs[topic])
+        cases = []  # (topic, data, receive ns, expected log - t0)
+        for stamp_ns, expected in (
+            (7 * SAMPLE_NS, 7 * SAMPLE_NS),  # on the grid: its stamp
+            (99 * SAMPLE_NS, 99 * SAMPLE_NS),
+            (7 * SAMPLE_NS + 1, None),  # off the grid
+            (100 * SAMPLE_NS, None),  # beyond the run's 100 samples
+            (2_000_000_000 * 10**9, None),  # far beyond
+        ):
+            measurement.header.stamp.sec, measurement.header.stamp.nanosec = divmod(
+                stamp_ns, 10**9
+            )
+            cases.append(('/plant/measurement', _serialize(measurement), 3 * SAMPLE_NS, expected))
+        cases.append(('/plant/measurement', b'\x00\x01\x00\x00', 4 * SAMPLE_NS, None))
+        cases.append(
+            ('/controller/adaptation', _serialize(Float64MultiArray(data=[5.0])), 5, None)
+        )
+        for topic, data, received_ns, _ in cases:
+            writer.write(topic, data, received_ns)
+    with open(bag, 'rb') as stream:
+        written = [
+            (m.log_time, m.publish_time)
+            for _, _, m in make_reader(stream).iter_messages(log_time_order=False)
+        ]
+    for (log_ns, publish_ns), (_, _, received_ns, expected) in zip(written, cases, strict=True):
+        assert publish_ns == t0_ns + received_ns
+        assert log_ns == t0_ns + (received_ns if expected is None else expected)
+
+
+def _serialize(message) -> bytes:
+    from rclpy.serialization import serialize_message
+
+    return serialize_message(message)
 
 
 def test_cdr_columns_match_rclpy_serialisation_both_ways():

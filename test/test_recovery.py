@@ -23,6 +23,7 @@ from rcac_friction_ros.interface.topics import DEFAULT_TOPICS
 from rcac_friction_ros.recording import RunWriter, load_run, mcap_file, recover
 from rcac_friction_ros.recording.metadata import (
     INFO_RECORD,
+    LOG_TIME_RECORD,
     RECOVERY_RECORD,
     SCENARIO_RECORD,
     info_record,
@@ -204,6 +205,54 @@ def test_a_recovered_run_reads_back_as_the_run_up_to_the_cut(tmp_path, short_run
     bag_info = info['rosbag2_bagfile_information']
     assert bag_info['custom_data']['rcac_friction_ros.recovered'] == 'true'
     assert bag_info['relative_file_paths'] == ['killed_recovered_0.mcap']
+
+
+def test_a_log_time_offset_is_read_once_written_down_and_kept_by_recovery(tmp_path, short_run):
+    """The recorder's lockstep offset: a clock read once, at the first message, added to log and
+    publish times (the CDR bytes untouched); rcac-recover copies the times as they are (not
+    offset twice) and the offset into metadata.yaml."""
+    t0_ns = 1_767_225_600_123_456_789  # 2026-01-01T00:00:00.123456789Z
+    reads = []
+
+    def wall_clock() -> int:
+        reads.append(t0_ns)
+        return t0_ns
+
+    path = tmp_path / 'dated' / 'dated_0.mcap'
+    force = result_messages(short_run)['/controller/force'][1]
+    writer = RunWriter(
+        path.parent, log_time_offset=wall_clock, log_time_origin='test wall clock'
+    ).open()
+    writer.add_topic(SPECS['/controller/force'])
+    assert writer.log_time_offset_ns == 0 and reads == []  # nothing read before a message
+    for k in range(300):
+        writer.write('/controller/force', force[k], k * SAMPLE_NS, publish_time_ns=k * SAMPLE_NS)
+    writer.flush()
+    assert reads == [t0_ns] and writer.log_time_offset_ns == t0_ns
+    times = []
+    scan = mcap_file.scan(
+        path, lambda _c, log, publish, _s, data: times.append((log, publish, data))
+    )
+    assert [(log, publish) for log, publish, _ in times] == [
+        (t0_ns + k * SAMPLE_NS,) * 2 for k in range(300)
+    ]
+    assert [data for *_, data in times] == force[:300]
+    record = dict(scan.metadata)[LOG_TIME_RECORD]
+    assert record['offset_ns'] == str(t0_ns) and record['origin'] == 'test wall clock'
+    assert record['offset_time'] == '2026-01-01T00:00:00.123457+00:00'
+    # killed here (no finish): recovered as it is on disk
+    assert recover_main([str(path.parent)]) == 0
+    recovered = tmp_path / 'dated_recovered'
+    again = []
+    scan = mcap_file.scan(
+        next(recovered.glob('*.mcap')), lambda _c, log, publish, _s, _d: again.append(log)
+    )
+    assert again == [t0_ns + k * SAMPLE_NS for k in range(300)]
+    assert dict(scan.metadata)[LOG_TIME_RECORD] == record
+    info = yaml.safe_load((recovered / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['custom_data']['rcac_friction_ros.log_time_offset_ns'] == str(t0_ns)
+    assert info['starting_time']['nanoseconds_since_epoch'] == t0_ns
+    writer.finish()
 
 
 def test_rcac_analyze_on_an_unfinished_bag_says_so_and_names_rcac_recover(

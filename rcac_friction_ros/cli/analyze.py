@@ -33,14 +33,22 @@ import numpy as np
 from ..core.engine import SimulationResult, simulate
 from ..recording import LoadedRun, RecordingError, load_run
 from ..scenarios import ScenarioError
+from .arguments import HelpFormatter, docstring_help
 from .report import EXIT_USAGE, output_paths, report
 
 PROGRAM = 'rcac-analyze'
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog=PROGRAM, description=__doc__.split('\n\n')[0])
-    parser.add_argument('recording', help='bag directory or .mcap file of a recorded run')
+    description, epilog = docstring_help(__doc__)
+    parser = argparse.ArgumentParser(
+        prog=PROGRAM, description=description, epilog=epilog, formatter_class=HelpFormatter
+    )
+    parser.add_argument(
+        'recording',
+        metavar='RUN_DIR|RUN.mcap',
+        help='bag directory or .mcap file of a recorded run',
+    )
     parser.add_argument('--json', type=Path, metavar='FILE', help='write the metrics as JSON')
     parser.add_argument('--plot', type=Path, metavar='FILE.png', help='write the figure')
     parser.add_argument(

@@ -1,10 +1,78 @@
-"""Argument parsing shared by the console scripts: usage errors in one line."""
+"""Argument parsing shared by the console scripts: usage errors in one line, help text from
+the module docstrings without their reST markup."""
 
 from __future__ import annotations
 
 import argparse
+import inspect
+import re
+import textwrap
 
 EXIT_USAGE = 2
+
+HELP_WIDTH = 78
+"""Columns of description and epilog text: argparse's own width on an 80-column terminal."""
+
+HelpFormatter = argparse.RawDescriptionHelpFormatter
+"""The formatter for :func:`help_text` output: it keeps the paragraphs as laid out."""
+
+_SHORT_ROLE = re.compile(r':[a-z]+:`~(?:[^`]*\.)?([^`.]+)`')  # :func:`~a.b.name` -> name
+_ROLE = re.compile(r':[a-z]+:`([^`]+)`')  # :mod:`a.b` -> a.b
+_LITERAL = re.compile(r'``(.+?)``', re.S)  # ``code`` -> code
+_PARAGRAPH_BREAK = re.compile(r'\n[ \t]*\n')
+_LIST_ITEM = re.compile(r'\n(?=[-*] )')  # a line break before a list item
+
+
+def plain_text(text: str) -> str:
+    """``text`` without reST inline markup: ``code`` as code, :func:`~pkg.mod.name` as name,
+    :mod:`pkg.mod` as pkg.mod."""
+    return _LITERAL.sub(r'\1', _ROLE.sub(r'\1', _SHORT_ROLE.sub(r'\1', text)))
+
+
+def _fill(paragraph: str, width: int) -> str:
+    """One paragraph re-wrapped to ``width``; a list item (``- `` or ``* ``) on its own lines."""
+    lines = []
+    for block in _LIST_ITEM.split(paragraph):
+        marker = block[:2] if block[:2] in ('- ', '* ') else ''
+        words = ' '.join(block[len(marker) :].split())
+        indent = ' ' * len(marker)
+        lines.append(textwrap.fill(words, width, initial_indent=marker, subsequent_indent=indent))
+    return '\n'.join(lines)
+
+
+def help_text(text: str, width: int = HELP_WIDTH) -> str:
+    """A docstring or part of one as argparse description or epilog (with :data:`HelpFormatter`).
+
+    The markup is removed (:func:`plain_text`) and every paragraph re-wrapped to ``width``
+    columns. A literal block (the indented paragraphs after one that ends in ``::``) is kept
+    line by line; a paragraph that is only ``::`` is dropped, a trailing ``::`` becomes ``:``.
+    """
+    out = []
+    literal = False
+    for paragraph in _PARAGRAPH_BREAK.split(inspect.cleandoc(text)):
+        if literal and paragraph[:1].isspace():
+            out.append(paragraph.rstrip())
+            continue
+        paragraph = paragraph.rstrip()
+        literal = paragraph.endswith('::')
+        if literal:
+            head = paragraph[:-2]
+            paragraph = head.rstrip() if not head or head[-1].isspace() else head + ':'
+        if paragraph:
+            out.append(_fill(plain_text(paragraph), width))
+    return '\n\n'.join(out)
+
+
+def docstring_help(doc: str) -> tuple[str, str]:
+    """(description, epilog) of a console script from its module docstring, both through
+    :func:`help_text`: the first paragraph, then the rest less a leading synopsis (a ``::``
+    paragraph and its literal block: argparse's usage line says it)."""
+    summary, *rest = _PARAGRAPH_BREAK.split(inspect.cleandoc(doc))
+    if rest and rest[0].strip() == '::':
+        rest.pop(0)
+        while rest and rest[0][:1].isspace():
+            rest.pop(0)
+    return help_text(summary), help_text('\n\n'.join(rest))
 
 
 class OneLineParser(argparse.ArgumentParser):

@@ -24,13 +24,19 @@ from pathlib import Path
 
 from ..interface import exit_codes
 from ..recording import RecordingError, recover
+from .arguments import HelpFormatter, docstring_help
 
 PROGRAM = 'rcac-recover'
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog=PROGRAM, description=__doc__.split('\n\n')[0])
-    parser.add_argument('recording', type=Path, help='bag directory or .mcap file')
+    description, epilog = docstring_help(__doc__)
+    parser = argparse.ArgumentParser(
+        prog=PROGRAM, description=description, epilog=epilog, formatter_class=HelpFormatter
+    )
+    parser.add_argument(
+        'recording', type=Path, metavar='RUN_DIR|RUN.mcap', help='bag directory or .mcap file'
+    )
     where = parser.add_mutually_exclusive_group()
     where.add_argument(
         '--out', type=Path, metavar='DIR', help='bag directory to write (default RUN_recovered)'

@@ -24,7 +24,7 @@ from ..core.config import Scenario
 from ..core.engine import simulate
 from ..core.spec import ConfigError
 from ..scenarios import ScenarioError, list_examples, load_scenario, resolve_scenario
-from .arguments import OneLineParser
+from .arguments import HelpFormatter, OneLineParser, docstring_help
 from .report import EXIT_USAGE, output_paths, report
 
 PROGRAM = 'rcac-sim'
@@ -51,8 +51,13 @@ class _Progress:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = OneLineParser(prog=PROGRAM, description=__doc__.split('\n\n')[0])
-    parser.add_argument('scenario', nargs='?', help='bundled example name or scenario file')
+    description, epilog = docstring_help(__doc__)
+    parser = OneLineParser(
+        prog=PROGRAM, description=description, epilog=epilog, formatter_class=HelpFormatter
+    )
+    parser.add_argument(
+        'scenario', nargs='?', metavar='NAME|FILE', help='bundled example name or scenario file'
+    )
     parser.add_argument('--list', action='store_true', help='list the bundled examples')
     parser.add_argument(
         '--duration',

@@ -282,10 +282,11 @@ def message_template(msgtype: str, **values) -> MessageLayout:
 
 def adaptation_template(record_labels: tuple[str, ...]) -> MessageLayout:
     """The /controller/adaptation message (std_msgs/Float64MultiArray): data [k, record...]
-    described by ``layout.dim`` (interface/layouts.py), as the controller node publishes it."""
-    dims = [(label, size, size) for label, size in adaptation_dimensions(record_labels)]
+    with its one ``layout.dim`` (interface/layouts.py), as the controller node publishes it."""
     return message_template(
-        FLOAT64_MULTI_ARRAY_MSGTYPE, dim=dims, data=adaptation_size(record_labels)
+        FLOAT64_MULTI_ARRAY_MSGTYPE,
+        dim=adaptation_dimensions(record_labels),
+        data=adaptation_size(record_labels),
     )
 
 

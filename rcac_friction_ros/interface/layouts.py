@@ -1,10 +1,15 @@
 """What the messages of a run hold, beyond their types (docs/ros_interface.md).
 
 - JointState names: ``mass_1`` .. ``mass_N``.
+- ``header.frame_id`` of every stamped message: a node parameter, default ``world``
+  (:data:`WORLD_FRAME`, REP 105's fixed frame; the masses move along its x axis, REP 103),
+  checked by :func:`frame_id_problem`.
 - ``/controller/adaptation`` (std_msgs/Float64MultiArray): data = [k, record...], the
-  controller's record (RCAC: trace P, theta_1 .. theta_3nc; PID: its terms), described by
-  ``layout.dim``: one dimension per record part, labelled as the record labels say, with
-  numbered labels (``theta_1`` .. ``theta_60``) grouped into one dimension (``theta``).
+  controller's record (RCAC: trace P, theta_1 .. theta_3nc; PID: its terms), in the order of
+  :func:`adaptation_fields`. ``layout``: one dimension (label :data:`FIELD_DIMENSION`, size and
+  stride len(data)), ``data_offset`` 0: a plain vector of named fields, ``data[i]`` the i-th
+  field (the names are in docs/ros_interface.md and in the recording's ``array_fields``
+  metadata record, not in each message).
 - ``/plant/timing`` (std_msgs/Float64MultiArray, realtime): the values of ``TIMING_FIELDS``.
 """
 
@@ -13,6 +18,13 @@ from __future__ import annotations
 import re
 
 SAMPLE_LABEL = 'sample'
+FIELD_DIMENSION = 'field'
+"""Label of the one ``layout.dim`` of /controller/adaptation: it indexes the fields."""
+WORLD_FRAME = 'world'
+"""Default ``header.frame_id`` of every stamped message (REP 105's fixed world frame)."""
+MAX_FRAME_ID_LENGTH = 256
+"""Longest frame id accepted (characters); tf2 and CDR set no bound, this one keeps a typo or a
+pasted file out of every message header."""
 TIMING_FIELDS = (  # /plant/timing (realtime): one value each, in this order
     'period_p50_ms',
     'period_p99_ms',
@@ -30,22 +42,76 @@ def mass_names(n_masses: int) -> list[str]:
     return [f'mass_{j + 1}' for j in range(n_masses)]
 
 
-def adaptation_dimensions(record_labels: tuple[str, ...]) -> list[tuple[str, int]]:
-    """(label, size) of each consecutive segment of the adaptation data, the sample first."""
-    dims: list[tuple[str, int]] = [(SAMPLE_LABEL, 1)]
-    previous_group = None
-    for label in record_labels:
-        match = _NUMBERED.match(label)
-        group = match.group(1) if match else None
-        if group is not None and group == previous_group:
-            name, size = dims[-1]
-            dims[-1] = (name, size + 1)
-        else:
-            dims.append((group if group is not None else label, 1))
-        previous_group = group
-    return dims
+def frame_id_problem(frame_id: str) -> str | None:
+    """What is wrong with ``frame_id`` as a ROS frame id, or None when it is valid.
+
+    A frame id here is 1 .. :data:`MAX_FRAME_ID_LENGTH` printable ASCII characters without
+    white space, not starting with '/' (tf2 refuses a leading slash; an empty frame id names no
+    frame).
+    """
+    if not isinstance(frame_id, str):
+        return f'not a string ({type(frame_id).__name__})'
+    if not frame_id:
+        return 'empty'
+    if len(frame_id) > MAX_FRAME_ID_LENGTH:
+        return f'{len(frame_id)} characters long'
+    bad = sorted({char for char in frame_id if not ('!' <= char <= '~')})
+    if bad:
+        return 'holds ' + ', '.join(repr(char) for char in bad)
+    if frame_id.startswith('/'):
+        return "starts with '/'"
+    return None
+
+
+FRAME_ID_ALLOWED = (
+    f'a ROS frame id: 1..{MAX_FRAME_ID_LENGTH} printable ASCII characters, no white space, '
+    "not starting with '/' (REP 105, e.g. world)"
+)
+"""The allowed values of a frame id, in words (parameter descriptors and errors)."""
+
+
+def adaptation_fields(record_labels: tuple[str, ...]) -> tuple[str, ...]:
+    """The names of the adaptation data, in order: ``sample`` (k), then the record labels;
+    ``data[i]`` of /controller/adaptation is field i."""
+    return (SAMPLE_LABEL, *record_labels)
+
+
+def adaptation_dimensions(record_labels: tuple[str, ...]) -> list[tuple[str, int, int]]:
+    """The ``layout.dim`` of /controller/adaptation as (label, size, stride): one dimension,
+    :data:`FIELD_DIMENSION`, over all ``adaptation_size`` values (``data_offset`` 0)."""
+    size = adaptation_size(record_labels)
+    return [(FIELD_DIMENSION, size, size)]
 
 
 def adaptation_size(record_labels: tuple[str, ...]) -> int:
     """Length of the adaptation data: k and the record."""
     return 1 + len(record_labels)
+
+
+def describe_fields(fields: tuple[str, ...]) -> str:
+    """``fields`` in a few words, numbered runs shortened: ``sample, covariance_trace,
+    theta_1..theta_60``."""
+    parts: list[str] = []
+    run: list[str] = []
+
+    def close_run() -> None:
+        if len(run) > 2:
+            parts.append(f'{run[0]}..{run[-1]}')
+        else:
+            parts.extend(run)
+        run.clear()
+
+    previous = None
+    for name in fields:
+        match = _NUMBERED.match(name)
+        here = (match.group(1), int(match.group(2))) if match else None
+        continues = here is not None and previous is not None and here[0] == previous[0]
+        if not (continues and here[1] == previous[1] + 1):
+            close_run()
+        if here is None:
+            parts.append(name)
+        else:
+            run.append(name)
+        previous = here
+    close_run()
+    return ', '.join(parts)

@@ -2,14 +2,15 @@
 
 ROS-free: message definitions and type hashes come from ``rosbags``' Jazzy type store, which
 matches what the Jazzy wheels report (``RIHS01_...`` of ``get_publishers_info_by_topic``).
+``rosbags`` is imported only when the type store is first needed (:func:`typestore`): the loop
+nodes import this module for the topic names and QoS depths and load nothing of the recording
+stack (test/test_dependencies.py checks it).
 """
 
 from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
-
-from rosbags.typesys import Stores, get_typestore
 
 from ..core.loop import split_ns
 
@@ -76,6 +77,8 @@ RUN_TOPICS = (REFERENCE, MEASUREMENT, GROUND_TRUTH, FORCE, ADAPTATION)
 @functools.cache
 def typestore():
     """rosbags' ROS 2 Jazzy type store (message definitions, hashes, CDR (de)serialisation)."""
+    from rosbags.typesys import Stores, get_typestore  # lazy: the loop nodes never need it
+
     return get_typestore(Stores.ROS2_JAZZY)
 
 

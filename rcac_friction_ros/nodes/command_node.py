@@ -7,7 +7,12 @@ offline engine.
 - ``lockstep``: r(k) is published ahead of need, up to ``lead_samples`` beyond the last /clock
   seen (r(0) .. r(lead_samples - 1) before the first), so r(k) is already at the controller when
   measurement(k) arrives.
-- ``realtime``: r(k) at 1/h on the wall clock, with absolute deadlines from the first sample.
+- ``realtime``: r(k) is published ahead of the wall clock (k h from the first sample), up to
+  ``lead_samples`` beyond the sample that is due; the controller takes r(k) by its stamp.
+
+Either way the node works in bursts: every ``publish_period_s`` it takes the /clock messages
+received meanwhile (lockstep; common.RawInbox, no wake-up per sample) and publishes what is
+called for, so neither it nor its subscribers are woken once per sample.
 
 Before the first sample the node waits until the reference topic has
 ``expected_reference_subscribers`` subscribers (controller + recorder), so none is lost.
@@ -27,7 +32,7 @@ from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from ..core import loop
+from ..core import kernels, loop
 from ..core.commands import command_sample
 from ..interface import cdr, events
 from ..interface.protocol import ClockFollower
@@ -41,11 +46,21 @@ PARAMETERS = (
     common.duration_parameter(),
     common.NodeParameter(
         'lead_samples',
-        50,
-        'Lockstep: publish r(k) up to this many samples beyond the last /clock '
-        '(below the QoS depth of 1000)',
+        200,
+        'Publish r(k) up to this many samples beyond the last /clock (lockstep) or the sample '
+        'due on the wall clock (realtime); below the QoS depth of 1000, and more than the '
+        'samples of one publish_period_s',
         'integer 1..900',
         lambda value: 1 <= value <= 900,
+        low=1,
+        high=900,
+    ),
+    common.NodeParameter(
+        'publish_period_s',
+        0.01,
+        'Wall time between two bursts of references (s)',
+        'a number in 0.0001..0.1',
+        lambda value: 0.0001 <= value <= 0.1,
     ),
     common.count_parameter(
         'expected_reference_subscribers',
@@ -55,6 +70,7 @@ PARAMETERS = (
     ),
     common.topic_parameter('reference_topic', common.REFERENCE_TOPIC, 'the reference r(k)'),
     common.topic_parameter('events_topic', common.EVENTS_TOPIC, 'fault events (output)'),
+    common.frame_id_parameter('reference_frame_id', 'the reference (point.x along its x axis)'),
 )
 
 
@@ -68,7 +84,12 @@ class CommandNode(Node):
         scenario = common.declare_scenario(self, params['duration_s'])
         # CommandConfig.at_sample's arithmetic, with its coefficient vector built once
         self._coefficients = scenario.command.coefficients()
-        command_sample(self._coefficients, 0, 1.0)  # load the compiled kernel before the run
+        # lockstep: the /clock taken below also drives the node clock (common.own_sim_clock);
+        # rclpy's own /clock subscription is dropped before the compile (the plant counts them)
+        lockstep = params['mode'] == common.LOCKSTEP
+        self._set_sim_time = common.own_sim_clock(self) if lockstep else None
+        # compiled (or loaded from numba's cache) before the node shows itself to its peers
+        kernels_s = common.compile_kernels(self, lambda: kernels.command_kernels(scenario))
         self._h = scenario.plant.sample_period_s
         self._period_ns = common.sample_period_ns(self._h)
         self._n = scenario.n_samples
@@ -77,14 +98,15 @@ class CommandNode(Node):
         self._publisher = self.create_publisher(
             PointStamped, params['reference_topic'], common.DATA_QOS
         )
-        self._set_sim_time = None
+        self._inbox_node = None
+        self._clock_inbox = None
         if self._lockstep:
-            self.create_subscription(
-                Clock, common.CLOCK_TOPIC, self._on_clock, common.CLOCK_QOS, raw=True
+            self._inbox_node = common.inbox_node(self)
+            self._clock_inbox = common.RawInbox(
+                self._inbox_node, Clock, common.CLOCK_TOPIC, common.CLOCK_QOS
             )
-            # this subscription also drives the node clock (common.own_sim_clock)
-            self._set_sim_time = common.own_sim_clock(self)
-        self._reference_wire = cdr.PointStampedEncoder()  # see interface/cdr.py
+        self._period_s = params['publish_period_s']
+        self._reference_wire = cdr.PointStampedEncoder(params['reference_frame_id'])  # cdr.py
         self._faults = common.FaultReporter(self, params['events_topic'])
         # lockstep: which references each /clock calls for (interface/protocol.py)
         self._clock = ClockFollower(self._n, self._period_ns, self._lead)
@@ -97,24 +119,39 @@ class CommandNode(Node):
             f'{scenario.name}: {scenario.command.kind} command, {self._n} samples, '
             f'{params["mode"]}'
         )
+        common.report_ready(self, kernels_s)
 
     def run(self) -> int:
         """Spin until SIGINT / SIGTERM; exit code 0."""
-        common.spin_until_shutdown(self, tick=self.tick)
+        common.spin_polled(self, self.tick)
         return common.EXIT_OK
 
+    def destroy_node(self) -> None:
+        if self._inbox_node is not None:
+            self._inbox_node.destroy_node()
+        super().destroy_node()
+
     def tick(self) -> float:
-        """Wait for the subscribers, then (realtime) publish what is due; the time to the next
-        tick (s)."""
+        """Wait for the subscribers, then take the clocks (lockstep) and publish what is
+        called for; the time to the next tick (s)."""
         if not self._ready:
             if not self._subscribers_ready():
                 return 0.01
             self._start_s = time.monotonic()
             if self._lockstep:
                 self._publish_clocked()
-        if self._lockstep or self._next_k >= self._n:
+        if self._lockstep:
+            self._take_clocks()
+            return self._period_s
+        if self._next_k >= self._n:
             return 0.1
         return self._realtime_tick()
+
+    def _take_clocks(self) -> None:
+        """Lockstep: every /clock received since the last look, in order."""
+        take = self._clock_inbox.take
+        while (data := take()) is not None:
+            self._on_clock(data)
 
     def _subscribers_ready(self) -> bool:
         count = self._publisher.get_subscription_count()
@@ -156,11 +193,11 @@ class CommandNode(Node):
             self._clock.published(samples[-1])
 
     def _realtime_tick(self) -> float:
-        """Publish every sample whose deadline start + k h has passed; time to the next."""
-        now = time.monotonic()
-        due = int((now - self._start_s) / self._h)
-        self._publish_until(due)
-        return self._start_s + self._next_k * self._h - time.monotonic()
+        """Publish up to lead_samples beyond the sample due at start + k h; time to the next
+        burst."""
+        due = int((time.monotonic() - self._start_s) / self._h)
+        self._publish_until(due + self._lead - 1)
+        return self._period_s
 
     def _publish_until(self, last_k: int) -> None:
         """Realtime: publish r(next_k) .. r(last_k), never beyond the last sample of the run."""

@@ -14,9 +14,7 @@ import functools
 import importlib
 import math
 import os
-import signal
 import sys
-import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -39,6 +37,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.time import Time as RosTime
+from rclpy.time_source import TimeSource
 from rclpy.validate_topic_name import validate_topic_name
 from std_msgs.msg import String
 
@@ -48,6 +47,7 @@ from ..core.spec import ConfigError, field_specs
 from ..interface import events as run_events
 from ..interface import exit_codes
 from ..interface import topics as run_topics
+from ..interface.layouts import FRAME_ID_ALLOWED, WORLD_FRAME, frame_id_problem
 from ..interface.protocol import Notice
 from ..interface.topics import CLOCK_QOS_DEPTH, DATA_QOS_DEPTH
 from ..scenarios import (
@@ -57,6 +57,7 @@ from ..scenarios import (
     scenario_from_parameters,
 )
 from ..scenarios.schema import section_variants
+from . import startup
 
 # ---------------------------------------------------------------------------- topics, QoS
 
@@ -129,14 +130,18 @@ def own_sim_clock(node: Node) -> Callable[[int, int], None] | None:
     receives it as the measurement stamp k h) detaches that subscription and calls the returned
     ``set_sim_time(sec, nanosec)`` instead, so ``get_clock()`` still follows sim time.
 
-    Returns None, and changes nothing, when ``use_sim_time`` is off or rclpy has no
-    ``Node._time_source`` (a private attribute: rclpy offers no public way to do this).
+    Returns None, and changes nothing, when ``use_sim_time`` is off. Public rclpy API only
+    (:func:`drop_time_source_clock`); when rclpy's subscription is not found (rclpy changed),
+    a warning says so and the node keeps it (test/test_rclpy_internals.py fails then).
     """
-    time_source = getattr(node, '_time_source', None)
-    if not node.get_parameter('use_sim_time').value or not hasattr(time_source, 'detach_node'):
+    if not node.get_parameter('use_sim_time').value:
         return None
-    time_source.detach_node()  # its /clock subscription; the clock stays on ROS (sim) time
-    clock = node.get_clock()
+    if not drop_time_source_clock(node):
+        node.get_logger().warning(
+            "use_sim_time: rclpy's own /clock subscription not found (rclpy changed?): kept, "
+            'one more /clock delivery per sample'
+        )
+    clock = node.get_clock()  # it stays on ROS (sim) time, now set by set_sim_time
 
     def set_sim_time(sec: int, nanosec: int) -> None:
         clock.set_ros_time_override(
@@ -144,6 +149,25 @@ def own_sim_clock(node: Node) -> Callable[[int, int], None] | None:
         )
 
     return set_sim_time
+
+
+def drop_time_source_clock(node: Node) -> int:
+    """Destroy the /clock subscriptions rclpy's TimeSource made for ``node``; how many.
+
+    Found by their callback, a method of a :class:`rclpy.time_source.TimeSource`, among the
+    node's public ``subscriptions`` (``Subscription.callback``), and destroyed with
+    ``destroy_subscription``: public API only. The TimeSource itself stays attached to the
+    node's clock; setting ``use_sim_time`` again at runtime would subscribe anew (the nodes'
+    parameters are set at start). test/test_rclpy_internals.py fails when rclpy changes this.
+    """
+    ours = [
+        subscription
+        for subscription in node.subscriptions
+        if isinstance(getattr(subscription.callback, '__self__', None), TimeSource)
+    ]
+    for subscription in ours:
+        node.destroy_subscription(subscription)
+    return len(ours)
 
 
 # ------------------------------------------------------------------------------ parameters
@@ -169,10 +193,15 @@ _TYPE_OF = {
 def _parameter_overrides(node: Node) -> Mapping[str, Parameter]:
     """The values given on the command line and in parameter files (``--ros-args``).
 
-    rclpy keeps them in a private attribute and has no public accessor; they are needed to name
-    the offending value when a declaration fails, and to find misspelt scenario keys.
+    They are needed to name the offending value when a declaration fails, and to find misspelt
+    scenario keys. The one use of a private rclpy attribute in the package,
+    ``Node._parameter_overrides``: rclpy has no public accessor. (The public route,
+    ``automatically_declare_parameters_from_overrides`` then ``get_parameters_by_prefix``, fails
+    in the constructor on an empty list such as ``topics:=[]``, and cannot tell a given
+    ``use_sim_time`` from rclpy's own declaration.) No fallback: if rclpy renames it every node
+    fails at start, and test/test_rclpy_internals.py fails first.
     """
-    return getattr(node, '_parameter_overrides', {})
+    return node._parameter_overrides
 
 
 def _descriptor(
@@ -401,6 +430,17 @@ def topic_parameter(name: str, default: str, what: str) -> NodeParameter:
     )
 
 
+def frame_id_parameter(name: str, what: str, default: str = WORLD_FRAME) -> NodeParameter:
+    """A ``header.frame_id`` parameter (interface/layouts.py: REP 105 name, checked)."""
+    return NodeParameter(
+        name,
+        default,
+        f'header.frame_id of {what}',
+        FRAME_ID_ALLOWED,
+        lambda value: frame_id_problem(value) is None,
+    )
+
+
 def mode_parameter() -> NodeParameter:
     return NodeParameter(
         'mode',
@@ -529,19 +569,17 @@ class NewSubscriberWatch:
 
 # ------------------------------------------------------------------ stopping, supervisor
 
-STOP_SIGNALS = tuple(
-    getattr(signal, name) for name in ('SIGINT', 'SIGTERM', 'SIGHUP') if hasattr(signal, name)
-)
-_stop_requested = threading.Event()
+STOP_SIGNALS = startup.STOP_SIGNALS
+_stop_requested = startup.STOP  # one stop request per process, from the console script's start
 
 
 def install_stop_handlers() -> None:
     """SIGINT, SIGTERM and SIGHUP (a closed terminal, a supervisor's hang-up) ask the spin loop
     to stop: the node then finishes its work (the plant's summary, the recorder's file) while
     rclpy is still up, instead of rclpy shutting the context down under it. Needs rclpy.init
-    with ``SignalHandlerOptions.NO``."""
-    for number in STOP_SIGNALS:
-        signal.signal(number, lambda *_: _stop_requested.set())
+    with ``SignalHandlerOptions.NO``. The console scripts install them before their first
+    heavy import (nodes/startup.py); installing them again changes nothing."""
+    startup.install_stop_handlers()
 
 
 def stop_requested() -> bool:
@@ -763,41 +801,224 @@ class Deadline:
         return self.remaining_s() <= 0.0
 
 
+# ---------------------------------------------------------------------- inboxes (polled takes)
+
+INBOX_SUFFIX = '_inbox'
+
+
+def take_raw(subscription) -> tuple[bytes, dict] | None:
+    """The next message of a raw ``subscription`` and its info (``received_timestamp``: ns on
+    the system clock; ``publication_sequence_number``), or None when there is none.
+
+    The one use of ``Subscription.handle.take_message``: rclpy has no public take outside an
+    executor. test/test_rclpy_internals.py fails when rclpy changes it.
+    """
+    with subscription.handle:
+        return subscription.handle.take_message(subscription.msg_type, True)
+
+
+def inbox_node(node: Node) -> Node:
+    """A companion node that no executor spins, for :class:`RawInbox` subscriptions (an
+    executor would take their messages itself, one wake-up each). Same namespace and remaps;
+    no parameter services, no /rosout, and ``use_sim_time`` off whatever the command line says
+    (rclpy would give it a /clock subscription of its own: one more /clock subscriber, which
+    the plant's discovery would count)."""
+    return Node(
+        node.get_name() + INBOX_SUFFIX,
+        context=node.context,
+        namespace=node.get_namespace(),
+        start_parameter_services=False,
+        enable_rosout=False,
+        parameter_overrides=[Parameter('use_sim_time', value=False)],
+    )
+
+
+class RawInbox:
+    """A raw subscription whose messages the node takes when it is ready for them, several at
+    a time, instead of being woken for each (about 80 us of CPU per message woken for on a
+    2-core VM, 15-40 us taken in batches: bench/bench_ros.py). The messages wait in the reader
+    history (reliable, keep-last ``qos.depth``) meanwhile."""
+
+    def __init__(self, owner: Node, msg_type, topic: str, qos: QoSProfile):
+        self.subscription = owner.create_subscription(
+            msg_type, topic, _taken_by_the_inbox, qos, raw=True
+        )
+
+    @property
+    def topic_name(self) -> str:
+        return self.subscription.topic_name
+
+    def get_publisher_count(self) -> int:
+        return self.subscription.get_publisher_count()
+
+    def take(self) -> bytes | None:
+        """The next message's bytes, or None."""
+        taken = take_raw(self.subscription)
+        return None if taken is None else taken[0]
+
+    def take_with_info(self) -> tuple[bytes, dict] | None:
+        return take_raw(self.subscription)
+
+
+def _taken_by_the_inbox(_data: bytes) -> None:  # pragma: no cover - no executor spins it
+    raise AssertionError('an inbox subscription is taken by its node, not by an executor')
+
+
+def sleep_until(deadline_s: float, spin_s: float = 0.0) -> None:
+    """Wait until the monotonic time ``deadline_s``: sleep, then the last ``spin_s`` busy
+    (a timed sleep ends 50-300 us late on a VM; the spin costs that much CPU instead)."""
+    remaining_s = deadline_s - time.monotonic() - spin_s
+    if remaining_s > 0.0:
+        time.sleep(remaining_s)
+    monotonic = time.monotonic
+    while monotonic() < deadline_s:
+        pass
+
+
+SERVICE_PERIOD_S = 0.1  # a polled loop spins its executor (services, events) this often
+SERVICE_SPINS = 2  # ... for at most this many callbacks each time (about 0.1 ms each)
+
+
+def spin_polled(
+    node: Node,
+    step: Callable[[], float],
+    until: Callable[[], bool] | None = None,
+    spin_s: float = 0.0,
+) -> None:
+    """Run ``node`` from a loop of ``step()`` calls instead of waiting in the executor.
+
+    For a node that takes its inputs from :class:`RawInbox` es at times of its own choosing
+    (the realtime plant at each deadline, the command every few ms). ``step()`` returns the
+    time (s) until it is to run again; the thread sleeps meanwhile (:func:`sleep_until`, the
+    last ``spin_s`` busy), never longer than MAX_SPIN_WAIT_S. Every SERVICE_PERIOD_S the
+    executor runs the node's callbacks without waiting (services, rare subscriptions), at
+    most SERVICE_SPINS of them. Stops on ``until()``, :func:`stop_requested` (signals, the
+    supervisor gone) or a context shut down, as :func:`spin_nodes_until` does.
+    """
+    executor = EventsExecutor(context=node.context)
+    executor.add_node(node)
+    shut_down = shutdown_flag(node.context)
+    monotonic = time.monotonic
+    watch = SupervisorWatch()
+    logger = node.get_logger()
+    service_due_s = -math.inf
+    try:
+        while not (shut_down[0] or _stop_requested.is_set() or (until is not None and until())):
+            wait_s = step()
+            now = monotonic()
+            if now >= service_due_s:
+                service_due_s = now + SERVICE_PERIOD_S
+                for _ in range(SERVICE_SPINS):
+                    executor.spin_once(timeout_sec=0.0)
+                watch.stop_if_gone(logger)
+                if until is not None and until():
+                    break
+            if wait_s > 0.0:
+                sleep_until(now + min(wait_s, MAX_SPIN_WAIT_S), spin_s)
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
+
+
 def init_or_report(name: str, args: Sequence[str] | None, **options) -> bool:
     """rclpy.init; False (one fatal line logged) when rcl refuses the arguments, e.g. a params
-    file that does not exist or does not parse."""
+    file that does not exist or does not parse. An init that fails after a stop signal is a
+    stop (one info line; :func:`run_node` exits 0)."""
     try:
         rclpy.init(args=args, **options)
     except Exception as error:  # RCLError: rcl's own message names the file
         text = ' '.join(str(error).split())
-        rclpy.logging.get_logger(name).fatal(f'{name}: cannot start: {text}')
+        logger = rclpy.logging.get_logger(name)
+        if stop_requested():
+            logger.info(f'stopped during rclpy.init ({text})')
+        else:
+            logger.fatal(f'{name}: cannot start: {text}')
         return False
     return True
 
 
-def run_node(name: str, create: Callable[[], Node], args: Sequence[str] | None = None) -> int:
+def compile_kernels(node: Node, compile_all: Callable[[], object]) -> float:
+    """Run ``compile_all()``, which compiles (or loads from numba's cache) the node's kernels by
+    calling each once; the seconds it took.
+
+    Called in the constructor before the node creates its publishers and subscriptions, so its
+    peers see it only once it is ready, and no sample waits for a compile. A stop signal
+    meanwhile abandons the compile at once (nodes/startup.py: :class:`StopBeforeStart`, a cold
+    compile takes up to a minute): the node is destroyed and :func:`run_node` exits 0.
+    """
+    started_s = time.monotonic()
+    try:
+        with startup.interruptible():
+            compile_all()
+    except startup.StopBeforeStart:
+        Node.destroy_node(node)  # rclpy's part: a subclass's override expects a whole node
+        raise
+    return time.monotonic() - started_s
+
+
+def report_ready(node: Node, kernels_s: float = 0.0) -> None:
+    """The last line of a constructor: ``ready after X s (kernels Y s)``, X since the process
+    started. The node's own timeouts (discovery, waiting notices) count from here."""
+    node.get_logger().info(
+        f'ready after {startup.process_age_s():.1f} s (kernels {kernels_s:.1f} s)'
+    )
+
+
+def _caused_by_stop(error: Exception) -> bool:
+    """Whether ``error`` came from a shutdown in progress: raised once the context is shut down
+    (e.g. RCLError 'publisher's context is invalid'), or rclpy's own raised once a stop was
+    requested (an rcl call interrupted by the signal)."""
+    from_rclpy = type(error).__module__.split('.')[0] == 'rclpy'
+    return not rclpy.ok() or (from_rclpy and stop_requested())
+
+
+def run_node(
+    name: str,
+    create: Callable[[], Node],
+    args: Sequence[str] | None = None,
+    fatal: tuple[type[Exception], ...] = (),
+) -> int:
     """The standard main(): init, build the node, ``node.run()``, clean up; the exit code.
 
-    A bad parameter (NodeParameterError, ScenarioError) or params file is logged as one fatal
-    line naming it and what is allowed, and returns 1; SIGINT / SIGTERM / SIGHUP return 0, also
-    when the signal shuts the context down in the middle of a callback (whose next publish
-    then fails). ``node.run()`` returns its own status (interface/exit_codes.py).
+    A bad parameter (NodeParameterError, ScenarioError, or one of ``fatal``) or params file is
+    logged as one fatal line naming it and what is allowed, and returns 1. ``-h`` / ``--help``
+    before any ``--ros-args`` prints the node's help and returns 0 (``python -m``; the console
+    scripts print it before their imports, nodes/startup.py). SIGINT / SIGTERM /
+    SIGHUP return 0 at any moment: the stop handlers are in place before rclpy.init (the
+    console scripts install them before their imports, nodes/startup.py); a stop requested
+    before or while the node is built ends it without starting its run (a kernel compile is
+    abandoned); an rclpy error raised once the stop is requested or the context is shutting
+    down is a clean stop too. ``node.run()`` returns its own status (interface/exit_codes.py).
     """
-    if not init_or_report(name, args, signal_handler_options=SignalHandlerOptions.NO):
-        return EXIT_FAILURE
     install_stop_handlers()
+    if startup.wants_help(sys.argv[1:] if args is None else args):  # as the console scripts
+        from .parameter_docs import node_help  # it imports every node module: not at the top
+
+        sys.stdout.write(node_help(name))
+        return EXIT_OK
+    if not init_or_report(name, args, signal_handler_options=SignalHandlerOptions.NO):
+        return EXIT_OK if stop_requested() else EXIT_FAILURE
+    logger = rclpy.logging.get_logger(name)
     node = None
     try:
-        node = create()
+        if not stop_requested():
+            node = create()
+        if stop_requested():
+            logger.info('stopped before the run (a stop signal during start-up)')
+            return EXIT_OK
         return node.run()
-    except (NodeParameterError, ScenarioError) as error:
-        rclpy.logging.get_logger(name).fatal(str(error))
+    except startup.StopBeforeStart as stop:
+        logger.info(f'stopped during start-up ({stop})')
+        return EXIT_OK
+    except (NodeParameterError, ScenarioError, *fatal) as error:
+        logger.fatal(str(error))
         return EXIT_FAILURE
     except (KeyboardInterrupt, ExternalShutdownException):
         return EXIT_OK
-    except Exception:
-        if node is not None and not node.context.ok():
-            return EXIT_OK  # e.g. RCLError 'publisher's context is invalid' after a signal
+    except Exception as error:
+        if _caused_by_stop(error):
+            logger.info(f'stopped ({type(error).__name__} after the stop request: {error})')
+            return EXIT_OK
         raise
     finally:
         if node is not None:

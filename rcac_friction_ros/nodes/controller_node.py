@@ -10,17 +10,23 @@ sample either way).
 
 - ``lockstep``: r(k) is buffered by stamp and measurement(k) is answered once r(k) is held,
   so the loop computes exactly what the offline engine computes.
-- ``realtime``: measurement(k) is answered at once with the latest reference received.
+- ``realtime``: measurement(k) is answered at once, with r(k) if it is there, else the newest
+  r(j), j < k.
+
+The command sends the references ahead, in bursts: they are taken when a measurement comes
+(common.RawInbox; lockstep, while one waits for its r(k): every REFERENCE_POLL_S), so nothing
+wakes the node for them.
 
 Every input is validated before use (interface/protocol.py): a malformed payload, a stamp off
 the k h grid or beyond the run, a measurement without one finite position per mass, one that
 is not the next sample (lockstep) or not newer than the last (realtime), a second reference for
-a sample (lockstep) is dropped, counted per reason, logged with a rate limit and published
-as a fault event on ``/rcac/events``. A command silent for ``reference_timeout_s`` (lockstep:
-r(k) does not come) or ``realtime_reference_timeout_s`` (realtime: the latest reference is that
-old) is reported once; in realtime no force is published until references come back (before
-the first reference the held force is), so the plant sees a silent controller and applies its
-fault force (docs/ros_interface.md, fault table).
+a sample (or one older than the reference held, realtime) is dropped, counted per reason,
+logged with a rate limit and published as a fault event on ``/rcac/events``. A command silent
+for ``reference_timeout_s`` (lockstep: r(k) does not come) or ``realtime_reference_timeout_s``
+(realtime: it is not ahead of sample k and its newest reference is that old) is reported
+once; in realtime no force is published until references come back (before the first
+reference the held force is), so the plant sees a silent controller and applies its fault
+force (docs/ros_interface.md, fault table).
 
 Hardware-agnostic: topic names, ``force_sign`` and ``measurement_sign`` are parameters; force
 limits and Markov parameters are the scenario's ``controller.*`` keys. The controller's record
@@ -42,7 +48,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool, Trigger
 
-from ..core import loop
+from ..core import kernels, loop
 from ..core.controllers.base import ControllerNumericalError
 from ..core.engine import build_controller
 from ..core.loop import SampleSemantics
@@ -53,6 +59,7 @@ from . import common, messages
 
 NODE_NAME = 'rcac_controller'
 WAITING_NOTICE_S = 5.0  # log once if the expected subscribers are still missing by then
+REFERENCE_POLL_S = 0.001  # lockstep: a measurement waits for its r(k); look this often
 
 
 def _sign_parameter(name: str, what: str) -> common.NodeParameter:
@@ -95,8 +102,9 @@ PARAMETERS = (
     common.positive_parameter(
         'realtime_reference_timeout_s',
         0.05,
-        'Realtime: a latest reference older than this means the command is silent: no force '
-        'is published until one arrives (s)',
+        'Realtime: a command that is not ahead of the measurement (no r(j), j >= k) and whose '
+        'newest reference is older than this is silent: no force is published until one '
+        'arrives (s)',
     ),
     common.positive_parameter(
         'measurement_timeout_s',
@@ -111,6 +119,9 @@ PARAMETERS = (
         'adaptation_topic', common.ADAPTATION_TOPIC, 'the controller record (RCAC: theta, trace P)'
     ),
     common.topic_parameter('events_topic', common.EVENTS_TOPIC, 'fault events (output)'),
+    common.frame_id_parameter(
+        'force_frame_id', 'the force (wrench.force.x along its x axis, on the actuated mass)'
+    ),
 )
 
 
@@ -125,8 +136,13 @@ class ControllerNode(Node):
         self._scenario = scenario
         self._lockstep = params['mode'] == common.LOCKSTEP
         self._wants_priority = not self._lockstep and params['realtime_priority'] > 0
+        # lockstep: the clock follows the measurement stamps, k h = the /clock the plant sent
+        # just before, instead of a /clock subscription of its own (common.own_sim_clock),
+        # dropped before the compile: the plant counts /clock subscribers
+        self._set_sim_time = common.own_sim_clock(self) if self._lockstep else None
         self._controller = build_controller(scenario)
-        build_controller(scenario).step(0.0, 0.0, 0.0)  # load the compiled kernel before the run
+        # compiled (or loaded from numba's cache) before the node shows itself to its peers
+        kernels_s = common.compile_kernels(self, lambda: kernels.controller_kernels(scenario))
         self._period_ns = common.sample_period_ns(scenario.plant.sample_period_s)
         self._n = scenario.n_samples
         self._loop = SampleSemantics.of(scenario)
@@ -142,15 +158,17 @@ class ControllerNode(Node):
         # measurement and reference read raw, the force written from a byte template (see
         # interface/cdr.py: the same bytes on the wire, without a Python message object per
         # sample)
+        # the references come ahead, in bursts: taken at each measurement (and every
+        # REFERENCE_POLL_S while one waits for its r(k)), not one wake-up each (common.RawInbox);
+        # before the measurement subscription: a plant that re-sends sample k to a restarted
+        # controller (it sees the measurement subscriber) finds the reference one there too
+        self._inbox_node = common.inbox_node(self)
+        self._reference_inbox = common.RawInbox(
+            self._inbox_node, PointStamped, params['reference_topic'], qos
+        )
         self.create_subscription(
             JointState, params['measurement_topic'], self._on_measurement, qos, raw=True
         )
-        self.create_subscription(
-            PointStamped, params['reference_topic'], self._on_reference, qos, raw=True
-        )
-        # lockstep: the clock follows the measurement stamps, k h = the /clock the plant sent
-        # just before, instead of a /clock subscription of its own (common.own_sim_clock)
-        self._set_sim_time = common.own_sim_clock(self) if self._lockstep else None
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(SetBool, '~/set_adaptation', self._on_set_adaptation)
 
@@ -172,16 +190,17 @@ class ControllerNode(Node):
         self._waiting = common.Deadline(WAITING_NOTICE_S)
         self._noticed_waiting = False
         self._errors = 0
-        self._force_wire = cdr.WrenchStampedEncoder()
-        self._adaptation = Float64MultiArray()
+        self._force_wire = cdr.WrenchStampedEncoder(params['force_frame_id'])
+        self._adaptation = Float64MultiArray()  # one dimension over all fields, data_offset 0
         self._adaptation.layout.dim = [
-            MultiArrayDimension(label=label, size=size, stride=size)
-            for label, size in adaptation_dimensions(self._controller.record_labels())
+            MultiArrayDimension(label=label, size=size, stride=stride)
+            for label, size, stride in adaptation_dimensions(self._controller.record_labels())
         ]
         self.get_logger().info(
             f'{scenario.name}: {self._controller.describe()}, decimation '
             f'{self._loop.decimation}, {params["mode"]}'
         )
+        common.report_ready(self, kernels_s)
 
     def run(self) -> int:
         """Spin until SIGINT / SIGTERM; exit code 0."""
@@ -193,6 +212,7 @@ class ControllerNode(Node):
         that wait for them (one may arrive at any time); report silent peers; the time until
         the next tick (s)."""
         answers = self._answers
+        self._take_references()
         answers.on_tick(time.monotonic())
         if answers.notices:
             self._faults.notices(answers.notices)
@@ -200,7 +220,7 @@ class ControllerNode(Node):
             if answers.pending:
                 self._answer(time.monotonic())
             return 0.01
-        return 0.1
+        return REFERENCE_POLL_S if answers.pending else 0.1
 
     # ------------------------------------------------------------------------- callbacks
 
@@ -212,6 +232,7 @@ class ControllerNode(Node):
             self._drop(events.MALFORMED, 'a measurement', -1, str(error))
             return
         stamp_ns = sec * loop.NS_PER_S + nanosec
+        self._take_references()
         now_s = time.monotonic()
         dropped = self._answers.add_measurement(
             stamp_ns, positions, (sec, nanosec, positions), now_s
@@ -227,6 +248,17 @@ class ControllerNode(Node):
         self._answer(now_s)
         if self._set_sim_time is not None:  # after the answer: off the plant's critical path
             self._set_sim_time(sec, nanosec)
+
+    def _take_references(self) -> None:
+        """The references received since the last look (lockstep: a measurement waiting for
+        its r(k) is answered as soon as it is taken)."""
+        take = self._reference_inbox.take
+        while (data := take()) is not None:
+            self._on_reference(data)
+
+    def destroy_node(self) -> None:
+        self._inbox_node.destroy_node()
+        super().destroy_node()
 
     def _on_reference(self, data: bytes) -> None:
         """A geometry_msgs/PointStamped as CDR bytes (raw subscription)."""

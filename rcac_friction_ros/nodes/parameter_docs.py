@@ -9,7 +9,19 @@ A test fails when the committed file and the declarations disagree.
 
 from __future__ import annotations
 
-from . import command_node, common, controller_node, plant_node, recorder_node, replay_node
+import inspect
+import re
+import textwrap
+
+from . import (
+    command_node,
+    common,
+    controller_node,
+    live_view_node,
+    plant_node,
+    recorder_node,
+    replay_node,
+)
 
 _HEADER = """\
 # Node parameters
@@ -43,6 +55,15 @@ _EXTRA_ROWS = {  # parameters a node declares outside its PARAMETERS table
             'Topics to replay',
         )
     ],
+    live_view_node.NODE_NAME: [
+        (
+            live_view_node.TOPICS_PARAMETER,
+            'string_array',
+            'the table of docs/ros_interface.md',
+            'a non-empty list of NAME or NAME:pkg/msg/Type',
+            'Topics to serve: NAME (a topic of docs/ros_interface.md) or NAME:pkg/msg/Type',
+        )
+    ],
 }
 
 NODES = (
@@ -51,6 +72,7 @@ NODES = (
     (command_node.NODE_NAME, command_node.PARAMETERS, 'the command generator'),
     (recorder_node.NODE_NAME, recorder_node.PARAMETERS, 'the MCAP recorder'),
     (replay_node.NODE_NAME, replay_node.PARAMETERS, 'the MCAP player'),
+    (live_view_node.NODE_NAME, live_view_node.PARAMETERS, 'the Foxglove live view, optional'),
 )
 
 
@@ -64,6 +86,21 @@ def _default(value) -> str:
     return repr(value) if isinstance(value, str) else str(value)
 
 
+def _rows(name: str, parameters) -> list[tuple[str, str, str, str, str]]:
+    """(name, type, default, allowed, meaning) of each parameter of node ``name``."""
+    rows = [
+        (
+            p.name,
+            common.parameter_type_name(p.default),
+            _default(p.default),
+            p.allowed,
+            p.description,
+        )
+        for p in parameters
+    ]
+    return rows + _EXTRA_ROWS.get(name, [])
+
+
 def node_parameters_markdown() -> str:
     """The whole document: one table per node."""
     lines = [_HEADER.rstrip('\n')]
@@ -73,23 +110,90 @@ def node_parameters_markdown() -> str:
             '| Parameter | Type | Default | Allowed | Meaning |',
             '|---|---|---|---|---|',
         ]
-        rows = [
-            (
-                p.name,
-                common.parameter_type_name(p.default),
-                _default(p.default),
-                p.allowed,
-                p.description,
-            )
-            for p in parameters
-        ]
-        rows += _EXTRA_ROWS.get(name, [])
-        for key, type_name, default, allowed, meaning in rows:
+        for key, type_name, default, allowed, meaning in _rows(name, parameters):
             lines.append(
                 f'| `{key}` | {type_name} | `{_cell(default)}` | {_cell(allowed)} | '
                 f'{_cell(meaning)} |'
             )
     return '\n'.join(lines) + '\n'
+
+
+# ----------------------------------------------------------------------- --help of a node
+
+HELP_WIDTH = 78  # columns, as argparse on an 80-column terminal
+_MODULES = {
+    module.NODE_NAME: module
+    for module in (
+        plant_node,
+        controller_node,
+        command_node,
+        recorder_node,
+        replay_node,
+        live_view_node,
+    )
+}
+_SCENARIO_NODES = (  # the nodes that declare every scenario key (common.declare_scenario*)
+    plant_node.NODE_NAME,
+    controller_node.NODE_NAME,
+    command_node.NODE_NAME,
+    recorder_node.NODE_NAME,
+)
+_SHORT_ROLE = re.compile(r':[a-z]+:`~(?:[^`]*\.)?([^`.]+)`')  # :func:`~a.b.name` -> name
+_ROLE = re.compile(r':[a-z]+:`([^`]+)`')  # :mod:`a.b` -> a.b
+_LITERAL = re.compile(r'``(.+?)``', re.S)  # ``code`` -> code
+
+
+def _plain(text: str) -> str:
+    """``text`` as a terminal shows it: no reST inline markup, whitespace collapsed."""
+    text = _LITERAL.sub(r'\1', _ROLE.sub(r'\1', _SHORT_ROLE.sub(r'\1', text)))
+    return ' '.join(text.split())
+
+
+def _wrapped(text: str, indent: str = '') -> str:
+    return textwrap.fill(_plain(text), HELP_WIDTH, initial_indent=indent, subsequent_indent=indent)
+
+
+def node_help(name: str) -> str:
+    """``<node> --help``: what the node does (its module docstring's first paragraph), its own
+    parameters with type, default and allowed values, and where the scenario keys are; plain
+    text of at most HELP_WIDTH columns. Printed by nodes/startup.py without starting ROS."""
+    module = _MODULES[name]
+    parameters = next(params for node, params, _ in NODES if node == name)
+    summary = inspect.cleandoc(module.__doc__ or name).split('\n\n')[0]
+    out = [
+        f'usage: {name} [-h]',
+        f'       {name} [--ros-args [--params-file FILE] [-p NAME:=VALUE ...]]',
+        '',
+        _wrapped(summary),
+        '',
+        _wrapped(
+            f'Parameters of {name} (-p NAME:=VALUE after --ros-args, or in a params file '
+            'under the node name; typed and read-only, docs/node_parameters.md):'
+        ),
+    ]
+    for key, type_name, default, allowed, meaning in _rows(name, parameters):
+        out.append(f'  {key} ({type_name}, default {default})')
+        out.append(_wrapped(meaning, ' ' * 6))
+        out.append(_wrapped(f'allowed: {allowed}', ' ' * 6))
+    out.append('')
+    if name in _SCENARIO_NODES:
+        out.append(
+            _wrapped(
+                'Scenario parameters: every key of docs/scenario_schema.md (plant.*, '
+                'friction.*, command.*, controller.*, scenario.*), the same for the plant, '
+                'controller, command and recorder: --ros-args --params-file '
+                'config/<scenario>.yaml (rcac-sim --list names the bundled ones). '
+                "use_sim_time is ROS 2's own (true in lockstep)."
+            )
+        )
+        out.append('')
+    out.append(
+        _wrapped(
+            "Everything after --ros-args is ROS 2's own (remappings, parameters, logging); "
+            'scripts/run_experiment.sh starts a whole run.'
+        )
+    )
+    return '\n'.join(out) + '\n'
 
 
 if __name__ == '__main__':

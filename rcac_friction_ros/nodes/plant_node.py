@@ -41,16 +41,21 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
-from ..core import loop
+from ..core import kernels, loop
 from ..core.plant import Plant
 from ..interface import cdr, events, summary
-from ..interface.layouts import TIMING_FIELDS, mass_names
+from ..interface.layouts import FIELD_DIMENSION, TIMING_FIELDS, mass_names
 from ..interface.protocol import ON_SILENCE, LockstepPlant, PlantLimits, RealtimePlant
 from . import common, messages
 
 NODE_NAME = 'plant_simulator'
 ACK_TIMEOUT_S = 2.0  # at the end: wait this long in all for the last samples to be acked
 FIRST_FORCE_POLL_S = 0.0005  # realtime, before the clock starts: look this often for force(0)
+DISCOVERY_REPORT_S = 5.0  # while discovery waits: a line naming what it waits for this often
+# A peer shows itself once its kernels are compiled (common.compile_kernels). With an empty
+# numba cache on a 2-core machine at load 9 (four busy loops besides the run) the controller
+# was ready 58 s after its start (docs/ros_interface.md); twice that covers a cold start.
+DISCOVERY_TIMEOUT_S = 120.0
 
 PARAMETERS = (
     common.mode_parameter(),
@@ -126,8 +131,11 @@ PARAMETERS = (
     ),
     common.positive_parameter(
         'discovery_timeout_s',
-        30.0,
-        'Wall time to wait for the expected subscribers, and for the first force (s)',
+        DISCOVERY_TIMEOUT_S,
+        'Wall time from the plant being ready to wait for the expected subscribers, and for '
+        'the first force (s); a line every 5 s names what is missing. The default covers a '
+        'peer that compiles its numba kernels with an empty cache on a loaded 2-core '
+        'machine (the controller: ready 58 s after its start, measured) twice over',
     ),
     common.positive_parameter(
         'deadline_tolerance_s',
@@ -146,11 +154,35 @@ PARAMETERS = (
         lambda value: math.isfinite(value) and value >= 0.0,
     ),
     common.realtime_priority_parameter(),
+    common.NodeParameter(
+        'wake_spin_s',
+        0.0,
+        'Realtime: the last part of the wait for each deadline is spent spinning instead of '
+        'sleeping (a sleep ends 50-300 us late on a VM); costs that much CPU per sample (s)',
+        'a number in 0..0.001',
+        lambda value: 0.0 <= value <= 0.001,
+    ),
+    common.NodeParameter(
+        'ground_truth_batch',
+        10,
+        'Publish the ground truth in bursts of this many samples (one message per sample '
+        'still, fewer wake-ups of the recorder); the rest at the end of the run',
+        'integer 1..100',
+        lambda value: 1 <= value <= 100,
+        low=1,
+        high=100,
+    ),
     common.topic_parameter('measurement_topic', common.MEASUREMENT_TOPIC, 'measured positions'),
     common.topic_parameter('ground_truth_topic', common.GROUND_TRUTH_TOPIC, 'the ground truth'),
     common.topic_parameter('force_topic', common.FORCE_TOPIC, 'the control force (input)'),
     common.topic_parameter('timing_topic', common.TIMING_TOPIC, 'realtime timing statistics'),
     common.topic_parameter('events_topic', common.EVENTS_TOPIC, 'fault events (in and out)'),
+    common.frame_id_parameter(
+        'measurement_frame_id', 'the measurement (the positions are along its x axis)'
+    ),
+    common.frame_id_parameter(
+        'ground_truth_frame_id', 'the ground truth (the positions are along its x axis)'
+    ),
 )
 
 
@@ -164,7 +196,8 @@ class PlantNode(Node):
         self._scenario = common.declare_scenario(self, params['duration_s'])
         self._mode = params['mode']
         self._plant = Plant(self._scenario.plant)
-        Plant(self._scenario.plant).step(0.0)  # load the compiled kernel before the run
+        # compiled (or loaded from numba's cache) before the node shows itself to its peers
+        kernels_s = common.compile_kernels(self, lambda: kernels.plant_kernels(self._plant.config))
         self._h = self._scenario.plant.sample_period_s
         self._period_ns = common.sample_period_ns(self._h)
         self._n = self._scenario.n_samples
@@ -173,8 +206,12 @@ class PlantNode(Node):
         names = mass_names(n_masses)
         # per-sample messages as byte templates, the force read raw (see interface/cdr.py: the
         # same bytes on the wire, without a Python message object per sample)
-        self._measurement_wire = cdr.JointStateEncoder(names, n_masses)
-        self._ground_truth_wire = cdr.JointStateEncoder(names, n_masses, n_masses, n_masses)
+        self._measurement_wire = cdr.JointStateEncoder(
+            names, n_masses, frame_id=params['measurement_frame_id']
+        )
+        self._ground_truth_wire = cdr.JointStateEncoder(
+            names, n_masses, n_masses, n_masses, frame_id=params['ground_truth_frame_id']
+        )
         self._clock_wire = cdr.ClockEncoder()
         qos = common.DATA_QOS
         self._measurement_pub = self.create_publisher(JointState, params['measurement_topic'], qos)
@@ -189,9 +226,20 @@ class PlantNode(Node):
             self._timing_pub = self.create_publisher(
                 Float64MultiArray, params['timing_topic'], qos
             )
-        self._force_sub = self.create_subscription(
-            WrenchStamped, params['force_topic'], self._on_force, qos, raw=True
-        )
+        # lockstep: woken by each force (it is the critical path); realtime: the forces are
+        # taken at each deadline, without a wake-up per force (common.RawInbox)
+        self._inbox_node = None
+        if self._mode == common.LOCKSTEP:
+            self._force_sub = self.create_subscription(
+                WrenchStamped, params['force_topic'], self._on_force, qos, raw=True
+            )
+        else:
+            self._inbox_node = common.inbox_node(self)
+            self._force_sub = common.RawInbox(
+                self._inbox_node, WrenchStamped, params['force_topic'], qos
+            )
+        self._truth_batch = params['ground_truth_batch']
+        self._truth_pending: list[bytes] = []
         self._faults = common.FaultReporter(self, params['events_topic'])
         # what the peers report (a controller whose command is silent), to name the silent one:
         # per node, its silences since it last reported one resumed
@@ -206,6 +254,7 @@ class PlantNode(Node):
         self._started = False
         self._first_published = False  # sample 0 is out (realtime: its force awaited)
         self._discovery = common.Deadline(params['discovery_timeout_s'])
+        self._discovery_report = common.Deadline(DISCOVERY_REPORT_S)
         # which force is applied when: the protocol (interface/protocol.py), ROS-free
         limits = PlantLimits(
             params['on_silence'],
@@ -246,6 +295,7 @@ class PlantNode(Node):
             f'{self._scenario.name}: {n_masses}-DOF, {self._n} samples of {self._h * 1e3:g} ms, '
             f'{self._mode}'
         )
+        common.report_ready(self, kernels_s)  # discovery_timeout_s counts from about here
 
     # ------------------------------------------------------------------------------- run
 
@@ -253,7 +303,11 @@ class PlantNode(Node):
         """Spin until the last sample or a signal (exit code 0), a discovery timeout (1) or a
         fault (its status, interface/exit_codes.py)."""
         try:
-            common.spin_until_shutdown(self, until=self.done, tick=self.tick)
+            if self._mode == common.LOCKSTEP:
+                common.spin_until_shutdown(self, until=self.done, tick=self.tick)
+            else:
+                spin_s = self._params['wake_spin_s']
+                common.spin_polled(self, self._polled_tick, until=self.done, spin_s=spin_s)
         except ExternalShutdownException:
             pass  # a signal: the summary of what was run
         return self.finish()
@@ -265,6 +319,7 @@ class PlantNode(Node):
         (:func:`~rcac_friction_ros.nodes.common.spin_nodes_until` until :meth:`done`).
         """
         fault = self._protocol.fault
+        self._flush_ground_truth()
         if not self._protocol.finished:
             if not self._started and self._discovery.expired():
                 self.get_logger().error(
@@ -329,7 +384,9 @@ class PlantNode(Node):
         own subscribers first), so the loop and the recording are closed from k = 0."""
         realtime = self._mode == common.REALTIME
         if not self._first_published:
-            if self._discovery_missing():
+            missing = self._discovery_missing()
+            if missing:
+                self._report_discovery_wait(missing)
                 return min(0.01, max(0.0, self._discovery.remaining_s()))
             self._first_published = True
             self._run_start_s = self._publish_s[0] = time.monotonic()
@@ -338,12 +395,26 @@ class PlantNode(Node):
                 self._begin()
                 return 0.0
         if not self._protocol.answered_first:
+            self._report_discovery_wait(self._discovery_missing)
             return min(FIRST_FORCE_POLL_S, max(0.0, self._discovery.remaining_s()))
         self._begin()
         common.apply_realtime_priority(self, self._params['realtime_priority'])
         self._publish_s[0] = time.monotonic()
         self._protocol.start(self._publish_s[0])
         return 0.0
+
+    def _report_discovery_wait(self, missing) -> None:
+        """Every DISCOVERY_REPORT_S while discovery waits, one line naming what it waits for
+        (``missing``: the list, or the function that makes it): a peer that still compiles
+        its kernels shows itself only once it is ready."""
+        if not self._discovery_report.expired():
+            return
+        self._discovery_report.restart(DISCOVERY_REPORT_S)
+        waiting_for = missing() if callable(missing) else missing
+        self.get_logger().info(
+            f'discovery: {self._discovery.elapsed_s():.0f} of {self._discovery.duration_s:g} s, '
+            'waiting for ' + '; '.join(waiting_for)
+        )
 
     def _begin(self) -> None:
         """The run is under way: progress lines from now."""
@@ -379,10 +450,10 @@ class PlantNode(Node):
     # --------------------------------------------------------------------------- samples
 
     def _publish_sample(self, k: int) -> None:
-        """Publish /clock (lockstep), measurement(k) and ground truth(k)."""
+        """Publish measurement(k), /clock (lockstep: after the measurement, off the critical
+        path plant -> controller) and ground truth(k)."""
         sec, nanosec = loop.split_ns(loop.stamp_ns(k, self._period_ns))
         if self._clock_pub is not None:
-            self._clock_pub.publish(self._clock_wire.encode(sec, nanosec))
             self._protocol.publish(k, time.monotonic())  # now waiting for force(k)
         else:
             self._protocol.published(k)
@@ -393,6 +464,8 @@ class PlantNode(Node):
             self._report_notices()
             return
         self._measurement_pub.publish(self._measurement_wire.encode(sec, nanosec, positions))
+        if self._clock_pub is not None:
+            self._clock_pub.publish(self._clock_wire.encode(sec, nanosec))
         truth = self._ground_truth_wire.encode(
             sec,
             nanosec,
@@ -400,9 +473,18 @@ class PlantNode(Node):
             plant.velocities_mps.tolist(),
             plant.friction_forces_n.tolist(),
         )
-        self._ground_truth_pub.publish(truth)
+        self._truth_pending.append(truth)
+        if len(self._truth_pending) >= self._truth_batch:
+            self._flush_ground_truth()
         if self._set_sim_time is not None:  # the plant's own clock: k h from now on
             self._set_sim_time(sec, nanosec)
+
+    def _flush_ground_truth(self) -> None:
+        """Publish the ground truth messages held for the next burst."""
+        publish = self._ground_truth_pub.publish
+        for truth in self._truth_pending:
+            publish(truth)
+        self._truth_pending.clear()
 
     def _advance(self, force_n: float) -> None:
         """Apply ``force_n`` over the current sample, then publish the next one (unless the
@@ -417,6 +499,22 @@ class PlantNode(Node):
         if self._mode == common.REALTIME:
             self._publish_s[k + 1] = time.monotonic()
         self._publish_sample(k + 1)
+
+    def _take_forces(self) -> None:
+        """Realtime: every force received since the last look, in order."""
+        take = self._force_sub.take
+        while (data := take()) is not None:
+            self._on_force(data)
+
+    def _polled_tick(self) -> float:
+        """Realtime (common.spin_polled): the forces received, then :meth:`tick`."""
+        self._take_forces()
+        return self.tick()
+
+    def destroy_node(self) -> None:
+        if self._inbox_node is not None:
+            self._inbox_node.destroy_node()
+        super().destroy_node()
 
     def _on_force(self, data: bytes) -> None:
         """A geometry_msgs/WrenchStamped as CDR bytes (raw subscription)."""
@@ -498,6 +596,7 @@ class PlantNode(Node):
         if protocol.notices:
             self._report_notices()
         if protocol.fault is None and protocol.silent_since_s is not None:
+            self._flush_ground_truth()  # the recording is complete up to the wait
             self._resend_to_new_subscribers(first=not silent)
         # otherwise /clock(k) is not re-sent: its subscribers were there before sample 0
         # (discovery) and it is reliable, so a re-send would only be a duplicate in the recording
@@ -527,6 +626,7 @@ class PlantNode(Node):
         """Step every sample whose deadline start + k h has passed; time to the next one."""
         protocol = self._protocol
         while not protocol.finished:
+            self._take_forces()
             now = time.monotonic()
             applied = protocol.step_due(now)
             if protocol.notices:
@@ -564,9 +664,8 @@ class PlantNode(Node):
         values = self._timing_values(self._periods_ms(self._timing_from, k))
         self._timing_from = k + 1
         msg = Float64MultiArray()
-        msg.layout.dim = [
-            MultiArrayDimension(label=name, size=1, stride=1) for name in TIMING_FIELDS
-        ]
+        size = len(TIMING_FIELDS)  # one dimension over the fields (interface/layouts.py)
+        msg.layout.dim = [MultiArrayDimension(label=FIELD_DIMENSION, size=size, stride=size)]
         msg.data = values
         self._timing_pub.publish(msg)
 

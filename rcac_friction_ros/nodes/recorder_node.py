@@ -3,8 +3,12 @@
 Subscribes raw (CDR bytes, no deserialisation) to every topic of ``topics`` (default: the table
 of docs/ros_interface.md) and writes them to ``output``/ (``metadata.yaml`` + ``<output>_0.mcap``,
 see :mod:`rcac_friction_ros.recording.writer`). Log and publish time of a message are its
-receive time on the node's clock (sim time under ``use_sim_time``); analysis uses the header
-stamps (in lockstep, ``use_sim_time``, the recorded /clock sets the node's clock). Topics the
+receive time on the node's clock (realtime: the wall clock); under ``use_sim_time``
+(lockstep: the recorded /clock sets the node's clock) the log time of a message stamped k h is
+t0 + k h, t0 the wall clock at the first message (the ``log_time`` record), its publish time
+t0 + its receive time on the sim clock, so the bag starts at the run's date on Foxglove's
+timeline with every sample where its stamp puts it; analysis uses the header stamps (k h,
+never offset). Topics the
 run's timing mode does not publish (/clock in realtime, /plant/timing in lockstep) are not
 waited for. The scenario parameters (the same ``--params-file`` as the other nodes), the package
 version and the start time go into the file's metadata records.
@@ -30,18 +34,14 @@ writer half-way through a record, and stops when run_experiment.sh (its supervis
 
 from __future__ import annotations
 
-import functools
 import json
 import time
 from datetime import UTC, datetime
 from pathlib import Path
 
-import rclpy
-import rclpy.logging
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import InvalidParameterTypeException, InvalidTopicNameException
 from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import (
     DurabilityPolicy,
@@ -50,7 +50,6 @@ from rclpy.qos import (
     QoSProfile,
     ReliabilityPolicy,
 )
-from rclpy.signals import SignalHandlerOptions
 from rclpy.validate_full_topic_name import validate_full_topic_name
 
 from .. import __version__
@@ -73,18 +72,25 @@ from ..interface.topics import (
 )
 from ..recording.integrity import SampleTracker
 from ..recording.metadata import (
+    ARRAY_FIELDS_RECORD,
     INFO_RECORD,
     SCENARIO_RECORD,
     SUMMARY_RECORD,
     RecordingError,
+    array_fields_record,
     info_record,
     scenario_record,
 )
 from ..recording.writer import COMPRESSION, DEFAULT_CHUNK_SIZE_BYTES, RunWriter
-from ..scenarios import ScenarioError, scenario_from_parameters
+from ..scenarios import scenario_from_parameters
 from . import common, messages
 
 DEFAULT_FLUSH_PERIOD_S = 0.5
+SIM_TIME_ORIGIN = (
+    'the wall clock (ns since the epoch) at the first message; the stamps and receive times '
+    'are sim time'
+)
+WALL_CLOCK_ORIGIN = 'none: the receive times are the wall clock already'
 
 NODE_NAME = 'mcap_recorder'
 
@@ -132,6 +138,17 @@ PARAMETERS = (
         high=3600.0,
     ),
     common.NodeParameter(
+        'take_period_s',
+        0.01,
+        'Wall time between two takes of the messages every topic received meanwhile (s): the '
+        'recorder is not woken per message; each topic holds up to its QoS depth (1000) '
+        'between takes',
+        'a number in [0.001, 0.5] (s)',
+        lambda value: 0.001 <= value <= 0.5,
+        low=0.001,
+        high=0.5,
+    ),
+    common.NodeParameter(
         'fsync',
         False,
         'After every flush, wait until the file is on disk (survives a power loss; a disk '
@@ -141,10 +158,8 @@ PARAMETERS = (
 )
 TOPICS_PARAMETER = 'topics'
 NOT_AWAITED = frozenset((EVENTS,))  # recorded, but published only on a fault
-IDLE_SPIN_S = 0.1
 PUBLISHER_CHECK_S = 0.1  # while waiting for publishers, look this often
-DRAIN_SPIN_S = 0.0  # take what is queued, do not wait for more
-DRAIN_EMPTY_SPINS = 2  # draining ends after this many spins in a row without a message
+DRAIN_EMPTY_TAKES = 2  # draining ends after this many takes in a row without a message
 
 
 def subscription_qos(spec: TopicSpec) -> QoSProfile:
@@ -201,6 +216,7 @@ class RecorderNode(Node):
             else None
         )
         output = params['output'] or datetime.now(UTC).strftime('rcac_run_%Y%m%d_%H%M%S')
+        sim_time = self.get_parameter('use_sim_time').value
         self._writer = RunWriter(
             Path(output).expanduser(),
             compression=params['compression'],
@@ -208,9 +224,17 @@ class RecorderNode(Node):
             custom_data=self._custom_data(),
             flush_period_s=params['flush_period_s'],
             fsync=params['fsync'],
+            # sim time: log time = t0 (the wall clock at the first message) + the stamp k h,
+            # so the bag starts at the run's date on a timeline (recording/writer.py)
+            log_time_offset=time.time_ns if sim_time else 0,
+            log_time_origin=SIM_TIME_ORIGIN if sim_time else WALL_CLOCK_ORIGIN,
+            stamp_grid=(
+                (self._sample_period_ns, self._scenario.n_samples)
+                if sim_time and self._scenario is not None
+                else None
+            ),
         ).open()
-        self._spin_timeout_s = min(IDLE_SPIN_S, params['flush_period_s'])
-        sim_time = self.get_parameter('use_sim_time').value
+        self._take_period_s = min(params['take_period_s'], params['flush_period_s'])
         self._writer.add_metadata(
             INFO_RECORD,
             info_record(
@@ -222,6 +246,13 @@ class RecorderNode(Node):
         )
         if self._scenario is not None:
             self._writer.add_metadata(SCENARIO_RECORD, scenario_record(self._scenario))
+            self._writer.add_metadata(
+                ARRAY_FIELDS_RECORD,
+                array_fields_record(
+                    self._scenario.controller.record_labels(),
+                    [spec.name for spec in self._topics],
+                ),
+            )
 
         self._receive_clock = self.get_clock()
         # lockstep: the receive clock follows the recorded /clock instead of a second /clock
@@ -232,14 +263,15 @@ class RecorderNode(Node):
         self._set_sim_time = None if self._clock_index is None else common.own_sim_clock(self)
         self._mode = common.LOCKSTEP if sim_time else common.REALTIME
         # the receive time (ns) without an rclpy Time per message: the last /clock recorded
-        # (sim time, owned above), or the system time (what ROS time is without use_sim_time)
+        # before it (sim time, owned above), or the system time at which the middleware
+        # received it (what ROS time is without use_sim_time)
         self._sim_now_ns = 0
         if self._set_sim_time is not None:
-            self._receive_ns = lambda: self._sim_now_ns
+            self._receive_ns = lambda _received_ns: self._sim_now_ns
         elif not sim_time:
-            self._receive_ns = time.time_ns
+            self._receive_ns = lambda received_ns: received_ns
         else:
-            self._receive_ns = lambda: self._receive_clock.now().nanoseconds
+            self._receive_ns = lambda _received_ns: self._receive_clock.now().nanoseconds
         self._pending: list[tuple[int, bytes, int]] = []
         n_samples = self._scenario.n_samples if self._scenario is not None else 0
         self._trackers = {
@@ -253,15 +285,16 @@ class RecorderNode(Node):
         for spec in self._topics:  # the type store's first use costs 0.1-1 s of CPU: not at
             message_definition(spec.msgtype)  # the first message, when a stall would fill
             type_hash(spec.msgtype)  # the subscriptions' queues
-        self._raw_subscriptions = [
-            self.create_subscription(
+        # taken every take_period_s, not by an executor callback per message (common.RawInbox)
+        self._inbox_node = common.inbox_node(self)
+        self._inboxes = [
+            common.RawInbox(
+                self._inbox_node,
                 common.message_class(spec.msgtype),
                 spec.name,
-                functools.partial(self._on_message, index),
                 subscription_qos(spec),
-                raw=True,
             )
-            for index, spec in enumerate(self._topics)
+            for spec in self._topics
         ]
         self._publisher_wait = common.Deadline(params['publisher_wait_timeout_s'])
         self._waiting_for_publishers = True
@@ -270,6 +303,7 @@ class RecorderNode(Node):
             f'recording {len(self._topics)} topics to {self._writer.mcap_path}'
             + ('' if self._scenario is None else f' (scenario {self._scenario.name})')
         )
+        common.report_ready(self)
 
     # ------------------------------------------------------------------------- parameters
 
@@ -337,13 +371,31 @@ class RecorderNode(Node):
 
     # -------------------------------------------------------------------------- recording
 
-    def _on_message(self, index: int, data: bytes) -> None:
-        """Raw subscription callback: keep the bytes and the receive time, nothing else."""
+    def _take(self) -> int:
+        """Take what every topic received since the last take, in the order the middleware
+        received it (its receive stamps), as if each had been delivered on arrival."""
+        batch = []
+        for index, inbox in enumerate(self._inboxes):
+            while (taken := inbox.take_with_info()) is not None:
+                data, info = taken
+                batch.append((info['received_timestamp'], index, data))
+        batch.sort(key=lambda item: item[0])
+        for received_ns, index, data in batch:
+            self._on_message(index, data, received_ns)
+        return len(batch)
+
+    def _on_message(self, index: int, data: bytes, received_ns: int) -> None:
+        """Keep the bytes and the receive time (``received_ns``: the middleware's, system
+        clock), nothing else."""
         if index == self._clock_index and self._set_sim_time is not None:
-            sec, nanosec = messages.read_clock(data)
-            self._set_sim_time(sec, nanosec)
-            self._sim_now_ns = sec * NS_PER_S + nanosec
-        self._pending.append((index, data, self._receive_ns()))
+            try:
+                sec, nanosec = messages.read_clock(data)
+            except messages.MalformedMessageError:
+                sec = None  # recorded as it came; the clock goes on from the last good one
+            if sec is not None:
+                self._set_sim_time(sec, nanosec)
+                self._sim_now_ns = sec * NS_PER_S + nanosec
+        self._pending.append((index, data, self._receive_ns(received_ns)))
 
     def _write_pending(self) -> int:
         """Write what the callbacks collected; returns the number of messages written."""
@@ -388,41 +440,42 @@ class RecorderNode(Node):
         """Record until a signal or a vanished supervisor (:func:`common.stop_requested`) or
         the context shuts down; finish; the exit status (0, or RECORDING_INCOMPLETE if
         messages were lost)."""
-        executor = EventsExecutor(context=self.context)
-        executor.add_node(self)
-        shut_down = common.shutdown_flag(self.context)
-        writer = self._writer
-        supervisor = common.SupervisorWatch()  # run_experiment.sh: stop when it is gone
-        logger = self.get_logger()
         try:
-            while not common.stop_requested() and not shut_down[0]:
-                executor.spin_once(timeout_sec=self._spin_timeout_s)
-                self._write_pending()
-                writer.flush_if_due()
-                supervisor.stop_if_gone(logger)
-                if self._waiting_for_publishers and self._publisher_check.expired():
-                    self._check_publishers()
-                    self._publisher_check = common.Deadline(PUBLISHER_CHECK_S)
-            self._drain(executor)
+            common.spin_polled(self, self._record)  # supervisor gone: as a signal
+            self._drain()
         except ExternalShutdownException:
             pass
         finally:
-            executor.remove_node(self)
-            executor.shutdown()
             lost = self.finish()
         return exit_codes.RECORDING_INCOMPLETE if lost else exit_codes.OK
 
-    def _drain(self, executor) -> None:
-        """Take the messages already received: until DRAIN_EMPTY_SPINS spins in a row bring
+    def _record(self) -> float:
+        """One take: write it, flush the chunk when due, look for publishers; the time to the
+        next take (s)."""
+        self._take()
+        self._write_pending()
+        self._writer.flush_if_due()
+        if self._waiting_for_publishers and self._publisher_check.expired():
+            self._check_publishers()
+            self._publisher_check = common.Deadline(PUBLISHER_CHECK_S)
+        return self._take_period_s
+
+    def _drain(self) -> None:
+        """Take the messages already received: until DRAIN_EMPTY_TAKES takes in a row bring
         none (publishers that go on publishing do not keep the recorder alive), at most
         ``drain_timeout_s``."""
         deadline = common.Deadline(self._params['drain_timeout_s'])
         empty = 0
-        while self.context.ok() and not deadline.expired() and empty < DRAIN_EMPTY_SPINS:
-            executor.spin_once(timeout_sec=DRAIN_SPIN_S)
+        while self.context.ok() and not deadline.expired() and empty < DRAIN_EMPTY_TAKES:
+            self._take()
             empty = 0 if self._write_pending() else empty + 1
 
     # ----------------------------------------------------------------------------- finish
+
+    def destroy_node(self) -> None:
+        self.finish()  # the file complete however the node ends (common.run_node destroys it)
+        self._inbox_node.destroy_node()
+        super().destroy_node()
 
     def _extent(self) -> int | None:
         """Samples 0 .. last k of /plant/measurement (the run's extent), None without any."""
@@ -507,24 +560,10 @@ class RecorderNode(Node):
 
 def main(args=None) -> int:
     """Console script ``mcap_recorder``: record until SIGINT / SIGTERM / SIGHUP; the exit code
-    (interface/exit_codes.py)."""
-    if not common.init_or_report(NODE_NAME, args, signal_handler_options=SignalHandlerOptions.NO):
-        return exit_codes.FAILURE
-    common.install_stop_handlers()  # a signal never interrupts the MCAP writer mid-record
-    node = None
-    try:
-        node = RecorderNode()
-        return node.run()
-    except (common.NodeParameterError, ScenarioError, RecordingError) as error:
-        rclpy.logging.get_logger(NODE_NAME).fatal(str(error))
-        return exit_codes.FAILURE
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return exit_codes.OK
-    finally:
-        if node is not None:
-            node.finish()
-            node.destroy_node()
-        rclpy.try_shutdown()
+    (interface/exit_codes.py). The stop handlers (common.run_node) only request the stop, so a
+    signal never interrupts the MCAP writer mid-record; the file is finished when the node is
+    destroyed, also when the stop came before the recording started."""
+    return common.run_node(NODE_NAME, RecorderNode, args, fatal=(RecordingError,))
 
 
 if __name__ == '__main__':

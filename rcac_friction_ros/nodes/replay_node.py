@@ -2,10 +2,13 @@
 
 Messages go out as recorded (raw CDR bytes) in log-time order, with the recorded spacing of log
 times divided by ``rate``, or back to back with ``as_fast_as_possible``. ``topics`` selects
-topics (default all); ``publish_clock`` publishes ``/clock`` with each new log time before the
-messages that carry it (the recorded /clock is then not replayed). Publishers offer the QoS
-recorded for the topic. Before the first message the node waits until every replayed topic has
-``wait_for_subscribers`` subscribers (or fails after ``subscriber_wait_timeout_s``).
+topics (default all); ``publish_clock`` publishes ``/clock`` with each new log time, less the
+recording's log-time offset (its ``log_time`` metadata record: a lockstep bag's log times are
+t0 + k h, the /clock is k h, as recorded), before the messages that carry it (the recorded
+/clock is then not replayed). The pacing uses differences of log times only. Publishers
+offer the QoS recorded for the topic. Before the first message the node waits until every
+replayed topic has ``wait_for_subscribers`` subscribers (or fails after
+``subscriber_wait_timeout_s``).
 
 As fast as possible means back to back, without flow control (as ``ros2 bag play``): a
 keep-last subscriber that takes messages more slowly than they arrive loses the oldest beyond
@@ -39,7 +42,12 @@ from ..core.loop import split_ns
 from ..interface import exit_codes
 from ..interface.topics import CLOCK, CLOCK_QOS_DEPTH, DATA_QOS_DEPTH
 from ..recording.metadata import RecordingError
-from ..recording.reader import iter_messages, recording_topics, scan_recording
+from ..recording.reader import (
+    iter_messages,
+    recording_topics,
+    scan_recording,
+    scanned_log_time_offset_ns,
+)
 from . import common
 
 NODE_NAME = 'mcap_replay'
@@ -55,7 +63,10 @@ PARAMETERS = (
         'as_fast_as_possible', False, 'Ignore the recorded timing', 'true or false'
     ),
     common.NodeParameter(
-        'publish_clock', False, 'Publish /clock from the log times', 'true or false'
+        'publish_clock',
+        False,
+        "Publish /clock from the log times, less the recording's log-time offset",
+        'true or false',
     ),
     common.count_parameter(
         'wait_for_subscribers', 0, 'Subscribers every replayed topic must have before the start'
@@ -115,6 +126,7 @@ class ReplayNode(Node):
             self._bag_error = f'{NODE_NAME}: bag: {error}'
             return
         self._bag_error = ''
+        self._clock_offset_ns = scanned_log_time_offset_ns(self._scans)  # /clock = log - this
         for scan in self._scans:
             if not scan.readable_as_is:
                 self.get_logger().warning(
@@ -154,6 +166,7 @@ class ReplayNode(Node):
             )
             + ')'
         )
+        common.report_ready(self)
 
     def _declare_topics(self, catalog) -> list[str]:
         descriptor = ParameterDescriptor(
@@ -229,8 +242,8 @@ class ReplayNode(Node):
         if self._bag_error:
             self.get_logger().fatal(self._bag_error)
             return exit_codes.USAGE
-        if not self._wait_for_subscribers():
-            return common.EXIT_FAILURE
+        if not self._wait_for_subscribers():  # a timeout, or a stop while waiting
+            return common.EXIT_OK if self._stopping() else common.EXIT_FAILURE
         fast = self._params['as_fast_as_possible']
         rate = self._params['rate']
         start_s = time.monotonic()
@@ -247,7 +260,7 @@ class ReplayNode(Node):
                 if not self._sleep_until(target_s):
                     break
             if self._clock_pub is not None and log_time_ns != last_clock_ns:
-                self._clock_pub.publish(Clock(clock=_time(log_time_ns)))
+                self._clock_pub.publish(Clock(clock=_time(log_time_ns - self._clock_offset_ns)))
                 last_clock_ns = log_time_ns
             self._topic_publishers[topic].publish(data)
             self.published[topic] += 1

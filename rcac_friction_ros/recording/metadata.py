@@ -8,6 +8,16 @@ Records (MCAP metadata records, string -> string maps):
   parameter file, :func:`~rcac_friction_ros.scenarios.scenario_yaml`). Written first.
 - ``scenario``: every flat scenario parameter (``plant.masses_kg`` ...) -> its value as JSON.
   :func:`scenario_from_record` rebuilds the Scenario from it.
+- ``log_time`` (before the first message): ``offset_ns``, the constant added to every log
+  and publish time (a lockstep recorder: the wall clock, ns since the epoch, at its first
+  message, so a bag of sim times k h starts at the run's date on a timeline; 0 when the log
+  times are wall-clock receive times already), ``offset_time`` (ISO 8601, UTC), ``origin``
+  (what the offset is), ``log_time`` (what a log time is: in lockstep offset + the message's
+  stamp k h, the receive time being its publish time). Header stamps are never offset. A
+  recording without it (older ones) has offset 0.
+- ``array_fields``: per std_msgs/Float64MultiArray topic, the JSON list of its field names,
+  ``data[i]`` being field i (``/controller/adaptation``: ``sample``, then the controller's
+  record labels; ``/plant/timing``: interface/layouts.py ``TIMING_FIELDS``).
 - ``recording_summary`` (at the end): per-topic message counts and sample gaps as JSON,
   ``finished`` = ``true``.
 - ``run_result`` (optional): ``held_samples``, ``stopped_early`` of an offline run.
@@ -26,6 +36,8 @@ from datetime import UTC, datetime
 
 from .. import __version__
 from ..core.config import Scenario
+from ..interface.layouts import TIMING_FIELDS, adaptation_fields
+from ..interface.topics import ADAPTATION, TIMING
 from ..scenarios import (
     ScenarioError,
     scenario_from_parameters,
@@ -37,6 +49,10 @@ PACKAGE = 'rcac_friction_ros'
 INFO_RECORD = PACKAGE
 SCENARIO_RECORD = 'scenario'
 SUMMARY_RECORD = 'recording_summary'
+LOG_TIME_RECORD = 'log_time'
+ARRAY_FIELDS_RECORD = 'array_fields'
+LOG_TIME_OFFSET_KEY = f'{PACKAGE}.log_time_offset_ns'
+"""metadata.yaml ``custom_data`` key of the log-time offset (as in the ``log_time`` record)."""
 RESULT_RECORD = 'run_result'
 RECOVERY_RECORD = 'recovery'
 ROSBAG2_RECORD = 'rosbag2'
@@ -97,8 +113,51 @@ def info_record(
     return record
 
 
+def log_time_record(offset_ns: int, origin: str, *, stamped: bool = False) -> dict[str, str]:
+    """The ``log_time`` record (see the module docstring) of a log-time offset; ``stamped``:
+    stamped messages of the run are logged at their stamps (recording/writer.py)."""
+    when = datetime.fromtimestamp(offset_ns / 1e9, tz=UTC).isoformat(timespec='microseconds')
+    if stamped:
+        meaning = (
+            'offset_ns + the header stamp (k h) of a stamped message of the run (/clock: its '
+            'time), else offset_ns + the receive time on the writer clock; publish time: '
+            'offset_ns + the receive time'
+        )
+    else:
+        meaning = 'offset_ns + the receive time on the writer clock; publish time alike'
+    return {
+        'offset_ns': str(int(offset_ns)),
+        'offset_time': when,
+        'origin': origin,
+        'log_time': meaning + ' (ns); header stamps are the sample times k h, never offset',
+    }
+
+
+def log_time_offset_ns(metadata: dict[str, dict[str, str]]) -> int:
+    """The log-time offset of a recording's metadata records (name -> record); 0 without a
+    ``log_time`` record or with an unreadable one (a recording written before it existed).
+
+    Subtract it from a log time to get the receive time on the writer's clock (in lockstep the
+    sim time of the last /clock, k h)."""
+    text = metadata.get(LOG_TIME_RECORD, {}).get('offset_ns', '0')
+    try:
+        return int(text)
+    except ValueError:
+        return 0
+
+
+def array_fields_record(record_labels: tuple[str, ...], topics) -> dict[str, str]:
+    """The ``array_fields`` record of the Float64MultiArray topics among ``topics`` (names):
+    topic -> the JSON list of its data's field names (``record_labels``: the controller's)."""
+    fields = {ADAPTATION: adaptation_fields(record_labels), TIMING: TIMING_FIELDS}
+    return {topic: json.dumps(list(fields[topic])) for topic in fields if topic in set(topics)}
+
+
 __all__ = [
+    'ARRAY_FIELDS_RECORD',
     'INFO_RECORD',
+    'LOG_TIME_OFFSET_KEY',
+    'LOG_TIME_RECORD',
     'MESSAGE_ENCODING',
     'PROFILE',
     'RECOVERY_RECORD',
@@ -109,7 +168,10 @@ __all__ = [
     'SCHEMA_ENCODING',
     'SUMMARY_RECORD',
     'RecordingError',
+    'array_fields_record',
     'info_record',
+    'log_time_offset_ns',
+    'log_time_record',
     'scenario_from_record',
     'scenario_record',
 ]

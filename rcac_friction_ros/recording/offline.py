@@ -1,8 +1,10 @@
 """Write an offline :class:`~rcac_friction_ros.core.engine.SimulationResult` as a recording.
 
-The messages are those the ROS nodes publish (docs/ros_interface.md), stamped k h with log and
-publish time k h (what the recorder writes under ``use_sim_time`` in lockstep), so a recording
-of a live run and the recording of its offline twin read back alike. Messages are CDR built
+The messages are those the ROS nodes publish with their default parameters
+(docs/ros_interface.md; frame ids ``world``), stamped k h with log and publish time t0 + k h, t0
+the wall clock when the file is written (a lockstep recorder writes t0 + k h too, t0 at its
+first message: the ``log_time`` record), so a recording of a live run and the recording of its
+offline twin read back alike and open at their date on a timeline. Messages are CDR built
 from the codec's templates (:mod:`rcac_friction_ros.interface.cdr`) with the values patched in
 (:func:`~rcac_friction_ros.interface.cdr.encode_columns`), ROS-free and fast: the bytes a
 subscriber receives from the nodes, up to padding.
@@ -20,7 +22,7 @@ from ..core.engine import SimulationResult
 from ..core.loop import sample_period_ns, split_ns
 from ..interface import cdr
 from ..interface.cdr import encode_columns
-from ..interface.layouts import mass_names
+from ..interface.layouts import WORLD_FRAME, mass_names
 from ..interface.topics import (
     ADAPTATION,
     CLOCK,
@@ -31,9 +33,11 @@ from ..interface.topics import (
     REFERENCE,
 )
 from .metadata import (
+    ARRAY_FIELDS_RECORD,
     INFO_RECORD,
     RESULT_RECORD,
     SCENARIO_RECORD,
+    array_fields_record,
     info_record,
     scenario_record,
 )
@@ -42,20 +46,24 @@ from .writer import BagSummary, RunWriter
 
 def _templates(n_masses: int, record_labels: tuple[str, ...]) -> dict[str, cdr.MessageLayout]:
     """One zero-valued message per topic with the run's names and array lengths, as the nodes
-    publish it."""
+    publish it (default frame ids)."""
     names = mass_names(n_masses)
+    frame = WORLD_FRAME
     return {
         CLOCK: cdr.message_template(cdr.CLOCK_MSGTYPE),
-        REFERENCE: cdr.message_template(cdr.POINT_STAMPED_MSGTYPE),
-        MEASUREMENT: cdr.message_template(cdr.JOINT_STATE_MSGTYPE, name=names, position=n_masses),
+        REFERENCE: cdr.message_template(cdr.POINT_STAMPED_MSGTYPE, frame_id=frame),
+        MEASUREMENT: cdr.message_template(
+            cdr.JOINT_STATE_MSGTYPE, frame_id=frame, name=names, position=n_masses
+        ),
         GROUND_TRUTH: cdr.message_template(
             cdr.JOINT_STATE_MSGTYPE,
+            frame_id=frame,
             name=names,
             position=n_masses,
             velocity=n_masses,
             effort=n_masses,
         ),
-        FORCE: cdr.message_template(cdr.WRENCH_STAMPED_MSGTYPE),
+        FORCE: cdr.message_template(cdr.WRENCH_STAMPED_MSGTYPE, frame_id=frame),
         ADAPTATION: cdr.adaptation_template(record_labels),
     }
 
@@ -115,16 +123,20 @@ def write_result_to_mcap(
     result: SimulationResult, path: str | os.PathLike, *, compression: str = 'zstd'
 ) -> BagSummary:
     """Write ``result`` as a recording: a bag directory, or a bare MCAP file if ``path`` ends
-    in ``.mcap``. Log and publish times are the stamps k h; the metadata records carry the
-    scenario and the run's ``held_samples`` / ``stopped_early``."""
+    in ``.mcap``. Log and publish times are t0 + k h (t0: the wall clock now, in the
+    ``log_time`` record), header stamps k h; the metadata records carry the scenario, the
+    adaptation's field names and the run's ``held_samples`` / ``stopped_early``."""
     per_topic = result_messages(result)
     specs = {spec.name: spec for spec in DEFAULT_TOPICS}
     h_ns = sample_period_ns(result.scenario.plant.sample_period_s)
     order = (CLOCK, REFERENCE, MEASUREMENT, GROUND_TRUTH, FORCE, ADAPTATION)
+    start_ns = time.time_ns()
     writer = RunWriter(
         path,
         compression=compression,
         custom_data={'rcac_friction_ros.scenario': result.scenario.name},
+        log_time_offset=start_ns,
+        log_time_origin='the wall clock (ns since the epoch) when the offline run was written',
     )
     with writer:
         writer.add_metadata(
@@ -133,10 +145,11 @@ def write_result_to_mcap(
                 result.scenario,
                 writer='rcac_friction_ros.recording.write_result_to_mcap',
                 clock='offline',
-                start_time_ns=time.time_ns(),
+                start_time_ns=start_ns,
             ),
         )
         writer.add_metadata(SCENARIO_RECORD, scenario_record(result.scenario))
+        writer.add_metadata(ARRAY_FIELDS_RECORD, array_fields_record(result.record_labels, order))
         writer.add_metadata(
             RESULT_RECORD,
             {

@@ -18,7 +18,7 @@ import yaml
 
 from . import mcap_file
 from .mcap_file import McapScan
-from .metadata import PROFILE, RecordingError
+from .metadata import LOG_TIME_RECORD, PROFILE, RecordingError, log_time_offset_ns
 from .writer import METADATA_FILE
 
 MCAP_MAGIC = mcap_file.MAGIC
@@ -235,6 +235,16 @@ def recording_topics(scans: list[McapScan]) -> dict[str, TopicInfo]:
     return topics
 
 
+def scanned_log_time_offset_ns(scans: list[McapScan]) -> int:
+    """The log-time offset of scanned files (their first ``log_time`` record; 0 without one):
+    a log time minus it is the receive time on the recorder's clock (lockstep: k h)."""
+    for scan_result in scans:
+        records = dict(scan_result.metadata)
+        if LOG_TIME_RECORD in records:
+            return log_time_offset_ns(records)
+    return 0
+
+
 def iter_messages(scans: list[McapScan], topics=None):
     """(topic, log time ns, CDR bytes) of scanned files in log-time order (file by file)."""
     wanted = None if topics is None else set(topics)
@@ -253,4 +263,5 @@ __all__ = [
     'read_raw',
     'recording_topics',
     'scan_recording',
+    'scanned_log_time_offset_ns',
 ]

@@ -15,8 +15,10 @@ are dropped and counted per topic and reason (:mod:`.screen`). The run has the s
 - z(k) = r(k) - q_last(k), as the engine computes it
 
 controller record: /controller/adaptation, data = [k, record] (RCAC: trace P, theta_1 ..
-theta_3nc; see interface/layouts.py); the history keeps the messages on the engine's record
-grid (k a multiple of round(theta_record_period_s / h); all messages if none is), the final
+theta_3nc; interface/layouts.py ``adaptation_fields``), read by position whatever its
+``layout.dim`` says (recordings before the one-dimension layout read alike); the history
+keeps the messages on the engine's record grid (k a multiple of round(theta_record_period_s /
+h); all messages if none is), the final
 record is that of the message with the largest k. A sample without a message is NaN and
 reported; of duplicates the first is kept. Fault events (/rcac/events) are counted.
 """
@@ -40,7 +42,7 @@ from ..interface.cdr import (
     POINT_STAMPED_MSGTYPE,
     WRENCH_STAMPED_MSGTYPE,
 )
-from ..interface.layouts import adaptation_dimensions, adaptation_size
+from ..interface.layouts import adaptation_fields, adaptation_size, describe_fields
 from ..interface.topics import (
     ADAPTATION,
     CLOCK,
@@ -224,7 +226,7 @@ def _adaptation(raw: RawRecording, scenario: Scenario, n: int) -> tuple[tuple, S
         FLOAT64_MULTI_ARRAY_MSGTYPE, raw.topics[ADAPTATION].data, size, scenario.n_samples
     )
     if screened.samples.size == 0:
-        parts = ', '.join(label for label, _ in adaptation_dimensions(labels))
+        parts = describe_fields(adaptation_fields(labels))
         raise RecordingError(
             f'{raw.source}: {ADAPTATION}: no valid message ({_reasons(screened)}; allowed '
             f'{size} finite values [{parts}] of the {scenario.controller.controller_type} '

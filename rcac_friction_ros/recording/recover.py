@@ -5,8 +5,9 @@ footer or ``metadata.yaml``, perhaps with a torn last record. :func:`recover` re
 record of it (:func:`~.mcap_file.scan` with ``salvage``: a chunk that fails its CRC is skipped
 and counted) and writes a new bag: the same metadata records, schemas, channels and message
 bytes (log and publish times, sequence numbers) in file order, chunked and indexed with a
-summary, ``metadata.yaml`` beside it, and a ``recovery`` metadata record saying what was read
-and how many messages were recovered. The input is never changed unless ``in_place`` is asked
+summary, ``metadata.yaml`` beside it (with the log-time offset of the ``log_time`` record in its
+``custom_data``, times copied as they are), and a ``recovery`` metadata record saying what was
+read and how many messages were recovered. The input is never changed unless ``in_place`` is asked
 for; then the new file is written next to it and renamed over it.
 """
 
@@ -23,7 +24,15 @@ import yaml
 from .. import __version__
 from . import mcap_file
 from .mcap_file import ChannelInfo, McapScan
-from .metadata import INFO_RECORD, RECOVERY_RECORD, ROSBAG2_RECORD, RecordingError
+from .metadata import (
+    INFO_RECORD,
+    LOG_TIME_OFFSET_KEY,
+    LOG_TIME_RECORD,
+    RECOVERY_RECORD,
+    ROSBAG2_RECORD,
+    RecordingError,
+    log_time_offset_ns,
+)
 from .reader import mcap_files
 from .writer import METADATA_FILE, RunWriter
 
@@ -152,6 +161,9 @@ def _write(source: Path, survey: McapScan, target: Path, file_name: str | None) 
     custom = {'rcac_friction_ros.version': __version__, 'rcac_friction_ros.recovered': 'true'}
     if 'scenario_name' in info:
         custom['rcac_friction_ros.scenario'] = info['scenario_name']
+    records = dict(survey.metadata)
+    if LOG_TIME_RECORD in records:  # the times are copied as they are, offset included
+        custom[LOG_TIME_OFFSET_KEY] = str(log_time_offset_ns(records))
     writer = RunWriter(target, custom_data=custom, file_name=file_name).open()
     copier = _Copier(writer, survey)
     try:

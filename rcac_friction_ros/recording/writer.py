@@ -19,6 +19,19 @@ SIGKILL at any moment the file holds every message written more than ``flush_per
 (what :mod:`.mcap_file` reads, ``rcac-recover`` rewrites). ``fsync`` also asks the OS to put each
 flush on the disk (power loss; costs a disk write every period). The data section and summary
 carry CRCs, so a damaged file is told apart from a cut one.
+
+Log times: ``log_time_offset`` adds one constant to every log and publish time (header stamps,
+inside the CDR bytes, are never touched), given as a number or as a clock read once at the
+first message; at the first message it is written as the ``log_time`` metadata record, and at
+the end into metadata.yaml's ``custom_data`` (:mod:`.metadata`). A lockstep recorder
+receives on the sim clock (k h), and a bag whose log times start at 1970 opens at the epoch
+on a player's timeline (Foxglove); offset by the wall clock at the first message, it starts
+at the run's date and keeps the spacing k h. With ``stamp_grid`` a stamped message (a
+std_msgs/Header first, or rosgraph_msgs/Clock) whose stamp is a sample k h of the run is
+logged at that stamp (plus the offset), its receive time kept as its publish time: on the sim
+clock a message is received at the last /clock, which the nodes' publishing ahead (the
+command's r(k), up to its ``lead_samples``) and batching (the plant's ground truth) put up to
+hundreds of samples away from k.
 """
 
 from __future__ import annotations
@@ -33,8 +46,11 @@ import yaml
 from mcap.writer import CompressionType, Writer
 
 from .. import __version__
+from ..interface.cdr import CLOCK_MSGTYPE, STAMP_FIRST_TYPES, leading_time_ns
 from ..interface.topics import TopicSpec, default_qos, message_definition, type_hash
 from .metadata import (
+    LOG_TIME_OFFSET_KEY,
+    LOG_TIME_RECORD,
     MESSAGE_ENCODING,
     PROFILE,
     ROS_DISTRO,
@@ -42,6 +58,7 @@ from .metadata import (
     ROSBAG2_VERSION,
     SCHEMA_ENCODING,
     RecordingError,
+    log_time_record,
 )
 
 METADATA_FILE = 'metadata.yaml'
@@ -109,6 +126,7 @@ class _TopicRecord:
     channel_id: int
     offered_qos: list[dict]
     messages: int = 0
+    stamped: bool = False  # a Header (or Clock) first: :class:`RunWriter` ``stamp_grid``
 
 
 @dataclass
@@ -152,6 +170,14 @@ class RunWriter:
     fsync : after every flush, wait until the OS has the file on disk.
     file_name : the MCAP file's name inside the bag directory (default ``DIR_0.mcap``).
     clock : monotonic time (s) for ``flush_period_s``.
+    log_time_offset : added to every log and publish time (ns): an int, or a clock (e.g.
+        ``time.time_ns``) read once at the first :meth:`write`; fixed, and written as the
+        ``log_time`` record, at the first :meth:`write`; None: the times as given (no record).
+    log_time_origin : what the offset is, in words (the ``log_time`` record's ``origin``).
+    stamp_grid : (sample period h in ns, n_samples): a stamped message whose stamp is k h,
+        0 <= k < n_samples, is logged at its stamp (plus the offset), the given log time
+        becoming its publish time (unless one is given); None: every message at the given
+        log time.
     """
 
     def __init__(
@@ -165,6 +191,9 @@ class RunWriter:
         fsync: bool = False,
         file_name: str | None = None,
         clock: Callable[[], float] = time.monotonic,
+        log_time_offset: int | Callable[[], int] | None = None,
+        log_time_origin: str = '',
+        stamp_grid: tuple[int, int] | None = None,
     ):
         if compression not in COMPRESSION:
             raise ValueError(
@@ -196,6 +225,13 @@ class RunWriter:
         self._end_ns: int | None = None
         self._message_count = 0
         self._finished: BagSummary | None = None
+        self._offset_source = log_time_offset
+        self._log_time_origin = log_time_origin
+        self._offset_ns = 0
+        self._offset_pending = log_time_offset is not None
+        if stamp_grid is not None and not (stamp_grid[0] > 0 and stamp_grid[1] >= 0):
+            raise ValueError(f'stamp_grid = {stamp_grid} is invalid: allowed (h_ns > 0, n >= 0)')
+        self._stamp_grid = stamp_grid
 
     # -------------------------------------------------------------------------- lifecycle
 
@@ -236,6 +272,20 @@ class RunWriter:
     @property
     def is_open(self) -> bool:
         return self._writer is not None
+
+    @property
+    def log_time_offset_ns(self) -> int:
+        """What :meth:`write` adds to log and publish times (0 until a clock offset is read)."""
+        return self._offset_ns
+
+    def _fix_log_time_offset(self, offset_ns: int) -> None:
+        self._offset_ns = int(offset_ns)
+        self._offset_pending = False
+        self.custom_data[LOG_TIME_OFFSET_KEY] = str(self._offset_ns)
+        record = log_time_record(
+            self._offset_ns, self._log_time_origin, stamped=self._stamp_grid is not None
+        )
+        self._require_open().add_metadata(LOG_TIME_RECORD, record)
 
     # ---------------------------------------------------------------------------- content
 
@@ -335,7 +385,12 @@ class RunWriter:
             metadata=metadata,
         )
         self._topics[name] = _TopicRecord(
-            name, msgtype, message_encoding, channel_id, list(offered_qos)
+            name,
+            msgtype,
+            message_encoding,
+            channel_id,
+            list(offered_qos),
+            stamped=msgtype in STAMP_FIRST_TYPES or msgtype == CLOCK_MSGTYPE,
         )
         return channel_id
 
@@ -354,17 +409,31 @@ class RunWriter:
         publish_time_ns: int | None = None,
         sequence: int = 0,
     ) -> None:
-        """Append one serialised (CDR) message of a registered topic."""
+        """Append one serialised (CDR) message of a registered topic; the log-time offset is
+        added to ``log_time_ns`` and ``publish_time_ns`` (default: the given log time). With
+        ``stamp_grid``, a stamped message on the grid is logged at its stamp instead."""
         writer = self._require_open()
         record = self._topics.get(topic)
         if record is None:
             raise RecordingError(f'{topic}: topic not registered (add_topic first)')
-        log_time_ns = int(log_time_ns)
+        if self._offset_pending:
+            source = self._offset_source
+            self._fix_log_time_offset(source() if callable(source) else source)
+        offset_ns = self._offset_ns
+        given_ns = int(log_time_ns)
+        publish_ns = (given_ns if publish_time_ns is None else int(publish_time_ns)) + offset_ns
+        if record.stamped and self._stamp_grid is not None:
+            period_ns, n_samples = self._stamp_grid
+            stamp_ns = leading_time_ns(data)  # None: too short or not plain CDR
+            on_grid = stamp_ns is not None and stamp_ns % period_ns == 0
+            if on_grid and 0 <= stamp_ns < n_samples * period_ns:
+                given_ns = stamp_ns  # else (a bad stamp): the receive time
+        log_time_ns = given_ns + offset_ns
         writer.add_message(
             channel_id=record.channel_id,
             log_time=log_time_ns,
             data=data,
-            publish_time=log_time_ns if publish_time_ns is None else int(publish_time_ns),
+            publish_time=publish_ns,
             sequence=sequence & 0xFFFFFFFF,
         )
         record.messages += 1
