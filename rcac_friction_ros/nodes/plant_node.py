@@ -158,7 +158,9 @@ PARAMETERS = (
         'wake_spin_s',
         0.0,
         'Realtime: the last part of the wait for each deadline is spent spinning instead of '
-        'sleeping (a sleep ends 50-300 us late on a VM); costs that much CPU per sample (s)',
+        'sleeping (a sleep ends 50-300 us late on a VM); costs that much CPU per sample. 0: '
+        'sleep only (0.1 ms cost 0.1 ms of CPU per sample and gave no lower jitter on the '
+        '2-core VM, bench_ros.py) (s)',
         'a number in 0..0.001',
         lambda value: 0.0 <= value <= 0.001,
     ),
