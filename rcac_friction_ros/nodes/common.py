@@ -38,6 +38,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from rclpy.time import Time as RosTime
 from rclpy.time_source import TimeSource
+from rclpy.validate_full_topic_name import validate_full_topic_name
 from rclpy.validate_topic_name import validate_topic_name
 from std_msgs.msg import String
 
@@ -417,6 +418,49 @@ def valid_topic_name(name: str) -> bool:
     except InvalidTopicNameException:
         return False
     return True
+
+
+def declare_topics(node: Node, name: str, verb: str) -> tuple[run_topics.TopicSpec, ...]:
+    """The ``name`` parameter (a string list): topics to ``verb``, each NAME (a topic of
+    docs/ros_interface.md) or NAME:pkg/msg/Type; default the run's recorded set.
+
+    Raises
+    ------
+    NodeParameterError
+        On a wrong type, an empty list, an invalid name or an unknown type, naming it.
+    """
+    source = node.get_name()
+    descriptor = ParameterDescriptor(
+        name=name,
+        description=f'Topics to {verb}: NAME (a topic of docs/ros_interface.md) or '
+        'NAME:pkg/msg/Type',
+        additional_constraints='allowed: a non-empty list of NAME or NAME:pkg/msg/Type',
+        read_only=True,
+    )
+    try:
+        entries = node.declare_parameter(
+            name, list(run_topics.DEFAULT_TOPIC_NAMES), descriptor
+        ).value
+    except InvalidParameterTypeException as error:
+        raise NodeParameterError(
+            f'{source}: {name} is invalid: allowed a list of strings', name
+        ) from error
+    if not entries:  # topics:=[] arrives as None (an array of no type)
+        raise NodeParameterError(f'{source}: {name} is empty: allowed at least one topic', name)
+    try:
+        specs = run_topics.parse_topic_entries(entries)
+        for spec in specs:
+            validate_full_topic_name(spec.name)
+    except InvalidTopicNameException as error:
+        reason = str(error).splitlines()[0].removeprefix('Invalid topic name: ')
+        raise NodeParameterError(
+            f'{source}: {name}: {spec.name!r} is invalid ({reason}): allowed /name or '
+            '/name:pkg/msg/Type',
+            name,
+        ) from error
+    except ValueError as error:
+        raise NodeParameterError(f'{source}: {name}: {error}', name) from error
+    return specs
 
 
 def topic_parameter(name: str, default: str, what: str) -> NodeParameter:

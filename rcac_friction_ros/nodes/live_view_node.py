@@ -38,20 +38,15 @@ import time
 from dataclasses import dataclass, field
 
 import rclpy.logging
-from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.exceptions import InvalidParameterTypeException, InvalidTopicNameException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.validate_full_topic_name import validate_full_topic_name
 
 from ..interface import exit_codes
 from ..interface.cdr import STAMP_FIRST_TYPES, leading_time_ns
 from ..interface.topics import (
-    DEFAULT_TOPIC_NAMES,
     EVENTS,
     TopicSpec,
     message_definition,
-    parse_topic_entries,
 )
 from . import common
 
@@ -164,7 +159,7 @@ class LiveViewNode(Node):
         params = common.declare_node_parameters(self, PARAMETERS)
         self._host = params['host']
         self._period_s = 1.0 / params['max_rate_hz']
-        specs = self._declare_topics()
+        specs = common.declare_topics(self, TOPICS_PARAMETER, 'serve')
         # the node keeps no clock: no /clock subscription of rclpy's own (common.own_sim_clock)
         common.own_sim_clock(self)
         self._inbox_node = common.inbox_node(self)
@@ -217,48 +212,6 @@ class LiveViewNode(Node):
             f'messages/s per topic; in Foxglove: Open connection > Foxglove WebSocket > {url}'
             + (f' (or open {app_url})' if app_url else '')
         )
-
-    # ------------------------------------------------------------------------- parameters
-
-    def _declare_topics(self) -> tuple[TopicSpec, ...]:
-        """``topics``: as the recorder's (NAME or NAME:pkg/msg/Type), default its set."""
-        descriptor = ParameterDescriptor(
-            name=TOPICS_PARAMETER,
-            description='Topics to serve: NAME (a topic of docs/ros_interface.md) or '
-            'NAME:pkg/msg/Type',
-            additional_constraints='allowed: a non-empty list of NAME or NAME:pkg/msg/Type',
-            read_only=True,
-        )
-        try:
-            entries = self.declare_parameter(
-                TOPICS_PARAMETER, list(DEFAULT_TOPIC_NAMES), descriptor
-            ).value
-        except InvalidParameterTypeException as error:
-            raise common.NodeParameterError(
-                f'{NODE_NAME}: {TOPICS_PARAMETER} is invalid: allowed a list of strings',
-                TOPICS_PARAMETER,
-            ) from error
-        if not entries:  # topics:=[] arrives as None (an array of no type)
-            raise common.NodeParameterError(
-                f'{NODE_NAME}: {TOPICS_PARAMETER} is empty: allowed at least one topic',
-                TOPICS_PARAMETER,
-            )
-        try:
-            specs = parse_topic_entries(entries)
-            for spec in specs:
-                validate_full_topic_name(spec.name)
-        except InvalidTopicNameException as error:
-            reason = str(error).splitlines()[0].removeprefix('Invalid topic name: ')
-            raise common.NodeParameterError(
-                f'{NODE_NAME}: {TOPICS_PARAMETER}: {spec.name!r} is invalid ({reason}): allowed '
-                '/name or /name:pkg/msg/Type',
-                TOPICS_PARAMETER,
-            ) from error
-        except ValueError as error:
-            raise common.NodeParameterError(
-                f'{NODE_NAME}: {TOPICS_PARAMETER}: {error}', TOPICS_PARAMETER
-            ) from error
-        return specs
 
     # ---------------------------------------------------------------------------- serving
 

@@ -39,8 +39,6 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
-from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.exceptions import InvalidParameterTypeException, InvalidTopicNameException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import (
@@ -50,7 +48,6 @@ from rclpy.qos import (
     QoSProfile,
     ReliabilityPolicy,
 )
-from rclpy.validate_full_topic_name import validate_full_topic_name
 
 from .. import __version__
 from ..core.config import Scenario
@@ -61,12 +58,10 @@ from ..interface.cdr import STAMP_FIRST_TYPES, leading_time_ns
 from ..interface.topics import (
     CLOCK,
     DATA_QOS_DEPTH,
-    DEFAULT_TOPIC_NAMES,
     EVENTS,
     MEASUREMENT,
     TopicSpec,
     message_definition,
-    parse_topic_entries,
     qos_dict,
     type_hash,
 )
@@ -208,7 +203,7 @@ class RecorderNode(Node):
         super().__init__(NODE_NAME, **kwargs)
         params = common.declare_node_parameters(self, PARAMETERS)
         self._params = params
-        self._topics = self._declare_topics()
+        self._topics = common.declare_topics(self, TOPICS_PARAMETER, 'record')
         self._scenario = self._declare_scenario(params['duration_s'])
         self._sample_period_ns = (
             common.sample_period_ns(self._scenario.plant.sample_period_s)
@@ -306,45 +301,6 @@ class RecorderNode(Node):
         common.report_ready(self)
 
     # ------------------------------------------------------------------------- parameters
-
-    def _declare_topics(self) -> tuple[TopicSpec, ...]:
-        descriptor = ParameterDescriptor(
-            name=TOPICS_PARAMETER,
-            description='Topics to record: NAME (a topic of docs/ros_interface.md) or '
-            'NAME:pkg/msg/Type',
-            additional_constraints='allowed: a non-empty list of NAME or NAME:pkg/msg/Type',
-            read_only=True,
-        )
-        try:
-            entries = self.declare_parameter(
-                TOPICS_PARAMETER, list(DEFAULT_TOPIC_NAMES), descriptor
-            ).value
-        except InvalidParameterTypeException as error:
-            raise common.NodeParameterError(
-                f'{NODE_NAME}: {TOPICS_PARAMETER} is invalid: allowed a list of strings',
-                TOPICS_PARAMETER,
-            ) from error
-        if not entries:  # topics:=[] arrives as None (an array of no type)
-            raise common.NodeParameterError(
-                f'{NODE_NAME}: {TOPICS_PARAMETER} is empty: allowed at least one topic',
-                TOPICS_PARAMETER,
-            )
-        try:
-            topics = parse_topic_entries(entries)
-            for spec in topics:
-                validate_full_topic_name(spec.name)
-        except InvalidTopicNameException as error:
-            reason = str(error).splitlines()[0].removeprefix('Invalid topic name: ')
-            raise common.NodeParameterError(
-                f'{NODE_NAME}: {TOPICS_PARAMETER}: {spec.name!r} is invalid ({reason}): allowed '
-                '/name or /name:pkg/msg/Type',
-                TOPICS_PARAMETER,
-            ) from error
-        except ValueError as error:
-            raise common.NodeParameterError(
-                f'{NODE_NAME}: {TOPICS_PARAMETER}: {error}', TOPICS_PARAMETER
-            ) from error
-        return topics
 
     def _declare_scenario(self, duration_s: float) -> Scenario | None:
         values = common.declare_scenario_parameters(self)
