@@ -504,21 +504,9 @@ class ControllerAnswers:
 
     def _realtime_reference(self, k: int) -> float | None:
         """r(k), else the newest r(j), j < k (None before the first); forgets r(j <= k)."""
-        references = self._references
-        if references and self._in_order:
-            while references:
-                first = next(iter(references))
-                if first > k:
-                    break
-                self._held_k = first
-                self._held_reference = references.pop(first)
-        elif references:
-            passed = sorted(j for j in references if j <= k)
-            for j in passed:
-                self._held_k = j
-                self._held_reference = references.pop(j)
-            keys = list(references)
-            self._in_order = all(a < b for a, b in zip(keys, keys[1:], strict=False))
+        newest = self._drop_references_up_to(k)
+        if newest is not None:
+            self._held_k, self._held_reference = newest
         return self._held_reference
 
     def next_answer(self, ready: Callable[[], bool], now_s: float = 0.0) -> Answer | None:
@@ -590,21 +578,24 @@ class ControllerAnswers:
                     )
                 )
 
-    def _drop_references_up_to(self, k: int) -> None:
-        """Forget r(j) for every j <= k (answered, or older than an answered sample)."""
+    def _drop_references_up_to(self, k: int) -> tuple[int, float] | None:
+        """Forget r(j) for every j <= k (answered, or older than an answered sample); the
+        newest forgotten (j, r(j)), None when there was none."""
         references = self._references
+        newest = None
         if self._in_order:  # insertion order is key order: drop from the front
             while references:
                 first = next(iter(references))
                 if first > k:
-                    return
-                del references[first]
-            return
-        for old in [j for j in references if j <= k]:
-            del references[old]
+                    break
+                newest = (first, references.pop(first))
+            return newest
+        for old in sorted(j for j in references if j <= k):
+            newest = (old, references.pop(old))
         keys = list(references)
         self._in_order = all(a < b for a, b in zip(keys, keys[1:], strict=False))
         self._last_reference_k = keys[-1] if keys else None
+        return newest
 
 
 @dataclass

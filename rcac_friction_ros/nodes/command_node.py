@@ -74,7 +74,7 @@ PARAMETERS = (
 )
 
 
-class CommandNode(Node):
+class CommandNode(common.InboxOwner, Node):
     """The command generator; :meth:`run` spins it until SIGINT / SIGTERM."""
 
     def __init__(self, **kwargs):
@@ -98,13 +98,9 @@ class CommandNode(Node):
         self._publisher = self.create_publisher(
             PointStamped, params['reference_topic'], common.DATA_QOS
         )
-        self._inbox_node = None
         self._clock_inbox = None
         if self._lockstep:
-            self._inbox_node = common.inbox_node(self)
-            self._clock_inbox = common.RawInbox(
-                self._inbox_node, Clock, common.CLOCK_TOPIC, common.CLOCK_QOS
-            )
+            self._clock_inbox = self.inbox(Clock, common.CLOCK_TOPIC, common.CLOCK_QOS)
         self._period_s = params['publish_period_s']
         self._reference_wire = cdr.PointStampedEncoder(params['reference_frame_id'])  # cdr.py
         self._faults = common.FaultReporter(self, params['events_topic'])
@@ -126,11 +122,6 @@ class CommandNode(Node):
         common.spin_polled(self, self.tick)
         return common.EXIT_OK
 
-    def destroy_node(self) -> None:
-        if self._inbox_node is not None:
-            self._inbox_node.destroy_node()
-        super().destroy_node()
-
     def tick(self) -> float:
         """Wait for the subscribers, then take the clocks (lockstep) and publish what is
         called for; the time to the next tick (s)."""
@@ -148,10 +139,12 @@ class CommandNode(Node):
         return self._realtime_tick()
 
     def _take_clocks(self) -> None:
-        """Lockstep: every /clock received since the last look, in order."""
+        """Lockstep: every /clock received since the last look, in order; then one burst of
+        what they call for."""
         take = self._clock_inbox.take
         while (data := take()) is not None:
             self._on_clock(data)
+        self._publish_clocked()
 
     def _subscribers_ready(self) -> bool:
         count = self._publisher.get_subscription_count()
@@ -179,8 +172,6 @@ class CommandNode(Node):
             return
         if self._set_sim_time is not None:
             self._set_sim_time(sec, nanosec)
-        if self._ready:
-            self._publish_clocked()
 
     def _drop(self, reason: str, stamp_ns: int, detail: str) -> None:
         self._faults.dropped(reason, 'a /clock', stamp_ns // self._period_ns, detail)

@@ -884,9 +884,14 @@ class RawInbox:
     history (reliable, keep-last ``qos.depth``) meanwhile."""
 
     def __init__(self, owner: Node, msg_type, topic: str, qos: QoSProfile):
+        self._owner = owner
         self.subscription = owner.create_subscription(
             msg_type, topic, _taken_by_the_inbox, qos, raw=True
         )
+
+    def close(self) -> None:
+        """Drop the subscription (what it still holds is lost)."""
+        self._owner.destroy_subscription(self.subscription)
 
     @property
     def topic_name(self) -> str:
@@ -902,6 +907,25 @@ class RawInbox:
 
     def take_with_info(self) -> tuple[bytes, dict] | None:
         return take_raw(self.subscription)
+
+
+class InboxOwner:
+    """Mixin, before ``Node``, for a node that takes inputs through :class:`RawInbox` es:
+    :meth:`inbox` makes one on the node's companion (:func:`inbox_node`, made at the first),
+    which :meth:`destroy_node` destroys with the node."""
+
+    _inbox_companion: Node | None = None
+
+    def inbox(self, msg_type, topic: str, qos: QoSProfile) -> RawInbox:
+        if self._inbox_companion is None:
+            self._inbox_companion = inbox_node(self)
+        return RawInbox(self._inbox_companion, msg_type, topic, qos)
+
+    def destroy_node(self) -> None:
+        if self._inbox_companion is not None:
+            self._inbox_companion.destroy_node()
+            self._inbox_companion = None
+        super().destroy_node()
 
 
 def _taken_by_the_inbox(_data: bytes) -> None:  # pragma: no cover - no executor spins it

@@ -125,7 +125,7 @@ PARAMETERS = (
 )
 
 
-class ControllerNode(Node):
+class ControllerNode(common.InboxOwner, Node):
     """The controller node; :meth:`run` spins it until SIGINT / SIGTERM."""
 
     def __init__(self, **kwargs):
@@ -162,10 +162,7 @@ class ControllerNode(Node):
         # REFERENCE_POLL_S while one waits for its r(k)), not one wake-up each (common.RawInbox);
         # before the measurement subscription: a plant that re-sends sample k to a restarted
         # controller (it sees the measurement subscriber) finds the reference one there too
-        self._inbox_node = common.inbox_node(self)
-        self._reference_inbox = common.RawInbox(
-            self._inbox_node, PointStamped, params['reference_topic'], qos
-        )
+        self._reference_inbox = self.inbox(PointStamped, params['reference_topic'], qos)
         self.create_subscription(
             JointState, params['measurement_topic'], self._on_measurement, qos, raw=True
         )
@@ -255,10 +252,6 @@ class ControllerNode(Node):
         take = self._reference_inbox.take
         while (data := take()) is not None:
             self._on_reference(data)
-
-    def destroy_node(self) -> None:
-        self._inbox_node.destroy_node()
-        super().destroy_node()
 
     def _on_reference(self, data: bytes) -> None:
         """A geometry_msgs/PointStamped as CDR bytes (raw subscription)."""

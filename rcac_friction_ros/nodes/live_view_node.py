@@ -145,7 +145,7 @@ class _RosLogHandler(logging.Handler):
             self._logger.info(text)
 
 
-class LiveViewNode(Node):
+class LiveViewNode(common.InboxOwner, Node):
     """The Foxglove WebSocket server of a run; :meth:`run` serves until a stop is requested.
 
     Parameters
@@ -162,8 +162,6 @@ class LiveViewNode(Node):
         specs = common.declare_topics(self, TOPICS_PARAMETER, 'serve')
         # the node keeps no clock: no /clock subscription of rclpy's own (common.own_sim_clock)
         common.own_sim_clock(self)
-        self._inbox_node = common.inbox_node(self)
-        common.own_sim_clock(self._inbox_node)
         self._foxglove_context = foxglove.Context()
         self._taps = tuple(
             _Tap(
@@ -246,8 +244,7 @@ class LiveViewNode(Node):
             if tap.channel.has_sinks():
                 tap.unwatched_since_s = None
                 if tap.inbox is None:
-                    tap.inbox = common.RawInbox(
-                        self._inbox_node,
+                    tap.inbox = self.inbox(
                         common.message_class(tap.spec.msgtype),
                         tap.spec.name,
                         tap.qos,
@@ -256,7 +253,7 @@ class LiveViewNode(Node):
                 if tap.unwatched_since_s is None:
                     tap.unwatched_since_s = now_s
                 elif now_s - tap.unwatched_since_s >= LINGER_S:
-                    self._inbox_node.destroy_subscription(tap.inbox.subscription)
+                    tap.inbox.close()
                     tap.inbox = None
                     tap.unwatched_since_s = None
         watched = tuple(tap.spec.name for tap in self._taps if tap.inbox is not None)
@@ -304,7 +301,6 @@ class LiveViewNode(Node):
 
     def destroy_node(self) -> None:
         self.close()
-        self._inbox_node.destroy_node()
         super().destroy_node()
 
 

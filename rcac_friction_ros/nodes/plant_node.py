@@ -188,7 +188,7 @@ PARAMETERS = (
 )
 
 
-class PlantNode(Node):
+class PlantNode(common.InboxOwner, Node):
     """The plant simulator; :meth:`run` spins it until the last sample and returns 0."""
 
     def __init__(self, **kwargs):
@@ -230,16 +230,12 @@ class PlantNode(Node):
             )
         # lockstep: woken by each force (it is the critical path); realtime: the forces are
         # taken at each deadline, without a wake-up per force (common.RawInbox)
-        self._inbox_node = None
         if self._mode == common.LOCKSTEP:
             self._force_sub = self.create_subscription(
                 WrenchStamped, params['force_topic'], self._on_force, qos, raw=True
             )
         else:
-            self._inbox_node = common.inbox_node(self)
-            self._force_sub = common.RawInbox(
-                self._inbox_node, WrenchStamped, params['force_topic'], qos
-            )
+            self._force_sub = self.inbox(WrenchStamped, params['force_topic'], qos)
         self._truth_batch = params['ground_truth_batch']
         self._truth_pending: list[bytes] = []
         self._faults = common.FaultReporter(self, params['events_topic'])
@@ -509,14 +505,11 @@ class PlantNode(Node):
             self._on_force(data)
 
     def _polled_tick(self) -> float:
-        """Realtime (common.spin_polled): the forces received, then :meth:`tick`."""
-        self._take_forces()
+        """Realtime (common.spin_polled): :meth:`tick`; before the clock starts, with the
+        forces received (then :meth:`_realtime_tick` takes them before each step)."""
+        if not self._started:
+            self._take_forces()
         return self.tick()
-
-    def destroy_node(self) -> None:
-        if self._inbox_node is not None:
-            self._inbox_node.destroy_node()
-        super().destroy_node()
 
     def _on_force(self, data: bytes) -> None:
         """A geometry_msgs/WrenchStamped as CDR bytes (raw subscription)."""
@@ -628,8 +621,9 @@ class PlantNode(Node):
         """Step every sample whose deadline start + k h has passed; time to the next one."""
         protocol = self._protocol
         while not protocol.finished:
-            self._take_forces()
             now = time.monotonic()
+            if now >= protocol.due_s():  # the forces received until the step, not sooner
+                self._take_forces()
             applied = protocol.step_due(now)
             if protocol.notices:
                 self._report_notices()

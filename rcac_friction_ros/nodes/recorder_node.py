@@ -196,7 +196,7 @@ def offered_qos(node: Node, topic: str) -> list[dict]:
     return profiles
 
 
-class RecorderNode(Node):
+class RecorderNode(common.InboxOwner, Node):
     """The recorder; :meth:`run` records until ``stop`` is set, then finishes the file."""
 
     def __init__(self, **kwargs):
@@ -281,10 +281,8 @@ class RecorderNode(Node):
             message_definition(spec.msgtype)  # the first message, when a stall would fill
             type_hash(spec.msgtype)  # the subscriptions' queues
         # taken every take_period_s, not by an executor callback per message (common.RawInbox)
-        self._inbox_node = common.inbox_node(self)
         self._inboxes = [
-            common.RawInbox(
-                self._inbox_node,
+            self.inbox(
                 common.message_class(spec.msgtype),
                 spec.name,
                 subscription_qos(spec),
@@ -430,7 +428,6 @@ class RecorderNode(Node):
 
     def destroy_node(self) -> None:
         self.finish()  # the file complete however the node ends (common.run_node destroys it)
-        self._inbox_node.destroy_node()
         super().destroy_node()
 
     def _extent(self) -> int | None:
