@@ -85,10 +85,25 @@ def _lockstep_run(ros, name: str, duration_s: float):
     graph.spin_until(lambda: plant.poll() is not None, START_TIMEOUT_S + 30.0, 'the plant')
     output = launcher.output(plant)
     assert plant.returncode == 0, output
+
+    def last_adaptation_sample() -> float | None:
+        adaptation = raw[common.ADAPTATION_TOPIC]
+        return (
+            deserialize_message(adaptation[-1], Float64MultiArray).data[0] if adaptation else None
+        )
+
+    # the adaptation of the last sample follows the last force: wait for it too
     graph.spin_until(
-        lambda: len(raw[common.FORCE_TOPIC]) >= n and len(raw[common.MEASUREMENT_TOPIC]) >= n,
+        lambda: (
+            len(raw[common.FORCE_TOPIC]) >= n
+            and len(raw[common.MEASUREMENT_TOPIC]) >= n
+            and last_adaptation_sample() == n - 1
+        ),
         10.0,
-        f'{n} forces and measurements',
+        lambda: (
+            f'{n} forces and measurements and the adaptation of sample {n - 1} (last: '
+            f'{last_adaptation_sample()})'
+        ),
     )
     summary = re.search(r'first step after ([\d.]+) s, then (\d+) steps/s', output)
     assert summary, output
