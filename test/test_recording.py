@@ -157,7 +157,8 @@ class RosTestNode:
         deadline = time.monotonic() + timeout_s
         while not condition():
             if time.monotonic() > deadline:
-                raise AssertionError(f'timed out after {timeout_s} s waiting for {what}')
+                described = what() if callable(what) else what
+                raise AssertionError(f'timed out after {timeout_s} s waiting for {described}')
             self.executor.spin_once(timeout_sec=0.01)
 
     def close(self) -> None:
@@ -817,6 +818,22 @@ def bag_within_depth(tmp_path_factory, offline_run):
     return result, path
 
 
+def _missing_stamps(received, count: int) -> str:
+    """Which of the samples 0..count-1 a list of (time, stamped message) lacks, in ranges."""
+    have = {
+        (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // SAMPLE_NS for _, m in received
+    }
+    missing = [k for k in range(count) if k not in have]
+    ranges, start = [], None
+    for i, k in enumerate(missing):
+        if start is None:
+            start = k
+        if i + 1 == len(missing) or missing[i + 1] != k + 1:
+            ranges.append(f'{start}' if start == k else f'{start}-{k}')
+            start = None
+    return f'{len(received)} of {count} received; missing samples {", ".join(ranges) or "none"}'
+
+
 def test_replay_as_fast_as_possible_with_a_topic_filter(tmp_path, domain_id, bag_within_depth):
     result, bag = bag_within_depth
     env = _ros_env(domain_id, tmp_path)
@@ -834,7 +851,12 @@ def test_replay_as_fast_as_possible_with_a_topic_filter(tmp_path, domain_id, bag
         assert replay.wait(10.0) == 0, replay.output()
         # the replay exits once this reader has acknowledged everything: what is missing is
         # in its queue, not yet taken by the executor (one spin takes one message)
-        ros.spin_until(lambda: len(forces) >= result.times_s.size, 10.0, 'the queued forces')
+        ros.spin_until(
+            lambda: len(forces) >= result.times_s.size,
+            10.0,
+            lambda: f'the queued forces ({_missing_stamps(forces, result.times_s.size)}); '
+            f'the replay said:\n{replay.output()}',
+        )
     finally:
         replay.stop()
         ros.close()

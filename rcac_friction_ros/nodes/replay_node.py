@@ -16,8 +16,11 @@ its depth, so give it the depth it needs. (Waiting for acknowledgements in betwe
 throttle the replay to one batch per DDS heartbeat period, about 3 s with Fast DDS defaults.)
 
 After the last message the node waits until the subscribers have acknowledged everything (at
-most ``ack_timeout_s``; with Fast DDS this takes up to one heartbeat period), so messages lost
-on the way can still be repaired, then exits 0.
+most ``ack_timeout_s``), so messages lost on the way can still be repaired, then exits 0. With
+Fast DDS a reader acknowledges only when a heartbeat asks (every 3 s), so a clean run waits up
+to 3 s, and a repair (heartbeat, resend, the next heartbeat) up to 6 s: on a loaded machine a
+burst of 900 messages lost its last 195-387 to a subscriber in 3 of 15 runs, not repaired
+within the old 5 s. The default, 15 s, covers two repairs in a row.
 
 The bag is checked before the first message (every chunk against its CRC): a file that is not
 a recording, is damaged, or has a bad metadata.yaml gives one fatal line naming the file and
@@ -75,7 +78,7 @@ PARAMETERS = (
         'subscriber_wait_timeout_s', 30.0, 'Wall time to wait for the subscribers (s)'
     ),
     common.positive_parameter(
-        'ack_timeout_s', 5.0, 'Wall time to wait at the end for subscribers to acknowledge (s)'
+        'ack_timeout_s', 15.0, 'Wall time to wait at the end for subscribers to acknowledge (s)'
     ),
 )
 
