@@ -854,8 +854,10 @@ def test_replay_as_fast_as_possible_with_a_topic_filter(tmp_path, domain_id, bag
         ros.spin_until(
             lambda: len(forces) >= result.times_s.size,
             10.0,
-            lambda: f'the queued forces ({_missing_stamps(forces, result.times_s.size)}); '
-            f'the replay said:\n{replay.output()}',
+            lambda: (
+                f'the queued forces ({_missing_stamps(forces, result.times_s.size)}); '
+                f'the replay said:\n{replay.output()}'
+            ),
         )
     finally:
         replay.stop()

@@ -23,6 +23,7 @@ from rcac_friction_ros.core.engine import simulate
 from rcac_friction_ros.core.friction import CONFIG_CLASSES as FRICTION_CLASSES
 from rcac_friction_ros.core.friction import friction_config
 from rcac_friction_ros.core.plant import PlantConfig
+from rcac_friction_ros.core.spec import SECTION
 from rcac_friction_ros.scenarios import (
     ScenarioError,
     dump_scenario,
@@ -560,7 +561,14 @@ def test_resolve_finds_examples_installed_in_share(monkeypatch, tmp_path):
 
 
 def _field_names(config_class, excluded=()) -> set[str]:
-    return {f.name for f in dataclasses.fields(config_class)} - set(excluded)
+    """Every field, a nested block's (spec.section) as ``block.field``."""
+    names = set()
+    for field in dataclasses.fields(config_class):
+        if SECTION in field.metadata:
+            names |= {f'{field.name}.{name}' for name in _field_names(field.default_factory)}
+        else:
+            names.add(field.name)
+    return names - set(excluded)
 
 
 @pytest.mark.parametrize(
@@ -576,7 +584,7 @@ def _field_names(config_class, excluded=()) -> set[str]:
 )
 def test_schema_covers_every_dataclass_field(prefix, config_classes, excluded):
     schema = parameter_schema()
-    in_schema = {key[len(prefix) + 1 :] for key in schema if key.rpartition('.')[0] == prefix}
+    in_schema = {key[len(prefix) + 1 :] for key in schema if key.startswith(prefix + '.')}
     fields = set().union(*(_field_names(c, excluded) for c in config_classes))
     selector = {'friction.mass_1': {'model'}, 'friction.mass_2': {'model'}}
     selector['controller'] = {'type'}

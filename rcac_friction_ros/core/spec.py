@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 SPEC = 'spec'  # the field-metadata key
+SECTION = 'section'  # the field-metadata key of a nested block of settings (:func:`section`)
 MAGNITUDE_LIMIT = 1e50
 """Largest magnitude of a friction setting (N, N/m, N s/m, m/s, m, ...) and of the motion that
 ``rcac-friction`` drives a model along; SMALLEST_MAGNITUDE is the smallest positive one. Far
@@ -171,6 +172,8 @@ class Spec:
         ConfigError
             When the value has the wrong type or is outside the allowed values.
         """
+        if value is None and self.default_note and self.type != 'double_array':
+            return None  # a scalar without a fixed default: None means the default note
         if self.type == 'bool':
             if not isinstance(value, (bool, np.bool_)):
                 raise ConfigError(name, value, self.allowed_text())
@@ -240,6 +243,8 @@ _TYPE_OF_ANNOTATION = {
     'bool': 'bool',
     'str': 'string',
     'tuple[float, ...]': 'double_array',
+    'float | None': 'double',  # None: the setting's default_note
+    'str | None': 'string',
 }
 
 
@@ -257,11 +262,32 @@ class FieldSpec:
     default: object
 
 
+def section(config_class: type, doc: str):
+    """A dataclass field holding a nested block of settings (a frozen config dataclass whose
+    defaults make the field's default). Its settings are named ``<field>.<setting>``."""
+    return dataclasses.field(default_factory=config_class, metadata={SECTION: doc})
+
+
+def _sections(config_class: type) -> dict[str, type]:
+    """The nested blocks of ``config_class``: field name -> config class."""
+    return {
+        field.name: field.default_factory
+        for field in dataclasses.fields(config_class)
+        if SECTION in field.metadata
+    }
+
+
 @functools.cache
 def field_specs(config_class: type) -> dict[str, FieldSpec]:
-    """The fields of ``config_class`` declared with :func:`setting`, in declaration order."""
+    """The fields of ``config_class`` declared with :func:`setting`, in declaration order; the
+    settings of a nested block (:func:`section`) under dotted names, ``block.setting``."""
     found = {}
     for field in dataclasses.fields(config_class):
+        if SECTION in field.metadata:
+            for name, declared in field_specs(field.default_factory).items():
+                dotted = f'{field.name}.{name}'
+                found[dotted] = dataclasses.replace(declared, name=dotted)
+            continue
         spec = field.metadata.get(SPEC)
         if spec is None:
             continue
@@ -284,5 +310,36 @@ def validate(config) -> None:
         For the first field outside its allowed values.
     """
     for name, declared in field_specs(type(config)).items():
+        if '.' in name:  # a nested block's setting: the block validated it
+            continue
         value = declared.spec.check(name, getattr(config, name))
         object.__setattr__(config, name, value)
+    for name, block_class in _sections(type(config)).items():
+        if not isinstance(getattr(config, name), block_class):
+            raise ConfigError(name, getattr(config, name), f'a {block_class.__name__}')
+
+
+def setting_value(config, dotted_name: str):
+    """The value of a setting of ``config`` named as :func:`field_specs` names it."""
+    value = config
+    for part in dotted_name.split('.'):
+        value = getattr(value, part)
+    return value
+
+
+def construct(config_class: type, fields: dict):
+    """``config_class(**fields)`` with the settings of nested blocks given by dotted name
+    (``{'nominal_model.masses_kg': ...}``); a block's error names its dotted field."""
+    plain = {name: value for name, value in fields.items() if '.' not in name}
+    for block, block_class in _sections(config_class).items():
+        start = block + '.'
+        nested = {n[len(start) :]: v for n, v in fields.items() if n.startswith(start)}
+        if nested:
+            try:
+                plain[block] = construct(block_class, nested)
+            except ConfigError as error:
+                raise error.prefixed(block) from error
+    unknown = sorted(n for n in fields if '.' in n and n.split('.')[0] not in plain)
+    if unknown:
+        raise TypeError(f'{config_class.__name__}: unknown settings {", ".join(unknown)}')
+    return config_class(**plain)

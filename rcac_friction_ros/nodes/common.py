@@ -283,8 +283,12 @@ def _selected_default(key: str, schema, overrides: Mapping[str, Parameter]):
     ``model`` / ``type``, where it is that of the selected variant's setting (None when the
     variant does not have the key)."""
     for prefix, (selector, classes) in section_variants().items():
-        section, _, leaf = key.rpartition('.')
-        if not key.startswith(prefix) or leaf == selector:
+        if not key.startswith(prefix):
+            continue
+        # friction.mass_3 | model; controller | nominal_model.masses_kg
+        section = prefix + key[len(prefix) :].partition('.')[0]
+        leaf = key[len(section) + 1 :]
+        if leaf == selector:
             continue
         selector_key = f'{section}.{selector}'
         chosen = _given(overrides, selector_key, schema[selector_key].default)

@@ -46,7 +46,7 @@ from ..core.config import CONTROLLER_CLASSES, Scenario
 from ..core.controllers.registry import build_controller
 from ..core.friction import CONFIG_CLASSES as FRICTION_CLASSES
 from ..core.plant import PlantConfig
-from ..core.spec import ConfigError, field_specs
+from ..core.spec import ConfigError, construct, field_specs, setting_value
 from .schema import DEFAULT_CONTROLLER, ParameterSpec, parameter_schema
 
 PACKAGE = 'rcac_friction_ros'
@@ -238,12 +238,16 @@ def _section(typed: dict, prefix: str) -> dict[str, object]:
     return {key[len(start) :]: value for key, value in typed.items() if key.startswith(start)}
 
 
+_TOP_SECTIONS = ('scenario', 'plant', 'friction', 'command', 'controller')
+
+
 def _build(source: str, prefix: str, factory, **fields):
     """``factory(**fields)``; its ConfigError re-raised as a ScenarioError with the dotted key."""
     try:
         return factory(**fields)
     except ConfigError as error:
-        named = error if '.' in error.field else error.prefixed(prefix)
+        top_level = error.field.partition('.')[0] in _TOP_SECTIONS  # already a dotted key
+        named = error if top_level else error.prefixed(prefix)
         raise ScenarioError(f'{source}: {named.body()}', named.field) from error
 
 
@@ -266,7 +270,7 @@ def _variant(source: str, typed: dict, prefix: str, selector: str, variant: str,
                 f'{prefix}.{selector} = {variant!r}: allowed for {variant!r}: {allowed}',
                 f'{prefix}.{name}',
             )
-    return _build(source, prefix, classes[variant], **fields)
+    return _build(source, prefix, lambda: construct(classes[variant], fields))
 
 
 def _mass_count(n_masses: int) -> str:
@@ -365,7 +369,8 @@ def scenario_to_parameters(scenario: Scenario) -> dict[str, object]:
 
     Empty lists (``controller.markov_parameters`` by default, the tones of a step command)
     are omitted: a ROS 2 parameter file cannot hold an empty untyped array, and a missing key
-    means empty for them. Only the settings of each block's selected model / type are written.
+    means empty for them; so are unset scalars (None, e.g. the nominal model's K, meaning the
+    plant's). Only the settings of each block's selected model / type are written.
     """
     sections = [('scenario', scenario), ('plant', scenario.plant)]
     for index, friction in enumerate(scenario.plant.friction, start=1):
@@ -378,8 +383,8 @@ def scenario_to_parameters(scenario: Scenario) -> dict[str, object]:
         if prefix == 'controller':
             params['controller.type'] = config.controller_type
         for name in field_specs(type(config)):
-            value = _parameter_value(getattr(config, name))
-            if value != []:
+            value = _parameter_value(setting_value(config, name))
+            if value != [] and value is not None:
                 params[f'{prefix}.{name}'] = value
     return params
 

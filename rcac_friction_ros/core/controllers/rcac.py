@@ -40,7 +40,7 @@ from ..plant import (
     control_period_model_work_ns,
     markov_parameters,
 )
-from ..spec import ConfigError, setting, validate
+from ..spec import ConfigError, section, setting, validate
 from .base import (
     STATUS_NONFINITE_INPUT,
     STATUS_NONFINITE_OUTPUT,
@@ -54,6 +54,7 @@ from .base import (
     on_nonfinite_setting,
     saturation_setting,
 )
+from .nominal import NominalModelConfig, nominal_plant
 
 TYPE = 'rcac'
 FORMS = ('paper', 'standard')
@@ -447,6 +448,9 @@ class RcacConfig(ControllerConfigBase):
         False,
         'false: z and w enter the regressor from lag 1, Eq. (19); true: from lag 0',
     )
+    nominal_model: NominalModelConfig = section(
+        NominalModelConfig, "The linear model G_f is built from; default: the plant's own"
+    )
 
     def __post_init__(self):
         validate(self)
@@ -456,6 +460,11 @@ class RcacConfig(ControllerConfigBase):
                 'alpha',
                 self.alpha,
                 f'<= {largest:.3g} for order {self.order} (trace P_0 = 3 n_c alpha finite)',
+            )
+        if self.markov_parameters and self.nominal_model != NominalModelConfig():
+            raise ConfigError(
+                'nominal_model',
+                allowed='its defaults when markov_parameters are given (they define G_f)',
             )
         if self.filter_mode == 'numerator' and self.markov_parameters:
             raise ConfigError(
@@ -727,13 +736,15 @@ def paper_to_standard(
 
 
 def nominal_filter(plant: PlantConfig, config: RcacConfig) -> np.ndarray:
-    """Numerator of G_f for u -> z (z = r - y, hence the minus) from the nominal linear model.
+    """Numerator of G_f for u -> z (z = r - y, hence the minus) from the nominal linear model
+    (``config.nominal_model`` of ``plant``, :mod:`.nominal`).
 
     The path is force on the actuated mass -> position of the performance mass, sampled at the
     control period (decimation h); given ``markov_parameters`` win.
     """
     if config.markov_parameters:
         return filter_coefficients(config, np.asarray(config.markov_parameters))
+    plant = nominal_plant(plant, config.nominal_model)
     count = config.relative_degree + config.filter_terms + 2 * plant.n_masses + 2
     markov_u_to_z = -markov_parameters(plant, count, config.decimation)
     numerator = None
