@@ -207,3 +207,11 @@ def test_the_nodes_declare_and_apply_the_nominal_model(tmp_path):
     )
     offline = load_scenario(path)
     assert scenario.plant == offline.plant  # the model is the controller's, not the plant's
+
+
+def test_the_controller_says_when_its_model_is_not_the_plant():
+    assert build(RcacConfig(), ONE_MASS).describe() == 'RCAC n_c = 20'
+    off = _with_model(RcacConfig(), masses_kg=(2.0,), mass_scale=1.3, discretisation='euler')
+    assert (
+        build(off, ONE_MASS).describe() == 'RCAC n_c = 20 (nominal model: M = 2 kg, M x1.3, euler)'
+    )

@@ -335,3 +335,18 @@ def test_the_command_follows_the_clock_in_turn_and_joins_a_run_under_way():
     end = ClockFollower(n_samples=100, period_ns=MS, lead=3)
     end.on_clock(98 * MS)
     assert list(end.to_publish()) == [98, 99]  # never beyond the run
+
+
+def test_a_subscriber_that_joins_a_standing_clock_gets_the_references_again():
+    clock = ClockFollower(n_samples=100, period_ns=MS, lead=3)
+    assert clock.resend() == 0 and list(clock.to_publish()) == [0, 1, 2]  # before any clock
+    clock.published(2)
+    assert clock.resend() == 0 and list(clock.to_publish()) == [0, 1, 2]
+    clock.published(2)
+    for k in range(4):
+        assert clock.on_clock(k * MS) is None
+    clock.published(6)
+    assert list(clock.to_publish()) == []
+    assert clock.resend() == 3 and list(clock.to_publish()) == [3, 4, 5, 6]
+    clock.published(6)
+    assert clock.on_clock(4 * MS) is None and list(clock.to_publish()) == [7]  # then on as before

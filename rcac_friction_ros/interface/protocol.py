@@ -636,6 +636,13 @@ class ClockFollower:
         self.horizon = min(max(self.horizon, k + self.lead), self.n_samples - 1)
         return None
 
+    def resend(self) -> int:
+        """A subscriber joined while the clock stands still: publish again from the sample of
+        the last clock (from 0 before the first); returns that sample."""
+        start = 0 if self.last_clock_k is None else self.last_clock_k
+        self.next_k = min(self.next_k, start)
+        return start
+
     def to_publish(self) -> range:
         """The samples to publish now (then call :meth:`published` with the last)."""
         return range(self.next_k, self.horizon + 1)

@@ -21,7 +21,7 @@ Lockstep: a /clock that is malformed, off the k h grid, beyond the run or not th
 is dropped, counted and reported (``/rcac/events``). A restarted command joins a run under
 way at the first /clock it sees, and a repeated /clock (the plant's resume handshake, when a
 restarted controller or command subscribes) has the references from that sample on published
-again.
+again; so does a subscriber that joins the reference topic while no /clock comes.
 """
 
 from __future__ import annotations
@@ -106,6 +106,7 @@ class CommandNode(common.InboxOwner, Node):
         self._faults = common.FaultReporter(self, params['events_topic'])
         # lockstep: which references each /clock calls for (interface/protocol.py)
         self._clock = ClockFollower(self._n, self._period_ns, self._lead)
+        self._new_subscribers = None  # lockstep: common.NewSubscriberWatch once ready
         self._next_k = 0  # realtime: the next sample to publish
         self._ready = False
         self._start_s = 0.0
@@ -140,10 +141,21 @@ class CommandNode(common.InboxOwner, Node):
 
     def _take_clocks(self) -> None:
         """Lockstep: every /clock received since the last look, in order; then one burst of
-        what they call for."""
+        what they call for. While no clock comes (the loop stands still), a subscriber that
+        joins gets the references from the last clock on again (the plant's repeated /clock
+        can reach this node before its publisher is matched with a restarted controller)."""
         take = self._clock_inbox.take
+        taken = 0
         while (data := take()) is not None:
             self._on_clock(data)
+            taken += 1
+        if self._new_subscribers is None:
+            self._new_subscribers = common.NewSubscriberWatch(self, (self._publisher,))
+        elif not taken and self._new_subscribers.joined():
+            start = self._clock.resend()
+            self.get_logger().info(
+                f'references from sample {start} on sent again (a new subscriber)'
+            )
         self._publish_clocked()
 
     def _subscribers_ready(self) -> bool:

@@ -592,26 +592,35 @@ class FaultReporter:
 
 
 class NewSubscriberWatch:
-    """Whether a subscriber joined ``topics`` since the last look (by endpoint GID, so a
-    restarted node that replaces a dead one between two looks is seen too): the resume
-    handshake of the plant and the command. Only called while the loop stands still."""
+    """Whether a subscriber joined the topics of ``publishers`` since the last look: the resume
+    handshake of the plant and the command. Two signs, either is enough: a new endpoint GID in
+    the graph (a restarted node that replaces a dead one between two looks is seen too), and a
+    publisher's matched-subscription count that grew. The graph can show a subscriber before
+    its publisher is matched with it, and a volatile subscriber gets only what is published
+    after the match: the count's rise comes at the match. Only called while the loop stands
+    still."""
 
-    def __init__(self, node: Node, topics: Sequence[str]):
+    def __init__(self, node: Node, publishers: Sequence):
         self._node = node
-        self._topics = tuple(topics)
+        self._publishers = tuple(publishers)
         self._known = self._gids()
+        self._counts = self._matched()
 
     def _gids(self) -> set[tuple]:
         return {
             tuple(info.endpoint_gid)
-            for topic in self._topics
-            for info in self._node.get_subscriptions_info_by_topic(topic)
+            for publisher in self._publishers
+            for info in self._node.get_subscriptions_info_by_topic(publisher.topic_name)
         }
 
+    def _matched(self) -> tuple[int, ...]:
+        return tuple(publisher.get_subscription_count() for publisher in self._publishers)
+
     def joined(self) -> bool:
-        gids = self._gids()
-        new = bool(gids - self._known)
-        self._known = gids
+        gids, counts = self._gids(), self._matched()
+        grew = any(now > before for now, before in zip(counts, self._counts, strict=True))
+        new = grew or bool(gids - self._known)
+        self._known, self._counts = gids, counts
         return new
 
 

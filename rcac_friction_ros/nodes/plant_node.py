@@ -603,8 +603,8 @@ class PlantNode(common.InboxOwner, Node):
         again: /clock(k) and measurement(k); so does everyone once when the silence begins
         (a controller restarted within the timeout has missed sample k too)."""
         if first:
-            topics = (self._measurement_pub.topic_name, self._clock_pub.topic_name)
-            self._new_subscribers = common.NewSubscriberWatch(self, topics)
+            publishers = (self._measurement_pub, self._clock_pub)
+            self._new_subscribers = common.NewSubscriberWatch(self, publishers)
         elif not self._new_subscribers.joined():
             return
         k = self._protocol.k

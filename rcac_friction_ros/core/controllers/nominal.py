@@ -66,6 +66,26 @@ class NominalModelConfig:
     def __post_init__(self):
         validate(self)
 
+    def describe(self) -> str:
+        """What differs from the plant, in words ('' for the plant's own model)."""
+        parts = []
+        if self.masses_kg:
+            parts.append('M = ' + ', '.join(f'{m:g}' for m in self.masses_kg) + ' kg')
+        if self.spring_stiffness_n_per_m is not None:
+            parts.append(f'K = {self.spring_stiffness_n_per_m:g} N/m')
+        if self.damping_n_s_per_m is not None:
+            parts.append(f'C = {self.damping_n_s_per_m:g} N s/m')
+        for symbol, factor in (
+            ('M', self.mass_scale),
+            ('K', self.stiffness_scale),
+            ('C', self.damping_scale),
+        ):
+            if factor != 1.0:
+                parts.append(f'{symbol} x{factor:g}')
+        if self.discretisation is not None:
+            parts.append(self.discretisation)
+        return ', '.join(parts)
+
 
 def nominal_plant(plant: PlantConfig, model: NominalModelConfig) -> PlantConfig:
     """The plant as ``model`` describes it (the true plant when ``model`` has its defaults).

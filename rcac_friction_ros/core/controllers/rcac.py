@@ -648,7 +648,8 @@ class RcacController:
 
     def describe(self) -> str:
         """One line for a log: the controller and its size."""
-        return f'RCAC n_c = {self.config.order}'
+        model = self.config.nominal_model.describe()
+        return f'RCAC n_c = {self.config.order}' + (f' (nominal model: {model})' if model else '')
 
     def reset(self) -> str:
         """theta = theta0, P = P0 = alpha I, all histories zero; adaptation enabled. Returns
