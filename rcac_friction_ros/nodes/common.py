@@ -349,7 +349,10 @@ def declare_scenario_parameters(node: Node) -> dict[str, object]:
 
 def declare_scenario(node: Node, duration_s: float = 0.0) -> Scenario:
     """The node's scenario from its parameters; ``duration_s`` > 0 overrides the file's."""
-    scenario = scenario_from_parameters(declare_scenario_parameters(node), node.get_name())
+    explicit = set(_parameter_overrides(node))  # the declared defaults are not given values
+    scenario = scenario_from_parameters(
+        declare_scenario_parameters(node), node.get_name(), explicit
+    )
     if duration_s > 0.0:
         try:
             scenario = scenario.with_duration(duration_s)

@@ -30,6 +30,7 @@ validation path: :func:`load_scenario` flattens the file and calls
 from __future__ import annotations
 
 import array
+import dataclasses
 import difflib
 import numbers
 import os
@@ -43,6 +44,7 @@ import yaml
 
 from ..core.commands import CommandConfig
 from ..core.config import CONTROLLER_CLASSES, Scenario
+from ..core.controllers.auto_settings import derived_settings
 from ..core.controllers.registry import build_controller
 from ..core.friction import CONFIG_CLASSES as FRICTION_CLASSES
 from ..core.plant import PlantConfig
@@ -318,7 +320,19 @@ def _controller_config(source: str, typed: dict):
     return _variant(source, typed, 'controller', 'type', kind, CONTROLLER_CLASSES)
 
 
-def scenario_from_parameters(params: Mapping[str, object], source: str = 'parameters') -> Scenario:
+def _with_derived_settings(source: str, controller, plant, command, explicit) -> object:
+    """``controller`` with the settings rule's values (controller.auto_settings) for every
+    derived key not in ``explicit`` (the keys the scenario gives itself)."""
+    if not getattr(controller, 'auto_settings', False):
+        return controller
+    derived = _build(source, 'controller', lambda: derived_settings(plant, command, controller))
+    fields = {k: v for k, v in derived.values.items() if f'controller.{k}' not in explicit}
+    return _build(source, 'controller', lambda: dataclasses.replace(controller, **fields))
+
+
+def scenario_from_parameters(
+    params: Mapping[str, object], source: str = 'parameters', explicit=None
+) -> Scenario:
     """Build and validate a Scenario from a flat dict of dotted parameter names.
 
     Parameters
@@ -326,6 +340,9 @@ def scenario_from_parameters(params: Mapping[str, object], source: str = 'parame
     params : ``{'plant.masses_kg': [1.0], 'controller.alpha': 0.1, ...}``, e.g. the values of
         a ROS node's declared parameters; missing keys take the settings' defaults.
     source : named at the start of every error message (a file name, a node name).
+    explicit : the keys the scenario gives itself (default: every key of ``params``); with
+        ``controller.auto_settings`` the rule fills the derived keys not among them (a node's
+        parameters hold declared defaults too).
 
     Raises
     ------
@@ -340,6 +357,8 @@ def scenario_from_parameters(params: Mapping[str, object], source: str = 'parame
     plant = _plant_config(source, typed)
     command = _command_config(source, typed)
     controller = _controller_config(source, typed)
+    explicit = typed.keys() if explicit is None else explicit
+    controller = _with_derived_settings(source, controller, plant, command, explicit)
     scenario = _build(
         source,
         'scenario',

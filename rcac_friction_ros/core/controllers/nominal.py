@@ -2,7 +2,8 @@
 
 RCAC builds G_f (the Markov parameters or the sampled numerator of u -> z) from it, never from
 the plant it controls. By default it is the plant's own linear part (masses, K, C,
-discretisation; friction is never modelled). Each value can be given, and each scaled, so a
+discretisation; friction is not in G_f, only a bound on it for the settings rule,
+:mod:`.auto_settings`). Each value can be given, and each scaled, so a
 scenario can put the model off the truth (a mass 30 % heavier: ``mass_scale: 1.3``):
 
     M_nominal = mass_scale (masses_kg or plant.masses_kg), and likewise K and C.
@@ -55,6 +56,13 @@ class NominalModelConfig:
         choices=DISCRETISATIONS,
         default_note=f'{PLANTS_OWN} plant.discretisation',
     )
+    friction_force_n: float = setting(
+        0.0,
+        'Bound on the friction force the controller expects (only the settings rule reads it)',
+        unit='N',
+        low=0.0,
+        note='0: unknown',
+    )
     mass_scale: float = setting(
         1.0, 'Factor on every nominal mass (model error)', low=0.0, low_open=True
     )
@@ -84,6 +92,8 @@ class NominalModelConfig:
                 parts.append(f'{symbol} x{factor:g}')
         if self.discretisation is not None:
             parts.append(self.discretisation)
+        if self.friction_force_n:
+            parts.append(f'F_f = {self.friction_force_n:g} N')
         return ', '.join(parts)
 
 

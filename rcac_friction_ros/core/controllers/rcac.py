@@ -448,6 +448,23 @@ class RcacConfig(ControllerConfigBase):
         False,
         'false: z and w enter the regressor from lag 1, Eq. (19); true: from lag 0',
     )
+    auto_settings: bool = setting(
+        False,
+        'Derive saturation_enabled, force_limit_n, control_weight and alpha from the nominal '
+        'model and the command (README, "Settings from the model"); given keys win',
+    )
+    auto_force_factor: float = setting(
+        5.0,
+        'c of the rule: force_limit_n = c (max |F_ff| + F_f)',
+        low=0.0,
+        low_open=True,
+    )
+    auto_accuracy: float = setting(
+        1.5e-4,
+        'epsilon of the rule: the RMS z / A the control weight aims at',
+        low=0.0,
+        low_open=True,
+    )
     nominal_model: NominalModelConfig = section(
         NominalModelConfig, "The linear model G_f is built from; default: the plant's own"
     )

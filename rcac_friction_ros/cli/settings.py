@@ -1,0 +1,91 @@
+"""``rcac-settings``: the RCAC settings the rule derives for a scenario, as a controller block.
+
+::
+
+    rcac-settings NAME|FILE
+
+Prints the settings of the rule (README, "Settings from the model";
+``core/controllers/auto_settings.py``) for the scenario's nominal model and command, with the
+numbers they come from, as YAML to paste into the scenario's ``controller`` block, or use
+``controller.auto_settings: true`` to have them applied at load (keys the scenario gives win;
+they are marked). Errors print one line on stderr and return 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from ..core.controllers.auto_settings import derived_settings
+from ..core.spec import ConfigError
+from ..scenarios import ScenarioError, load_scenario, resolve_scenario
+from .arguments import HelpFormatter, OneLineParser, docstring_help
+from .report import EXIT_USAGE
+
+PROGRAM = 'rcac-settings'
+
+
+def build_parser() -> argparse.ArgumentParser:
+    description, epilog = docstring_help(__doc__)
+    parser = OneLineParser(
+        prog=PROGRAM, description=description, epilog=epilog, formatter_class=HelpFormatter
+    )
+    parser.add_argument(
+        'scenario', metavar='NAME|FILE', help='bundled example name or scenario file'
+    )
+    return parser
+
+
+def _yaml_value(value) -> str:
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    return repr(float(value))
+
+
+def settings_text(scenario) -> str:
+    """The rule's controller block for ``scenario`` (an RCAC scenario), with its derivation."""
+    controller = scenario.controller
+    derived = derived_settings(scenario.plant, scenario.command, controller)
+    model = controller.nominal_model.describe() or "the plant's"
+    lines = [
+        f'# {PROGRAM}: the settings rule for {scenario.name} (nominal model: {model})',
+        *(f'# {line}' for line in derived.lines()),
+        'controller:',
+        f'  auto_settings: {_yaml_value(controller.auto_settings)}',
+    ]
+    for key, value in derived.values.items():
+        line = f'  {key}: {_yaml_value(value)}'
+        loaded = getattr(controller, key)
+        if controller.auto_settings and loaded != value:
+            line += f'  # the scenario gives {_yaml_value(loaded)}, which wins'
+        lines.append(line)
+    return '\n'.join(lines) + '\n'
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exit_request:  # --help (0) or a usage error (2, already printed)
+        return int(exit_request.code or 0)
+    try:
+        scenario = load_scenario(resolve_scenario(args.scenario))
+        if scenario.controller.controller_type != 'rcac':
+            raise ScenarioError(
+                f'{args.scenario}: controller.type = {scenario.controller.controller_type!r}: '
+                'the rule derives RCAC settings (allowed: rcac)'
+            )
+        text = settings_text(scenario)
+    except ScenarioError as error:
+        print(f'{PROGRAM}: error: {error}', file=sys.stderr)
+        return EXIT_USAGE
+    except ConfigError as error:
+        print(f'{PROGRAM}: error: {args.scenario}: controller.{error.body()}', file=sys.stderr)
+        return EXIT_USAGE
+    sys.stdout.write(text)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

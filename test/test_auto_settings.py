@@ -1,0 +1,205 @@
+"""The settings rule (controller.auto_settings, rcac-settings): RCAC settings from the model."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import rclpy
+import rclpy.context
+import rclpy.node
+
+from rcac_friction_ros.core.analysis import analyse
+from rcac_friction_ros.core.commands import CommandConfig
+from rcac_friction_ros.core.controllers.auto_settings import derived_settings, feedforward_force
+from rcac_friction_ros.core.controllers.rcac import nominal_filter
+from rcac_friction_ros.core.engine import simulate
+from rcac_friction_ros.core.friction import friction_config
+from rcac_friction_ros.core.plant import PlantConfig
+from rcac_friction_ros.nodes import common
+from rcac_friction_ros.scenarios import (
+    ScenarioError,
+    load_scenario,
+    resolve_scenario,
+    scenario_from_parameters,
+    scenario_to_parameters,
+)
+
+ONE_TONE = CommandConfig(amplitudes_m=(5.0,), frequencies_rad_s=(0.3,), phases_rad=(0.0,))
+ONE_DOF_EXAMPLES = ['example_5_1', 'example_5_2', 'example_5_3', 'example_5_4_dahl']
+ONE_DOF_EXAMPLES.append('example_5_4_lugre')
+FRICTION_BOUND_N = {  # f_C (Dahl), f_s (LuGre), sum of the element limits (Maxwell-slip)
+    'example_5_1': 1.0,
+    'example_5_2': 1.5,
+    'example_5_3': 1.05,
+    'example_5_4_dahl': 1.0,
+    'example_5_4_lugre': 1.5,
+}
+
+
+def test_the_feedforward_force_of_one_mass_is_m_s2_c_s_k_of_the_command():
+    plant = PlantConfig(masses_kg=(2.0,), spring_stiffness_n_per_m=3.0, damping_n_s_per_m=0.5)
+    peak_n, rms_n = feedforward_force(plant, ONE_TONE)
+    amplitude_n = 5.0 * abs(complex(3.0 - 2.0 * 0.3**2, 0.5 * 0.3))
+    # the peak is sampled 64 times a period: within 1 - cos(pi / 64) = 1.2e-3 of the true one
+    assert peak_n == pytest.approx(amplitude_n, rel=1.3e-3) and peak_n <= amplitude_n
+    assert rms_n == pytest.approx(amplitude_n / math.sqrt(2.0), rel=1e-12)
+    step = CommandConfig(kind='step', step_height_m=2.0, offset_m=0.5)
+    assert feedforward_force(plant, step) == pytest.approx((7.5, 7.5), rel=1e-12)  # K x 2.5 m
+
+
+def test_the_feedforward_force_of_a_chain_inverts_its_transfer_function():
+    m1, m2, k, c = 1.0, 2.0, 80.0, 0.5
+    plant = PlantConfig(
+        masses_kg=(m1, m2),
+        spring_stiffness_n_per_m=k,
+        damping_n_s_per_m=c,
+        friction=(friction_config('none'), friction_config('none')),
+    )
+    s = 1j * 0.3
+    # force on M1, y = q2, L = C s + K:
+    # q2 / u = L / ((M1 s^2 + 2 L)(M2 s^2 + L) - L^2)
+    link = c * s + k
+    inverse = ((m1 * s**2 + 2 * link) * (m2 * s**2 + link) - link**2) / link
+    _, rms_n = feedforward_force(plant, ONE_TONE)
+    assert rms_n == pytest.approx(5.0 * abs(inverse) / math.sqrt(2.0), rel=1e-10)
+
+
+def _example(name: str):
+    return load_scenario(resolve_scenario(name))
+
+
+def test_the_rule_follows_its_formulas():
+    scenario = _example('example_5_1')
+    config = dataclasses.replace(
+        scenario.controller,
+        auto_force_factor=4.0,
+        auto_accuracy=2e-4,
+        nominal_model=dataclasses.replace(scenario.controller.nominal_model, friction_force_n=1.0),
+    )
+    derived = derived_settings(scenario.plant, scenario.command, config)
+    peak_n, rms_n = feedforward_force(scenario.plant, scenario.command)
+    leading = abs(nominal_filter(scenario.plant, config)[0])
+    gain = (rms_n + 1.0) / (2e-4 * 5.0)
+    assert derived.values == {
+        'saturation_enabled': True,
+        'force_limit_n': 4.0 * (peak_n + 1.0),
+        'control_weight': 1.0 / (leading * gain) - 1.0,
+        'alpha': 1.0,
+    }
+    assert 300.0 < derived.values['control_weight'] < 500.0  # near the bundled 400
+
+
+def test_the_standard_form_gets_the_same_controller():
+    scenario = _example('example_5_1').with_duration(1.0)
+    paper = dataclasses.replace(scenario.controller, auto_settings=True)
+    standard = dataclasses.replace(paper, form='standard')
+    runs = []
+    for config in (paper, standard):
+        values = derived_settings(scenario.plant, scenario.command, config).values
+        runs.append(
+            simulate(
+                dataclasses.replace(scenario, controller=dataclasses.replace(config, **values))
+            )
+        )
+    # the same algorithm in two parameterisations: equal up to rounding (relative 1e-9)
+    scale = np.max(np.abs(runs[0].control_n))
+    assert np.max(np.abs(runs[0].control_n - runs[1].control_n)) <= 1e-9 * scale
+
+
+def _auto_parameters(name: str, **extra) -> dict:
+    params = scenario_to_parameters(_example(name))
+    for key in ('alpha', 'control_weight', 'saturation_enabled', 'force_limit_n'):
+        params.pop(f'controller.{key}', None)
+    params['controller.auto_settings'] = True
+    params.update(extra)
+    return params
+
+
+def test_auto_settings_fill_the_keys_a_scenario_does_not_give():
+    params = _auto_parameters('example_5_1', **{'controller.nominal_model.friction_force_n': 1.0})
+    scenario = scenario_from_parameters(params)
+    expected = derived_settings(scenario.plant, scenario.command, scenario.controller).values
+    assert {k: getattr(scenario.controller, k) for k in expected} == expected
+    given = scenario_from_parameters({**params, 'controller.alpha': 0.01})
+    assert given.controller.alpha == 0.01  # a given key wins
+    assert given.controller.force_limit_n == expected['force_limit_n']
+    # a dumped scenario holds the values and loads the same
+    assert scenario_from_parameters(scenario_to_parameters(scenario)) == scenario
+    off = scenario_from_parameters({**params, 'controller.nominal_model.mass_scale': 2.0})
+    assert off.controller.control_weight != scenario.controller.control_weight  # model, not plant
+
+
+def test_auto_settings_errors_name_the_key():
+    params = _auto_parameters('example_5_1', **{'controller.auto_force_factor': 0.0})
+    with pytest.raises(ScenarioError, match='controller.auto_force_factor'):
+        scenario_from_parameters(params, 'auto.yaml')
+
+
+@pytest.mark.parametrize('name', ONE_DOF_EXAMPLES)
+def test_the_rule_gives_every_one_dof_example_a_gentle_start(name):
+    """Issue target: peak |u| <= 10 x RMS u over the last period, RMS z / A <= 3e-4, the 1 %
+    band within 2 s (100 s runs; the bundled settings peak at 55-137 x RMS u)."""
+    params = _auto_parameters(
+        name, **{'controller.nominal_model.friction_force_n': FRICTION_BOUND_N[name]}
+    )
+    metrics = analyse(simulate(scenario_from_parameters(params)))
+    assert metrics['peak_abs_u_n'] <= 10.0 * metrics['rms_u_last_period_n'], metrics
+    assert metrics['rms_z_over_amplitude_last_period'] <= 3e-4, metrics
+    assert metrics['t_1pct_s'] is not None and metrics['t_1pct_s'] <= 2.0, metrics
+
+
+def test_the_nodes_apply_the_rule_as_offline(tmp_path):
+    path = tmp_path / 'auto.yaml'
+    text = resolve_scenario('example_5_1').read_text(encoding='utf-8')
+    text = text.replace('control_weight: 400.0', 'auto_settings: true')
+    path.write_text(text.replace('      alpha: 0.1\n', ''), encoding='utf-8')
+    offline = load_scenario(path)
+    assert offline.controller.saturation_enabled and offline.controller.alpha == 1.0
+    context = rclpy.context.Context()
+    rclpy.init(args=['--ros-args', '--params-file', str(path)], context=context)
+    try:
+        node = rclpy.node.Node('rcac_controller', context=context)
+        try:
+            assert common.declare_scenario(node) == offline  # declared defaults are not given
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+
+
+def test_rcac_settings_prints_the_rule_and_marks_given_keys(tmp_path):
+    def run(*args):
+        return subprocess.run(
+            [sys.executable, '-m', 'rcac_friction_ros.cli.settings', *args],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            check=False,
+        )
+
+    done = run('example_5_2')
+    assert done.returncode == 0, done.stderr
+    scenario = _example('example_5_2')
+    values = derived_settings(scenario.plant, scenario.command, scenario.controller).values
+    assert f'  force_limit_n: {values["force_limit_n"]!r}' in done.stdout
+    assert '|H_d| = ' in done.stdout and 'auto_settings: false' in done.stdout
+    path = tmp_path / 'given.yaml'
+    text = resolve_scenario('example_5_2').read_text(encoding='utf-8')
+    path.write_text(
+        text.replace('control_weight: 400.0', 'auto_settings: true\n      alpha: 0.5'),
+        encoding='utf-8',
+    )
+    text = path.read_text(encoding='utf-8')
+    assert text.count('alpha:') == 2  # the file's own alpha: 0.01 as well: a duplicate key
+    path.write_text(text.replace('      alpha: 0.01\n', ''), encoding='utf-8')
+    done = run(str(path))
+    assert done.returncode == 0, done.stderr
+    assert 'alpha: 1.0  # the scenario gives 0.5, which wins' in done.stdout
+    for bad, message in [('example_5_1_pid', "controller.type = 'pid'"), ('no_such', 'no_such')]:
+        done = run(bad)
+        assert done.returncode == 2 and message in done.stderr and done.stdout == ''
