@@ -203,3 +203,65 @@ def test_rcac_settings_prints_the_rule_and_marks_given_keys(tmp_path):
     for bad, message in [('example_5_1_pid', "controller.type = 'pid'"), ('no_such', 'no_such')]:
         done = run(bad)
         assert done.returncode == 2 and message in done.stderr and done.stdout == ''
+
+
+def test_a_dumped_scenario_derives_again_for_its_own_command():
+    params = _auto_parameters('example_5_2', **{'controller.alpha': 0.02})
+    scenario = scenario_from_parameters(params)
+    dumped = scenario_to_parameters(scenario)
+    assert 'controller.force_limit_n' not in dumped and dumped['controller.alpha'] == 0.02
+    assert scenario_from_parameters(dumped) == scenario
+    louder = scenario_from_parameters({**dumped, 'command.amplitudes_m': [50.0]})
+    ratio = louder.controller.force_limit_n / scenario.controller.force_limit_n
+    assert ratio == pytest.approx(10.0, rel=1e-9)  # F_ff x10 (no friction bound given)
+    assert louder.controller.alpha == 0.02  # given: kept
+
+
+def _chain_auto(name: str, **extra):
+    params = {
+        k: v
+        for k, v in scenario_to_parameters(_example(name)).items()
+        if not k.startswith('controller.')
+    }
+    return scenario_from_parameters({**params, 'controller.auto_settings': True, **extra})
+
+
+def test_the_chain_rule_follows_the_modes_of_the_nominal_chain():
+    scenario = _chain_auto('example_6_1')
+    controller = scenario.controller
+    # M = K = 1, C = stiffness-proportional: the top mode is the golden ratio sqrt(K / M)
+    top_mode = (1.0 + math.sqrt(5.0)) / 2.0
+    assert controller.filter_pole_rad_s == pytest.approx(1.85 * top_mode, rel=1e-12)
+    assert controller.decimation == round(0.058 / (top_mode * 1e-3)) == 36
+    assert controller.control_weight == pytest.approx(3e-6, rel=1e-9)  # the calibration point
+    assert (controller.order, controller.form, controller.filter_mode) == (
+        20,
+        'standard',
+        'numerator',
+    )
+    stiffer = _chain_auto('example_6_1', **{'controller.nominal_model.stiffness_scale': 4.0})
+    assert stiffer.controller.filter_pole_rad_s == pytest.approx(2.0 * 1.85 * top_mode, rel=1e-12)
+    assert stiffer.controller.decimation == 18
+    given = _chain_auto('example_6_1', **{'controller.decimation': 20})
+    assert given.controller.decimation == 20
+    assert given.controller.alpha != controller.alpha  # computed for the given h_c
+    with pytest.raises(ScenarioError, match='controller.auto_settings'):
+        scenario_from_parameters(
+            {
+                **scenario_to_parameters(scenario),
+                'command.kind': 'step',
+                'command.amplitudes_m': [],
+                'command.frequencies_rad_s': [],
+                'command.phases_rad': [],
+            }
+        )
+
+
+@pytest.mark.parametrize('name', ['example_6_1', 'example_6_2'])
+def test_the_chain_rule_meets_the_2dof_targets_at_the_bundled_point(name):
+    """RMS z / A <= 5e-3, the 1 % band within 20 s, peak |u| after 1 s <= 200 N (60 s runs;
+    the bundled settings never reach the band)."""
+    metrics = analyse(simulate(_chain_auto(name).with_duration(60.0)))
+    assert metrics['rms_z_over_amplitude_last_period'] <= 5e-3, metrics
+    assert metrics['t_1pct_s'] is not None and metrics['t_1pct_s'] <= 20.0, metrics
+    assert metrics['peak_abs_u_after_1s_n'] <= 200.0, metrics

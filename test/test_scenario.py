@@ -579,7 +579,7 @@ def _field_names(config_class, excluded=()) -> set[str]:
         ('friction.mass_1', tuple(FRICTION_CLASSES.values()), ()),
         ('friction.mass_2', tuple(FRICTION_CLASSES.values()), ()),
         ('command', (CommandConfig,), ()),
-        ('controller', tuple(CONTROLLER_CLASSES.values()), ()),
+        ('controller', tuple(CONTROLLER_CLASSES.values()), ('derived',)),
     ],
 )
 def test_schema_covers_every_dataclass_field(prefix, config_classes, excluded):

@@ -325,9 +325,16 @@ def _with_derived_settings(source: str, controller, plant, command, explicit) ->
     derived key not in ``explicit`` (the keys the scenario gives itself)."""
     if not getattr(controller, 'auto_settings', False):
         return controller
-    derived = _build(source, 'controller', lambda: derived_settings(plant, command, controller))
-    fields = {k: v for k, v in derived.values.items() if f'controller.{k}' not in explicit}
-    return _build(source, 'controller', lambda: dataclasses.replace(controller, **fields))
+    given = frozenset(k.removeprefix('controller.') for k in explicit)
+    derived = _build(
+        source, 'controller', lambda: derived_settings(plant, command, controller, given)
+    )
+    fields = {k: v for k, v in derived.values.items() if k not in given}
+    return _build(
+        source,
+        'controller',
+        lambda: dataclasses.replace(controller, **fields, derived=tuple(fields)),
+    )
 
 
 def scenario_from_parameters(
@@ -389,7 +396,9 @@ def scenario_to_parameters(scenario: Scenario) -> dict[str, object]:
     Empty lists (``controller.markov_parameters`` by default, the tones of a step command)
     are omitted: a ROS 2 parameter file cannot hold an empty untyped array, and a missing key
     means empty for them; so are unset scalars (None, e.g. the nominal model's K, meaning the
-    plant's). Only the settings of each block's selected model / type are written.
+    plant's) and the settings the rule derived (``controller.auto_settings``: they are derived
+    again at load, for the model and command then). Only the settings of each block's selected
+    model / type are written.
     """
     sections = [('scenario', scenario), ('plant', scenario.plant)]
     for index, friction in enumerate(scenario.plant.friction, start=1):
@@ -401,7 +410,10 @@ def scenario_to_parameters(scenario: Scenario) -> dict[str, object]:
             params[f'{prefix}.model'] = config.model
         if prefix == 'controller':
             params['controller.type'] = config.controller_type
+        derived = getattr(config, 'derived', ())  # the settings rule's: they follow the model
         for name in field_specs(type(config)):
+            if name in derived:
+                continue
             value = _parameter_value(setting_value(config, name))
             if value != [] and value is not None:
                 params[f'{prefix}.{name}'] = value

@@ -19,10 +19,29 @@ the nominal continuous u -> y (for one mass 1 / G(s) = M s^2 + C s + K).
 - ``alpha`` = 1 (paper form): with the clip, the first learning is fast and bounded.
 
 The standard form gets the same controller (:func:`~.rcac.paper_to_standard`).
+
+A chain (force and performance on different masses, Sec. VI) has its own rule, fitted on the
+2-DOF Examples 6.1 / 6.2 over amplitude x{0.2, 1, 5} x frequency x{0.5, 1, 2} (README); it
+sets the structure too. With omega_top the highest natural frequency of the nominal chain:
+
+- ``decimation`` = round(0.058 / (omega_top h)): the control period h_c with omega_top h_c =
+  0.058 (36 ms for Examples 6.x);
+- ``filter_pole_rad_s`` omega_f = 1.85 omega_top, ``filter_mode`` numerator (the sampled
+  numerator over (q - p)^m), ``form`` standard, ``use_current_sample`` true, ``order`` 20,
+  ``exogenous_signal`` command;
+- ``alpha`` = 6.7e7 / (|G_f| 5 m)^2 and ``control_weight`` R_u = rho |G_f| / |Z| (A / 5 m)^0.5,
+  rho = 3.4306e-4 (R_u = 3e-6 for Example 6.1), with |G_f| the RMS over the tones of
+  |G_f(e^(j omega_i h_c))| and |Z| = sqrt(sum (A_i |Z(j omega_i)|)^2) / A, Z = u / v the
+  nominal driving-point impedance at the actuated mass. Fitted, not derived: the constants
+  were chosen by counting the grid points that meet the targets (in-sample).
+
+Given keys win in both rules, and the derived ones follow them (a given decimation sets the
+h_c that alpha and R_u are computed for).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -39,38 +58,50 @@ SAMPLES_PER_FASTEST_PERIOD = 64
 """Resolution of max |F_ff| over the command's period."""
 MAX_PEAK_SAMPLES = 200_000
 DERIVED_KEYS = ('saturation_enabled', 'force_limit_n', 'control_weight', 'alpha')
-"""The RcacConfig settings the rule sets."""
+"""The RcacConfig settings the one-mass rule sets."""
+CHAIN_STRUCTURE = {
+    'order': 20,
+    'form': 'standard',
+    'filter_mode': 'numerator',
+    'use_current_sample': True,
+    'exogenous_signal': 'command',
+}
+"""The chain rule's fixed settings (decimation and filter_pole_rad_s follow the model)."""
+CHAIN_PHASE_PER_CONTROL_SAMPLE = 0.058  # omega_top h_c
+CHAIN_FILTER_POLE_PER_MODE = 1.85  # omega_f / omega_top
+CHAIN_ALPHA_SCALE = 6.7e7  # alpha |G_f|^2 (5 m)^2
+CHAIN_CONTROL_WEIGHT_SCALE = 3.4305534127736383e-4  # rho: R_u = 3e-6 for Example 6.1
+CHAIN_AMPLITUDE_EXPONENT = 0.5  # R_u grows as (A / 5 m)^0.5: friction weighs more at small A
+REFERENCE_AMPLITUDE_M = 5.0  # the command amplitude of Examples 6.x
 
 
 @dataclass(frozen=True)
 class DerivedSettings:
-    """The rule's settings and the numbers they came from."""
+    """The rule's settings and, in words, the numbers they came from."""
 
-    values: dict  # RcacConfig field -> value, for DERIVED_KEYS
-    feedforward_peak_n: float  # max |F_ff|
-    feedforward_rms_n: float  # rms F_ff over the command's period
-    friction_force_n: float  # F_f
-    leading_markov: float  # |H_d| of the nominal G_f
-    loop_gain_n_per_m: float  # K_g
+    values: dict  # RcacConfig field -> value
+    derivation: tuple[str, ...]  # one quantity a line
 
     def lines(self) -> list[str]:
-        """The derivation in words, one quantity a line."""
-        return [
-            f'max |F_ff| = {self.feedforward_peak_n:.6g} N, rms F_ff = '
-            f'{self.feedforward_rms_n:.6g} N (nominal model, command)',
-            f'F_f = {self.friction_force_n:.6g} N (nominal_model.friction_force_n)',
-            f'|H_d| = {self.leading_markov:.6g} m/N, K_g = {self.loop_gain_n_per_m:.6g} N/m',
-        ]
+        return list(self.derivation)
+
+
+def _response(plant: PlantConfig, omega_rad_s: float, state_index: int) -> complex:
+    """The continuous response at j omega from the force on the actuated mass to one state
+    (2 i: the position of mass i, 2 i + 1 its velocity; 0-based)."""
+    a_c, b_c = continuous_model(plant)
+    resolvent = 1j * omega_rad_s * np.eye(a_c.shape[0]) - a_c
+    return complex(np.linalg.solve(resolvent, b_c[:, plant.actuated_index])[state_index])
 
 
 def _performance_response(plant: PlantConfig, omega_rad_s: float) -> complex:
-    """G(j omega): the nominal continuous u -> y (force on the actuated mass, m/N)."""
-    a_c, b_c = continuous_model(plant)
-    b = b_c[:, plant.actuated_index]
-    c = np.zeros(a_c.shape[0])
-    c[2 * plant.performance_index] = 1.0
-    resolvent = 1j * omega_rad_s * np.eye(a_c.shape[0]) - a_c
-    return complex(c @ np.linalg.solve(resolvent, b))
+    """G(j omega): the nominal continuous u -> y (m/N)."""
+    return _response(plant, omega_rad_s, 2 * plant.performance_index)
+
+
+def _drive_impedance(plant: PlantConfig, omega_rad_s: float) -> float:
+    """|Z(j omega)| = |u / v| at the actuated mass (N s/m): the driving-point impedance."""
+    return 1.0 / abs(_response(plant, omega_rad_s, 2 * plant.actuated_index + 1))
 
 
 def feedforward_force(plant: PlantConfig, command: CommandConfig) -> tuple[float, float]:
@@ -106,8 +137,22 @@ def feedforward_force(plant: PlantConfig, command: CommandConfig) -> tuple[float
     return float(np.max(np.abs(force))), rms
 
 
-def derived_settings(plant: PlantConfig, command: CommandConfig, config) -> DerivedSettings:
-    """The rule's settings (module docstring) for ``config`` (an RcacConfig) on ``plant``."""
+def is_chain(plant: PlantConfig) -> bool:
+    """Force and performance on different masses: the chain rule applies."""
+    return plant.actuated_index != plant.performance_index
+
+
+def derived_settings(
+    plant: PlantConfig, command: CommandConfig, config, given=frozenset()
+) -> DerivedSettings:
+    """The rule's settings (module docstring) for ``config`` (an RcacConfig) on ``plant``;
+    ``given`` names the RcacConfig fields the scenario gives itself (they are kept)."""
+    if is_chain(plant):
+        return _chain_settings(plant, command, config, frozenset(given))
+    return _one_mass_settings(plant, command, config)
+
+
+def _one_mass_settings(plant: PlantConfig, command: CommandConfig, config) -> DerivedSettings:
     from .rcac import nominal_filter, paper_to_standard  # rcac imports this module's users
 
     model = nominal_plant(plant, config.nominal_model)
@@ -134,7 +179,89 @@ def derived_settings(plant: PlantConfig, command: CommandConfig, config) -> Deri
         'control_weight': control_weight,
         'alpha': alpha,
     }
-    return DerivedSettings(values, peak_n, rms_n, friction_n, leading, gain)
+    derivation = (
+        f'max |F_ff| = {peak_n:.6g} N, rms F_ff = {rms_n:.6g} N (nominal model, command)',
+        f'F_f = {friction_n:.6g} N (nominal_model.friction_force_n)',
+        f'|H_d| = {leading:.6g} m/N, K_g = {gain:.6g} N/m',
+    )
+    return DerivedSettings(values, derivation)
 
 
-__all__ = ['DERIVED_KEYS', 'DerivedSettings', 'derived_settings', 'feedforward_force']
+def filter_gain(plant: PlantConfig, command: CommandConfig, config) -> float:
+    """|G_f|: the RMS over the command's tones of |G_f(e^(j omega_i h_c))| (m/N)."""
+    from .rcac import filter_denominator, nominal_filter
+
+    numerator = nominal_filter(plant, config)
+    control_period_s = config.decimation * plant.sample_period_s
+    denominator = filter_denominator(config, numerator.size, control_period_s)
+    gains = []
+    for omega in command.frequencies_rad_s:
+        delay = np.exp(-1j * omega * control_period_s)  # q^-1 on the unit circle
+        powers = delay ** np.arange(1, max(numerator.size, denominator.size) + 1)
+        value = numerator @ powers[: numerator.size]
+        value /= 1.0 + denominator @ powers[: denominator.size]
+        gains.append(abs(value))
+    return float(np.sqrt(np.mean(np.square(gains))))
+
+
+def _chain_settings(plant: PlantConfig, command: CommandConfig, config, given) -> DerivedSettings:
+    if command.kind != 'harmonic':
+        raise ConfigError(
+            'auto_settings', True, 'a harmonic command for a chain (the rule uses its tones)'
+        )
+    model = nominal_plant(plant, config.nominal_model)
+    top_mode_rad_s = float(np.max(np.abs(np.linalg.eigvals(continuous_model(model)[0]))))
+    values = {
+        'decimation': max(
+            1,
+            round(CHAIN_PHASE_PER_CONTROL_SAMPLE / (top_mode_rad_s * plant.sample_period_s)),
+        ),
+        'filter_pole_rad_s': CHAIN_FILTER_POLE_PER_MODE * top_mode_rad_s,
+        **CHAIN_STRUCTURE,
+    }
+    values = {k: v for k, v in values.items() if k not in given}
+    try:
+        structured = dataclasses.replace(config, **values)
+    except ConfigError as error:
+        raise ConfigError(
+            'auto_settings', True, 'a model whose derived settings are valid', str(error)
+        ) from error
+    gain = filter_gain(plant, command, structured)
+    amplitude_m = command.amplitude_m
+    impedance = (
+        math.sqrt(
+            sum(
+                (a * _drive_impedance(model, w)) ** 2
+                for a, w in zip(command.amplitudes_m, command.frequencies_rad_s, strict=True)
+            )
+        )
+        / amplitude_m
+    )
+    values['alpha'] = CHAIN_ALPHA_SCALE / (gain * REFERENCE_AMPLITUDE_M) ** 2
+    values['control_weight'] = (
+        CHAIN_CONTROL_WEIGHT_SCALE
+        * gain
+        / impedance
+        * (amplitude_m / REFERENCE_AMPLITUDE_M) ** CHAIN_AMPLITUDE_EXPONENT
+    )
+    if not all(math.isfinite(values[k]) and values[k] > 0.0 for k in ('alpha', 'control_weight')):
+        raise ConfigError(
+            'auto_settings', True, 'a nominal model and command with a finite, nonzero |G_f|'
+        )
+    control_period_s = structured.decimation * plant.sample_period_s
+    derivation = (
+        f'omega_top = {top_mode_rad_s:.6g} rad/s (the nominal chain), h_c = '
+        f'{control_period_s:.6g} s',
+        f'|G_f| = {gain:.6g} m/N at the tones, |Z| = {impedance:.6g} N s/m (chain rule)',
+    )
+    return DerivedSettings(values, derivation)
+
+
+__all__ = [
+    'DERIVED_KEYS',
+    'DerivedSettings',
+    'derived_settings',
+    'feedforward_force',
+    'filter_gain',
+    'is_chain',
+]

@@ -468,6 +468,9 @@ class RcacConfig(ControllerConfigBase):
     nominal_model: NominalModelConfig = section(
         NominalModelConfig, "The linear model G_f is built from; default: the plant's own"
     )
+    derived: tuple[str, ...] = ()
+    """The settings the rule filled (auto_settings; set by the scenario loader, not a
+    setting): a dumped scenario leaves them out, so they follow its model and command."""
 
     def __post_init__(self):
         validate(self)
