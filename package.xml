@@ -43,6 +43,11 @@
   <exec_depend>python3-zstandard</exec_depend>
   <exec_depend>python3-lz4</exec_depend>
 
+  <!-- rcac-sweep on a Dask cluster (sweep/runners.py, imported there only): pip package
+       distributed (import distributed, which brings dask); no rosdep key exists,
+       python3-<name>-pip convention -->
+  <exec_depend>python3-distributed-pip</exec_depend>
+
   <!-- Optional, for the live_view node only (imported in its main): pip package foxglove-sdk
        (import foxglove); no rosdep key exists, python3-<name>-pip convention -->
   <exec_depend>python3-foxglove-sdk-pip</exec_depend>

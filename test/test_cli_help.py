@@ -54,6 +54,8 @@ def _assert_plain_help(done, usage: str, *phrases: str) -> None:
         ('rcac-analyze', ['RUN_DIR|RUN.mcap', '--compare-offline', 'rcac-recover makes']),
         ('rcac-recover', ['RUN_DIR|RUN.mcap', '--in-place', 'rcac_friction_ros.recording.writer']),
         ('rcac-friction', ['--input CSV', 'friction model']),
+        ('rcac-sweep', ['SPEC.yaml', '--scheduler ADDRESS', 'docs/sweep.md', 'resumes']),
+        ('rcac-settings', ['NAME|FILE', 'controller.auto_settings: true', 'return 2']),
     ],
 )
 @pytest.mark.parametrize('flag', ['--help', '-h'])

@@ -40,6 +40,7 @@ IMPORT_KEYS = {
     'zstandard': 'python3-zstandard',
     'lz4': 'python3-lz4',
     'foxglove': 'python3-foxglove-sdk-pip',
+    'distributed': 'python3-distributed-pip',
     'pytest': 'python3-pytest',
     'hypothesis': 'python3-hypothesis',
     'websockets': 'python3-websockets',

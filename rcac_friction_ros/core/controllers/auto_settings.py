@@ -142,6 +142,13 @@ def is_chain(plant: PlantConfig) -> bool:
     return plant.actuated_index != plant.performance_index
 
 
+def rule_keys(plant: PlantConfig) -> tuple[str, ...]:
+    """The RcacConfig settings the rule derives for ``plant``."""
+    if is_chain(plant):
+        return ('decimation', 'filter_pole_rad_s', *CHAIN_STRUCTURE, 'alpha', 'control_weight')
+    return DERIVED_KEYS
+
+
 def derived_settings(
     plant: PlantConfig, command: CommandConfig, config, given=frozenset()
 ) -> DerivedSettings:
@@ -264,4 +271,5 @@ __all__ = [
     'feedforward_force',
     'filter_gain',
     'is_chain',
+    'rule_keys',
 ]
