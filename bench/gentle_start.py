@@ -5,10 +5,11 @@ where a new user's first try failed (README, "A gentle start").
 
 Each case runs offline for ``--duration`` (100 s: RMS over the last 20 s command period). The
 rule (``controller.auto_settings``) is applied with the nominal model equal to the case's plant
-and the friction bound F_f a user would read off the friction model's settings (f_C, f_s, or
-sum lambda_i Delta_i). Prints a markdown table (bundled, then the rule at c = 5) and, over the
-force factors c, the trade-off of peak |u| / RMS u against RMS z / A and settling; ``--plot``
-draws it (a Pareto plot).
+(the "model" cases: mass or stiffness of the model off by 30 %) and the friction bound F_f a
+user would read off the friction model's settings (f_C, f_s, or sum lambda_i Delta_i). Prints
+a markdown table (bundled, then the rule at c = 5) and, over the force factors c, the
+trade-off of peak |u| / RMS u against RMS z / A and settling; ``--plot`` draws it (a Pareto
+plot).
 """
 
 from __future__ import annotations
@@ -91,6 +92,12 @@ def cases() -> dict[str, dict]:
         'command.frequencies_rad_s': [omega, 3.0 * omega],
         'command.phases_rad': [0.0, 0.0],
     }
+    for key in ('mass_scale', 'stiffness_scale'):
+        for factor in (0.7, 1.3):  # the model is wrong, the plant is the example's
+            found[f'5.1 model {key.split("_")[0]} x{factor:g}'] = {
+                **base_1,
+                f'controller.nominal_model.{key}': factor,
+            }
     return found
 
 
@@ -132,7 +139,7 @@ def plot(results: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     figure, axis = plt.subplots(figsize=(7.5, 5.0))
-    variants = sorted({variant for _, variant in results})
+    variants = list(dict.fromkeys(variant for _, variant in results))
     markers = dict(zip(variants, 'osD^v<>p', strict=False))
     for variant in variants:
         points = [
