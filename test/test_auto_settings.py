@@ -265,3 +265,52 @@ def test_the_chain_rule_meets_the_2dof_targets_at_the_bundled_point(name):
     assert metrics['rms_z_over_amplitude_last_period'] <= 5e-3, metrics
     assert metrics['t_1pct_s'] is not None and metrics['t_1pct_s'] <= 20.0, metrics
     assert metrics['peak_abs_u_after_1s_n'] <= 200.0, metrics
+
+
+def _perturbed(name: str, **changes) -> dict:
+    params = _auto_parameters(
+        name, **{'controller.nominal_model.friction_force_n': FRICTION_BOUND_N[name]}
+    )
+    return {**params, **changes}
+
+
+PERTURBED = {  # where the bundled settings peaked at 0.16-3.4 kN (README, "A gentle start")
+    'amplitude x0.1': _perturbed('example_5_2', **{'command.amplitudes_m': [0.5]}),
+    'amplitude x10': _perturbed('example_5_2', **{'command.amplitudes_m': [50.0]}),
+    'mass x0.2': _perturbed('example_5_1', **{'plant.masses_kg': [0.2]}),
+    'two tones': _perturbed(
+        'example_5_2',
+        **{
+            'command.amplitudes_m': [5.0, 2.0],
+            'command.frequencies_rad_s': [math.pi / 10.0, 3.0 * math.pi / 10.0],
+            'command.phases_rad': [0.0, 0.0],
+        },
+    ),
+    'model mass x1.3': _perturbed('example_5_1', **{'controller.nominal_model.mass_scale': 1.3}),
+    'model stiffness x0.7': _perturbed(
+        'example_5_1', **{'controller.nominal_model.stiffness_scale': 0.7}
+    ),
+}
+
+
+@pytest.mark.parametrize('case', sorted(PERTURBED))
+def test_the_rule_keeps_the_start_gentle_off_the_bundled_point(case):
+    metrics = analyse(simulate(scenario_from_parameters(PERTURBED[case])))
+    assert metrics['peak_abs_u_n'] <= 10.0 * metrics['rms_u_last_period_n'], metrics
+    assert metrics['rms_z_over_amplitude_last_period'] <= 3e-4, metrics
+    assert metrics['t_1pct_s'] is not None and metrics['t_1pct_s'] <= 2.0, metrics
+
+
+def test_where_the_rule_settles_late_the_force_still_stays_bounded():
+    """A 5 m step and a 5 kg mass (README: the relay-like overshoot takes 3.3 s and 6.4 s into
+    the 1 % band); the force bound and the steady error hold."""
+    base = _perturbed('example_5_1')
+    step = {k: v for k, v in base.items() if not k.startswith('command.')}
+    for params in (
+        {**step, 'command.kind': 'step', 'command.step_height_m': 5.0},
+        {**base, 'plant.masses_kg': [5.0]},
+    ):
+        metrics = analyse(simulate(scenario_from_parameters(params)))
+        assert metrics['peak_abs_u_n'] <= 10.0 * metrics['rms_u_last_period_n'], metrics
+        assert metrics['rms_z_over_amplitude_last_period'] <= 3e-4, metrics
+        assert metrics['t_1pct_s'] is not None and metrics['t_1pct_s'] < 10.0, metrics

@@ -175,6 +175,38 @@ def test_a_restarted_controller_resumes_a_lockstep_run_that_waits(ros):
     print(f'\nlockstep: controller restarted at sample {stopped_at}; the run completed')
 
 
+def test_a_realtime_run_whose_command_comes_up_last_starts_when_it_is_there(ros):
+    """Plant and controller up first: the controller answers nothing before the command's
+    first reference, so the plant's clock (which waits for force(0)) does not start without it
+    and the run is complete from sample 0."""
+    launcher, graph = ros
+    measurements = graph.collect(common.MEASUREMENT_TOPIC)
+    shared = _shared('realtime', 2.0)
+    _controller(launcher, 'realtime', 2.0)
+    plant = launcher.start(
+        'plant_node',
+        PATH,
+        *shared,
+        'expected_measurement_subscribers:=2',
+        'expected_ground_truth_subscribers:=0',
+        'expected_clock_subscribers:=1',
+        'expected_timing_subscribers:=0',
+        *NOT_ABOUT_TIMING,
+    )
+    graph.spin_until(
+        lambda: 'a force for sample 0' in launcher.output(plant),
+        RUN_START_S,
+        'the plant to report that it waits for force(0)',  # every 5 s while it waits
+    )
+    assert len(measurements) == 1 and plant.poll() is None  # sample 0 is held
+    launcher.start('command_node', PATH, *shared, 'expected_reference_subscribers:=1')
+    graph.spin_until(lambda: plant.poll() is not None, RUN_START_S + 30, 'the plant to end')
+    output = launcher.output(plant)
+    assert plant.returncode == 0, output
+    values = _summary_of(launcher, plant)
+    assert values[summary.SAMPLES] == 2000 and values[summary.FAULT] is None, output
+
+
 def test_a_restarted_controller_resumes_a_realtime_run_after_the_fault_force(ros):
     launcher, graph = ros
     measurements = graph.collect(common.MEASUREMENT_TOPIC)
@@ -250,7 +282,6 @@ def test_garbage_on_every_input_topic_changes_nothing_in_a_lockstep_run(ros):
     on measurement, reference, force and /clock, mid-run: every one is dropped and counted,
     and the run equals the offline engine to the last bit."""
     launcher, graph = ros
-    truth = graph.collect(common.GROUND_TRUTH_TOPIC)
     measurements = graph.collect(common.MEASUREMENT_TOPIC)
     fault_events = graph.collect(common.EVENTS_TOPIC)
     node = graph.node
@@ -266,15 +297,19 @@ def test_garbage_on_every_input_topic_changes_nothing_in_a_lockstep_run(ros):
     _, controller, plant = _loop(
         launcher, 'lockstep', duration_s, 'expected_ground_truth_subscribers:=1'
     )
-    graph.spin_until(lambda: len(measurements) >= 200, RUN_START_S, 'the run')
     # every garbage publisher matched with the node it is for (and the measurement one with
-    # this test's own subscription): a message sent before that is lost, not dropped
+    # this test's own subscription) before the run starts: a message sent before that is lost,
+    # not dropped, and a lockstep run of 4 s takes 1.5-3 s. The plant waits for the ground
+    # truth subscriber created here.
     expected = {'measurement': 2, 'reference': 1, 'force': 1, 'clock': 1}
     graph.spin_until(
         lambda: all(publishers[t].get_subscription_count() >= n for t, n in expected.items()),
-        10.0,
+        RUN_START_S,
         'the garbage publishers to match',
     )
+    assert measurements == []  # the run has not started
+    truth = graph.collect(common.GROUND_TRUTH_TOPIC)
+    graph.spin_until(lambda: len(measurements) >= 200, RUN_START_S, 'the run')
     last = _sample(deserialize_message(measurements[-1], JointState).header.stamp)
     for topic, payloads in _garbage(last + 1, last - 1).items():
         for payload in payloads:

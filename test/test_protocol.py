@@ -263,11 +263,22 @@ def test_lockstep_measurements_must_come_in_turn_and_references_once():
     assert protocol.add_reference(5 * MS, 3.0) == events.DUPLICATE  # already answered
 
 
+def test_a_realtime_controller_answers_nothing_before_the_command_and_then_the_newest():
+    protocol = _controller(lockstep=False, reference_timeout_s=0.05)
+    for k in range(3):  # the plant's clock runs (a controller restarted mid-run)
+        protocol.add_measurement(k * MS, [0.0], f'y{k}', now_s=0.001 * k)
+        assert _answers(protocol, now_s=0.001 * k) == []
+    assert protocol.pending == 1  # the newest only
+    protocol.add_reference(2 * MS, 7.0, now_s=0.003)
+    assert _answers(protocol, now_s=0.003) == [(2, 'y2', 7.0)]
+
+
 def test_realtime_controller_answers_with_r_k_by_stamp_or_the_newest_before_it():
     protocol = _controller(lockstep=False, reference_timeout_s=0.05)
     protocol.add_measurement(0, [0.0], 'y0', now_s=0.0)
-    assert _answers(protocol, now_s=0.0) == [(0, 'y0', None)]  # no reference yet: hold
+    assert _answers(protocol, now_s=0.0) == []  # no command yet: y0 waits
     protocol.add_reference(5 * MS, 1.0, now_s=0.01)  # the command is ahead
+    assert _answers(protocol, now_s=0.01) == [(0, 'y0', None)]  # no r(j), j <= 0: hold
     protocol.add_reference(2 * MS, 2.0, now_s=0.02)
     protocol.add_measurement(1 * MS, [0.0], 'y1', now_s=0.03)
     assert _answers(protocol, now_s=0.03) == [(1, 'y1', None)]  # no r(j), j <= 1: hold

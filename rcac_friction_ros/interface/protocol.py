@@ -34,7 +34,9 @@ Controller (:class:`ControllerAnswers`): measurements are answered in order. In 
 measurement at an update instant waits for r(k) (references of the run are buffered by sample
 and dropped once answered; a wait beyond ``reference_timeout_s`` is reported once); in realtime
 it is answered at once, with r(k) if it is there, else the newest r(j), j < k (a command that
-publishes on the wall clock may be a little behind; none yet: the force is held). The command
+publishes on the wall clock may be a little behind; only later ones: the force is held); before
+the command's first reference nothing is answered (the newest measurement waits), so the
+plant's clock, which waits for force(0), starts only once the command is there. The command
 is silent when it is not ahead (no r(j), j >= k) and its newest reference is older than
 ``reference_timeout_s`` (r(n - 1), the command's last, is held to the end); then the
 measurement is not answered at all: the plant sees a silent controller and applies its fault
@@ -512,18 +514,23 @@ class ControllerAnswers:
     def next_answer(self, ready: Callable[[], bool], now_s: float = 0.0) -> Answer | None:
         """The next measurement whose inputs are all there, or None; ``ready()`` tells whether
         the node's subscribers are there (asked only when an answer is otherwise possible).
-        Realtime, with no fresh reference: the measurement is dropped unanswered."""
+        Realtime, with no fresh reference: the measurement is dropped unanswered; before the
+        first reference none is answered (the newest waits), so a realtime run whose command
+        comes up after the plant and controller starts its clock only once it is there."""
         while self._pending:
             k, measurement = self._pending[0]
             reference = None
             if not self.lockstep:
-                started = self._newest_reference_k >= 0
-                if started and not self.reference_fresh(now_s, k):
+                if self._newest_reference_k < 0:  # no command yet: wait, with the newest only
+                    while len(self._pending) > 1:  # (the plant's clock waits for force(0))
+                        self._pending.popleft()
+                    return None
+                if not self.reference_fresh(now_s, k):
                     self._pending.popleft()  # withheld: the plant sees a silent controller
                     continue
                 if not ready():
                     return None
-                held = self._realtime_reference(k)  # None before the first: hold
+                held = self._realtime_reference(k)  # None while only later r(j) came: hold
                 self._answered_k = k
                 self._pending.popleft()
                 return Answer(k, measurement, held if self.updates_at(k) else None)
