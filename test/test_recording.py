@@ -898,6 +898,34 @@ def test_replay_at_rate_one_keeps_the_recorded_timing_and_publishes_clock(
     assert 'publish_clock: the recorded /clock is not replayed' in replay.output()
 
 
+def test_the_recorder_records_the_settings_rule_as_the_loader_applies_it(tmp_path, domain_id):
+    """A scenario with controller.auto_settings: the recorder's scenario record loads back to
+    the scenario the file gives offline (the rule's keys derived, not the declared defaults)."""
+    text = CONFIG.read_text(encoding='utf-8').replace(
+        'control_weight: 400.0', 'auto_settings: true'
+    )
+    path = tmp_path / 'auto.yaml'
+    path.write_text(text.replace('      alpha: 0.1\n', ''), encoding='utf-8')
+    offline = load_scenario(path)
+    assert offline.controller.derived  # the rule is in use
+    bag = tmp_path / 'bag'
+    recorder = Child(
+        'rcac_friction_ros.nodes.recorder_node',
+        ['--params-file', str(path), '-p', f'output:={bag}'],
+        _ros_env(domain_id, tmp_path),
+    )
+    try:
+        recorder.wait_for_line('ready after', 120.0)
+        recorder.process.send_signal(signal.SIGINT)
+        assert recorder.wait(30.0) == 0, recorder.output()
+    finally:
+        recorder.stop()
+    (mcap_path,) = bag.glob('*.mcap')
+    with open(mcap_path, 'rb') as stream:
+        records = {r.name: r.metadata for r in make_reader(stream).iter_metadata()}
+    assert scenario_from_record(records['scenario'], 'test') == offline
+
+
 def test_scenario_round_trips_through_the_metadata_record():
     from rcac_friction_ros.recording.metadata import scenario_record
 

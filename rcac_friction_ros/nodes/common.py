@@ -347,11 +347,16 @@ def declare_scenario_parameters(node: Node) -> dict[str, object]:
     return values
 
 
+def given_keys(node: Node) -> set[str]:
+    """The parameters given to ``node`` (files, command line): the scenario's own keys, which
+    the settings rule leaves alone; the declared defaults are not among them."""
+    return set(_parameter_overrides(node))
+
+
 def declare_scenario(node: Node, duration_s: float = 0.0) -> Scenario:
     """The node's scenario from its parameters; ``duration_s`` > 0 overrides the file's."""
-    explicit = set(_parameter_overrides(node))  # the declared defaults are not given values
     scenario = scenario_from_parameters(
-        declare_scenario_parameters(node), node.get_name(), explicit
+        declare_scenario_parameters(node), node.get_name(), given_keys(node)
     )
     if duration_s > 0.0:
         try:

@@ -308,7 +308,7 @@ class RecorderNode(common.InboxOwner, Node):
                 'the recording has no scenario record and rcac-analyze cannot read it'
             )
             return None
-        scenario = scenario_from_parameters(values, NODE_NAME)
+        scenario = scenario_from_parameters(values, NODE_NAME, common.given_keys(self))
         if duration_s > 0.0:
             try:
                 scenario = scenario.with_duration(duration_s)
