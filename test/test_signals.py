@@ -22,6 +22,7 @@ the recorder recording); test_experiment.py interrupts it mid-run.
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import signal
@@ -324,3 +325,36 @@ def test_run_experiment_interrupted_before_the_run_stops_everything_cleanly(tmp_
         for log in sorted((run.out / 'logs').glob('*.out')):
             assert 'Traceback' not in log.read_text(errors='replace'), f'{moment}: {log}'
         assert_nothing_left(run)
+
+
+def _importlib_callback_frame():
+    """A frame like that of importlib's module-lock weakref callback, where an exception is
+    only printed ('Exception ignored in') and lost."""
+    namespace = {'sys': sys}
+    exec(
+        compile(
+            'def cb():\n    return sys._getframe()\n', '<frozen importlib._bootstrap>', 'exec'
+        ),
+        namespace,
+    )
+    return namespace['cb']()
+
+
+def test_a_stop_signal_inside_an_importlib_callback_is_raised_at_the_next_call():
+    """A CI run printed a traceback: SIGTERM during the imports landed in importlib's weakref
+    callback, whose exception Python drops. The handler defers it to the next call."""
+    from rcac_friction_ros.nodes import startup
+
+    calls = []
+    try:
+        with pytest.raises(startup.StopBeforeStart, match='SIGTERM'):
+            with startup.interruptible():
+                startup._on_stop_signal(signal.SIGTERM, _importlib_callback_frame())
+                calls.append('not raised in the callback')
+                calls.append(len('the next call raises'))  # a call into a C function: no event
+                json.dumps({})  # a Python function: raised at its call
+                calls.append('not reached')
+        assert calls == ['not raised in the callback', 20]
+        assert sys.gettrace() is None and startup.stop_requested()
+    finally:
+        startup.STOP.clear()

@@ -9,7 +9,8 @@ library: the stop handlers are installed before anything else of the package is 
 - While the heavy imports run, and while a node compiles its kernels (:func:`interruptible`,
   used by ``common.compile_kernels``), SIGINT, SIGTERM and SIGHUP raise
   :class:`StopBeforeStart`: the work is abandoned at once (a cold numba compile takes up to a
-  minute) and the process exits 0.
+  minute) and the process exits 0. A signal that lands in importlib's weakref callback, where
+  an exception would only be printed, raises at the next call instead.
 - Everywhere else (rclpy.init, the constructor's other steps, the run) a signal only sets the
   stop request (:func:`stop_requested`), which ``common.run_node`` and the spin loops read: a
   node whose stop was requested before its run exits 0 without starting it, a running node
@@ -51,11 +52,40 @@ class StopBeforeStart(BaseException):
     compiler, the imports) takes it for an error of its own."""
 
 
-def _on_stop_signal(number: int, _frame) -> None:
+def _swallows_exceptions(frame) -> bool:
+    """Whether an exception raised in ``frame`` would be lost: the weakref callback of
+    importlib's module locks, whose exceptions Python only prints ('Exception ignored in')."""
+    code = None if frame is None else frame.f_code
+    return code is not None and code.co_name == 'cb' and 'importlib' in code.co_filename
+
+
+def _raise_at_next_call(name: str) -> None:
+    """Raise :class:`StopBeforeStart` in the next function this thread calls outside such a
+    callback (a one-shot trace function; only 'call' events, no line tracing)."""
+    previous = sys.gettrace()
+
+    def trace(frame, event, _arg):
+        if not _interruptible[0]:  # the interruptible stretch ended first
+            sys.settrace(previous)
+        elif event == 'call' and not _swallows_exceptions(frame):
+            sys.settrace(previous)
+            _interruptible[0] = False
+            raise StopBeforeStart(name)
+        return None
+
+    sys.settrace(trace)
+
+
+def _on_stop_signal(number: int, frame) -> None:
     STOP.set()
-    if _interruptible[0]:
-        _interruptible[0] = False  # once: a second signal while unwinding only sets STOP
-        raise StopBeforeStart(signal.Signals(number).name)
+    if not _interruptible[0]:
+        return
+    name = signal.Signals(number).name
+    if _swallows_exceptions(frame):  # raised here it would be printed and lost
+        _raise_at_next_call(name)
+        return
+    _interruptible[0] = False  # once: a second signal while unwinding only sets STOP
+    raise StopBeforeStart(name)
 
 
 def install_stop_handlers() -> None:
