@@ -81,3 +81,11 @@ class OneLineParser(argparse.ArgumentParser):
 
     def error(self, message: str):
         self.exit(EXIT_USAGE, f'{self.prog}: error: {message} (see --help)\n')
+
+    def parse_or_status(self, argv=None) -> argparse.Namespace | int:
+        """The parsed arguments, or the exit status of a ``--help`` (0) or of a usage error (2,
+        already printed): the console scripts return it instead of raising SystemExit."""
+        try:
+            return self.parse_args(argv)
+        except SystemExit as exit_request:
+            return int(exit_request.code or 0)

@@ -562,11 +562,9 @@ def run(args: argparse.Namespace, print_line: Callable[[str], None]) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``rcac-friction``; returns the exit status (0 ok, 2 bad input)."""
-    parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as exit_request:  # --help (0) or a usage error (2, already printed)
-        return int(exit_request.code or 0)
+    args = build_parser().parse_or_status(argv)
+    if isinstance(args, int):  # --help, or a usage error already printed
+        return args
     try:
         run(args, print)
     except ToolError as error:

@@ -83,11 +83,9 @@ def _load(args: argparse.Namespace) -> Scenario:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as exit_request:  # --help (0) or a usage error (2, already printed)
-        return int(exit_request.code or 0)
+    args = build_parser().parse_or_status(argv)
+    if isinstance(args, int):  # --help, or a usage error already printed
+        return args
     if args.list:
         for name in list_examples():
             print(name)

@@ -234,11 +234,9 @@ def _dry_run(points) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as exit_request:  # --help (0) or a usage error (2, already printed)
-        return int(exit_request.code or 0)
+    args = build_parser().parse_or_status(argv)
+    if isinstance(args, int):  # --help, or a usage error already printed
+        return args
     if args.workers is not None and args.workers < 1:
         return _error(f'--workers {args.workers} is invalid: allowed an integer >= 1')
     previous = {}
