@@ -347,17 +347,20 @@ def declare_scenario_parameters(node: Node) -> dict[str, object]:
     return values
 
 
-def given_keys(node: Node) -> set[str]:
-    """The parameters given to ``node`` (files, command line): the scenario's own keys, which
-    the settings rule leaves alone; the declared defaults are not among them."""
-    return set(_parameter_overrides(node))
+def declare_scenario(
+    node: Node, duration_s: float = 0.0, required: bool = True
+) -> Scenario | None:
+    """The node's scenario from its parameters; ``duration_s`` > 0 overrides the file's.
 
-
-def declare_scenario(node: Node, duration_s: float = 0.0) -> Scenario:
-    """The node's scenario from its parameters; ``duration_s`` > 0 overrides the file's."""
-    scenario = scenario_from_parameters(
-        declare_scenario_parameters(node), node.get_name(), given_keys(node)
-    )
+    The keys given to the node (files, command line; not the declared defaults) are the
+    scenario's own, which the settings rule leaves alone. Without ``required``, no
+    ``scenario.name`` given means no scenario: None.
+    """
+    values = declare_scenario_parameters(node)
+    if not required and 'scenario.name' not in values:
+        return None
+    given = set(_parameter_overrides(node))
+    scenario = scenario_from_parameters(values, node.get_name(), given)
     if duration_s > 0.0:
         try:
             scenario = scenario.with_duration(duration_s)

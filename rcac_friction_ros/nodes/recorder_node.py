@@ -52,7 +52,6 @@ from rclpy.qos import (
 from .. import __version__
 from ..core.config import Scenario
 from ..core.loop import NS_PER_S
-from ..core.spec import ConfigError
 from ..interface import exit_codes
 from ..interface.cdr import STAMP_FIRST_TYPES, leading_time_ns
 from ..interface.topics import (
@@ -77,7 +76,6 @@ from ..recording.metadata import (
     scenario_record,
 )
 from ..recording.writer import COMPRESSION, DEFAULT_CHUNK_SIZE_BYTES, RunWriter
-from ..scenarios import scenario_from_parameters
 from . import common, messages
 
 DEFAULT_FLUSH_PERIOD_S = 0.5
@@ -301,20 +299,12 @@ class RecorderNode(common.InboxOwner, Node):
     # ------------------------------------------------------------------------- parameters
 
     def _declare_scenario(self, duration_s: float) -> Scenario | None:
-        values = common.declare_scenario_parameters(self)
-        if 'scenario.name' not in values:
+        scenario = common.declare_scenario(self, duration_s, required=False)
+        if scenario is None:
             self.get_logger().warning(
                 'no scenario parameters (start with --params-file config/<scenario>.yaml): '
                 'the recording has no scenario record and rcac-analyze cannot read it'
             )
-            return None
-        scenario = scenario_from_parameters(values, NODE_NAME, common.given_keys(self))
-        if duration_s > 0.0:
-            try:
-                scenario = scenario.with_duration(duration_s)
-            except ConfigError as error:
-                message = f'{NODE_NAME}: {error.body()}'
-                raise common.NodeParameterError(message, 'duration_s') from error
         return scenario
 
     def _custom_data(self) -> dict[str, str]:
