@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import ctypes
 import difflib
-import functools
 import importlib
 import math
 import os
@@ -57,7 +56,7 @@ from ..scenarios import (
     parameter_schema,
     scenario_from_parameters,
 )
-from ..scenarios.schema import section_variants
+from ..scenarios.schema import section_variants, top_sections
 from . import startup
 
 # ---------------------------------------------------------------------------- topics, QoS
@@ -251,17 +250,12 @@ def _declare(node: Node, name: str, default, descriptor: ParameterDescriptor, al
         ) from error
 
 
-@functools.cache
-def _scenario_sections() -> tuple[str, ...]:
-    return tuple(sorted({key.partition('.')[0] for key in parameter_schema()}))
-
-
 def _is_scenario_key(name: str) -> bool:
     """A dotted name in a scenario section, or in one spelt close to it (``controler.alpha``;
     ROS's own dotted parameters, ``qos_overrides.*``, are not close to any)."""
     if '.' not in name:
         return False
-    sections = _scenario_sections()
+    sections = top_sections()
     section = name.partition('.')[0]
     return section in sections or bool(difflib.get_close_matches(section, sections, cutoff=0.8))
 

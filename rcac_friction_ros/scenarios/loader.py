@@ -49,7 +49,7 @@ from ..core.controllers.registry import build_controller
 from ..core.friction import CONFIG_CLASSES as FRICTION_CLASSES
 from ..core.plant import PlantConfig
 from ..core.spec import ConfigError, construct, field_specs, setting_value
-from .schema import DEFAULT_CONTROLLER, ParameterSpec, parameter_schema
+from .schema import DEFAULT_CONTROLLER, ParameterSpec, parameter_schema, top_sections
 
 PACKAGE = 'rcac_friction_ros'
 WILDCARD_NODE = '/**'
@@ -194,8 +194,7 @@ def _unknown_key(source: str, key: str, schema: dict[str, ParameterSpec]) -> Sce
     if in_section:
         allowed = f'allowed in {section}: {", ".join(in_section)}'
     else:
-        top = dict.fromkeys(name.partition('.')[0] for name in schema)
-        allowed = f'allowed sections: {", ".join(top)}'
+        allowed = f'allowed sections: {", ".join(top_sections())}'
     return ScenarioError(f'{source}: {key} is not a known parameter: {suggestion}({allowed})', key)
 
 
@@ -240,15 +239,12 @@ def _section(typed: dict, prefix: str) -> dict[str, object]:
     return {key[len(start) :]: value for key, value in typed.items() if key.startswith(start)}
 
 
-_TOP_SECTIONS = ('scenario', 'plant', 'friction', 'command', 'controller')
-
-
 def _build(source: str, prefix: str, factory, **fields):
     """``factory(**fields)``; its ConfigError re-raised as a ScenarioError with the dotted key."""
     try:
         return factory(**fields)
     except ConfigError as error:
-        top_level = error.field.partition('.')[0] in _TOP_SECTIONS  # already a dotted key
+        top_level = error.field.partition('.')[0] in top_sections()  # already a dotted key
         named = error if top_level else error.prefixed(prefix)
         raise ScenarioError(f'{source}: {named.body()}', named.field) from error
 

@@ -191,6 +191,12 @@ def parameter_schema(n_masses: int = DOCUMENTED_MASSES) -> dict[str, ParameterSp
     return dict(_schema(max(1, int(n_masses))))
 
 
+@functools.cache
+def top_sections() -> tuple[str, ...]:
+    """The scenario's top-level sections (``scenario``, ``plant``, ...), in file order."""
+    return tuple(dict.fromkeys(name.partition('.')[0] for name in _schema(1)))
+
+
 def section_variants() -> dict[str, tuple[str, dict[str, type]]]:
     """Sections selected by a key: prefix pattern -> (selector key, variant classes)."""
     return {
