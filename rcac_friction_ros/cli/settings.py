@@ -50,7 +50,7 @@ def settings_text(scenario) -> str:
     model = controller.nominal_model.describe() or "the plant's"
     lines = [
         f'# {PROGRAM}: the settings rule for {scenario.name} (nominal model: {model})',
-        *(f'# {line}' for line in derived.lines()),
+        *(f'# {line}' for line in derived.derivation),
         'controller:',
         f'  auto_settings: {_yaml_value(controller.auto_settings)}',
     ]

@@ -82,9 +82,6 @@ class DerivedSettings:
     values: dict  # RcacConfig field -> value
     derivation: tuple[str, ...]  # one quantity a line
 
-    def lines(self) -> list[str]:
-        return list(self.derivation)
-
 
 def _response(plant: PlantConfig, omega_rad_s: float, state_index: int) -> complex:
     """The continuous response at j omega from the force on the actuated mass to one state
