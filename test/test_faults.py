@@ -59,13 +59,14 @@ def _shared(mode: str, duration_s: float) -> tuple[str, ...]:
     return (f'mode:={mode}', f'duration_s:={duration_s}', f'use_sim_time:={sim_time}')
 
 
-def _controller(launcher: Launcher, mode: str, duration_s: float):
-    """A controller of example_5_1 answering the plant (no recorder)."""
+def _controller(launcher: Launcher, mode: str, duration_s: float, force_subscribers: int = 1):
+    """A controller of example_5_1 answering the plant (no recorder); it answers once its
+    force publisher has ``force_subscribers`` (the plant, and a collecting test)."""
     return launcher.start(
         'controller_node',
         PATH,
         *_shared(mode, duration_s),
-        'expected_force_subscribers:=1',
+        f'expected_force_subscribers:={force_subscribers}',
         'expected_adaptation_subscribers:=0',
     )
 
@@ -160,7 +161,8 @@ def test_a_restarted_controller_resumes_a_lockstep_run_that_waits(ros):
         lambda: 'peer_silent' in launcher.output(plant), 10.0, 'the plant to see the silence'
     )
     stopped_at = len(measurements)
-    _controller(launcher, 'lockstep', 5.0)  # restarted
+    # restarted; it waits for this test's force collector too, which checks its every force
+    _controller(launcher, 'lockstep', 5.0, force_subscribers=2)
     graph.spin_until(lambda: plant.poll() is not None, RUN_START_S + 30, 'the plant to end')
     output = launcher.output(plant)
     assert plant.returncode == 0, output
