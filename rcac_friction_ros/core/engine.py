@@ -113,6 +113,12 @@ class _Histories(NamedTuple):
     held_samples: np.ndarray  # (1,) int64
 
 
+def _from_sample(out: _Histories, k: int) -> _Histories:
+    """``out`` with its per-sample histories starting at sample k (views; records whole)."""
+    per_sample = ('command', 'positions', 'velocities', 'friction', 'control', 'performance')
+    return out._replace(**{name: getattr(out, name)[k:] for name in per_sample})
+
+
 @njit(cache=True)
 def _plant_finite(state, friction_forces):
     """Whether every state entry and friction force is finite."""
@@ -126,8 +132,12 @@ def _plant_finite(state, friction_forces):
 
 
 @njit(cache=True)
-def _run_chunk(k_start, n_steps, settings, command_coeffs, plant, controller, out):
+def _run_chunk(k_start, n_steps, settings, command_coeffs, plant, controller, out, first_row):
     """Run samples k_start .. k_start + n_steps - 1; returns (samples done, status).
+
+    Sample k goes to row k - k_start of the histories in ``out`` and a controller record at
+    k to row k // record_every - first_row of ``out.record``: the histories may hold the
+    whole run (k_start = first_row = 0 for its first chunk, then continuing) or one chunk.
 
     ``controller`` is the active controller's kernel arrays; their type selects its step
     (``controllers.registry``), so numba compiles one loop per controller type. A plant step
@@ -150,15 +160,15 @@ def _run_chunk(k_start, n_steps, settings, command_coeffs, plant, controller, ou
                     return s, status
                 out.held_samples[0] += 1
             last_control[0] = control
-        out_command[k] = command
-        out_control[k] = last_control[0]
-        out_performance[k] = performance
+        out_command[s] = command
+        out_control[s] = last_control[0]
+        out_performance[s] = performance
         for j in range(n_masses):
-            out_positions[k, j] = state[2 * j]
-            out_velocities[k, j] = state[2 * j + 1]
-            out_friction[k, j] = friction_forces[j]
+            out_positions[s, j] = state[2 * j]
+            out_velocities[s, j] = state[2 * j + 1]
+            out_friction[s, j] = friction_forces[j]
         if k % record_every == 0:
-            controller_record(controller, out_record[k // record_every])
+            controller_record(controller, out_record[k // record_every - first_row])
         plant_step(plant, last_control[0])
         if not _plant_finite(state, friction_forces):
             return s + 1, STATUS_NONFINITE_PLANT
@@ -210,7 +220,8 @@ def simulate(
             command_coeffs,
             plant.kernel_arrays,
             controller.kernel_arrays,
-            out,
+            _from_sample(out, done),
+            0,
         )
         done += ran
         if status != STATUS_OK:
