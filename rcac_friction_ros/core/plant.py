@@ -20,7 +20,6 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
-import scipy.linalg
 from numba import njit
 
 from .friction import FrictionConfigBase, friction_config, friction_update, kind_of
@@ -168,6 +167,8 @@ def discretise(
     augmented = np.zeros((n + m, n + m))
     augmented[:n, :n] = a_c
     augmented[:n, n:] = b_c
+    import scipy.linalg  # 0.2 s to import: only where a zoh model is built
+
     phi = scipy.linalg.expm(augmented * step_s)
     return phi[:n, :n].copy(), phi[:n, n:].copy()
 

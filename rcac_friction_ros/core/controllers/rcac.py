@@ -31,7 +31,6 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
-import scipy.signal
 from numba import njit
 
 from ..plant import (
@@ -756,6 +755,13 @@ def paper_to_standard(
     return alpha_paper / leading_markov**2, control_weight_paper * leading_markov**2
 
 
+def transfer_numerator(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Numerator coefficients (highest power first) of c (qI - a)^-1 b for one input and one
+    output, over the denominator det(qI - a): det(qI - a + b c) - det(qI - a), each from the
+    eigenvalues (numpy.poly), the arithmetic of scipy.signal.ss2tf with D = 0."""
+    return np.poly(a - b @ c) - np.poly(a)
+
+
 def nominal_filter(plant: PlantConfig, config: RcacConfig) -> np.ndarray:
     """Numerator of G_f for u -> z (z = r - y, hence the minus) from the nominal linear model
     (``config.nominal_model`` of ``plant``, :mod:`.nominal`).
@@ -770,9 +776,7 @@ def nominal_filter(plant: PlantConfig, config: RcacConfig) -> np.ndarray:
     markov_u_to_z = -markov_parameters(plant, count, config.decimation)
     numerator = None
     if config.filter_mode == 'numerator':
-        a_step, b_step, c_out = control_period_model(plant, config.decimation)
-        num, _ = scipy.signal.ss2tf(a_step, b_step, c_out, np.zeros((1, 1)))
-        numerator = -num[0, 1:]
+        numerator = -transfer_numerator(*control_period_model(plant, config.decimation))[1:]
     return filter_coefficients(config, markov_u_to_z, numerator)
 
 
