@@ -83,6 +83,7 @@ class RcacArrays(NamedTuple):
     filter_coeffs: np.ndarray  # (n_num + n_den,) numerator n_i, then denominator d_j of G_f
     theta: np.ndarray  # (n,) theta(k)
     p_sqrt: np.ndarray  # (n, n) S with P = S S'
+    p_sqrt_t: np.ndarray  # (n, n) S', kept equal to p_sqrt transposed
     regressor: np.ndarray  # (n,) Phi(k)
     phi_history: np.ndarray  # (n_num + n_den, n) Phi(k-1-i), then Phi_f(k-1-j)
     u_history: np.ndarray  # (n_num + n_den,) u(k-1-i), then u_f(k-1-j)
@@ -90,6 +91,8 @@ class RcacArrays(NamedTuple):
     g: np.ndarray  # (n,) scratch: S' a2, then f2
     s_f1: np.ndarray  # (n,) scratch: S f1
     s_g: np.ndarray  # (n,) scratch: S g, then S1 f2
+    left1: np.ndarray  # (n,) scratch: c1 S f1
+    left2: np.ndarray  # (n,) scratch: c2 S1 f2
     row1: np.ndarray  # (n,) scratch: retrospective row a1 = s Phi_f
     row2: np.ndarray  # (n,) scratch: control-weight row a2 = sqrt(R_u) Phi
     theta_backup: np.ndarray  # (n,) theta before the update (restored on a non-finite step)
@@ -115,62 +118,104 @@ def _dot(x, y):
     return (s0 + s1) + (s2 + s3)
 
 
-@njit(cache=True)
-def _matvec(matrix, vector, out):
-    """out = matrix @ vector, four rows at a time (independent sums, fixed order)."""
+@njit(cache=True, inline='always')
+def _all_finite(x):
+    """Whether every entry of x is finite: x_i 0 is 0 for finite x_i and NaN otherwise, so
+    the sum (no branch per entry, vectorised) is finite exactly when they all are."""
+    total = 0.0
+    for i in range(x.shape[0]):
+        total += x[i] * 0.0
+    return math.isfinite(total)
+
+
+@njit(cache=True, inline='always')
+def _row_combinations(matrix, w1, w2, scale, out1, out2):
+    """out1 = matrix' (scale w1), out2 = matrix' (scale w2): the rows of ``matrix`` summed in
+    row order, four rows per pass over the outputs (the additions of one row at a time, in
+    the same order; contiguous in the inner loop, so it vectorises)."""
     n_rows, n_cols = matrix.shape
+    for j in range(n_cols):
+        out1[j] = 0.0
+        out2[j] = 0.0
     n_blocked = 4 * (n_rows // 4)
-    for block in range(n_rows // 4):
-        i = 4 * block
-        s0 = s1 = s2 = s3 = 0.0
+    for i in range(0, n_blocked, 4):
+        a0, a1, a2, a3 = w1[i] * scale, w1[i + 1] * scale, w1[i + 2] * scale, w1[i + 3] * scale
+        b0, b1, b2, b3 = w2[i] * scale, w2[i + 1] * scale, w2[i + 2] * scale, w2[i + 3] * scale
+        if a0 == 0.0 and a1 == 0.0 and a2 == 0.0 and a3 == 0.0:
+            if b0 == 0.0 and b1 == 0.0 and b2 == 0.0 and b3 == 0.0:
+                continue  # adds only zeros (an output is never -0: it starts at +0)
         for j in range(n_cols):
-            v = vector[j]
-            s0 += matrix[i, j] * v
-            s1 += matrix[i + 1, j] * v
-            s2 += matrix[i + 2, j] * v
-            s3 += matrix[i + 3, j] * v
-        out[i] = s0
-        out[i + 1] = s1
-        out[i + 2] = s2
-        out[i + 3] = s3
+            x, y = out1[j], out2[j]
+            e = matrix[i, j]
+            x += a0 * e
+            y += b0 * e
+            e = matrix[i + 1, j]
+            x += a1 * e
+            y += b1 * e
+            e = matrix[i + 2, j]
+            x += a2 * e
+            y += b2 * e
+            e = matrix[i + 3, j]
+            x += a3 * e
+            y += b3 * e
+            out1[j], out2[j] = x, y
     for i in range(n_blocked, n_rows):
-        total = 0.0
+        a, b = w1[i] * scale, w2[i] * scale
         for j in range(n_cols):
-            total += matrix[i, j] * vector[j]
-        out[i] = total
+            e = matrix[i, j]
+            out1[j] += a * e
+            out2[j] += b * e
 
 
-@njit(cache=True)
-def _matvec_pair(matrix, first, second, out_first, out_second):
-    """out_first = matrix @ first, out_second = matrix @ second in one pass over ``matrix``.
+@njit(cache=True, inline='always')
+def _products_from_transpose(transpose, v1, v2, out1, out2):
+    """out1 = M v1, out2 = M v2 given ``transpose`` = M': each out[i] sums M[i, j] v[j] in
+    column order j = 0, 1, ... from 0 (the order of a row-by-row product), four columns per
+    pass over the outputs, contiguous in the inner loop."""
+    n_cols, n_rows = transpose.shape
+    for i in range(n_rows):
+        out1[i] = 0.0
+        out2[i] = 0.0
+    n_blocked = 4 * (n_cols // 4)
+    for j in range(0, n_blocked, 4):
+        v0, va, vb, vc = v1[j], v1[j + 1], v1[j + 2], v1[j + 3]
+        w0, wa, wb, wc = v2[j], v2[j + 1], v2[j + 2], v2[j + 3]
+        for i in range(n_rows):
+            x, y = out1[i], out2[i]
+            e = transpose[j, i]
+            x += e * v0
+            y += e * w0
+            e = transpose[j + 1, i]
+            x += e * va
+            y += e * wa
+            e = transpose[j + 2, i]
+            x += e * vb
+            y += e * wb
+            e = transpose[j + 3, i]
+            x += e * vc
+            y += e * wc
+            out1[i], out2[i] = x, y
+    for j in range(n_blocked, n_cols):
+        v, w = v1[j], v2[j]
+        for i in range(n_rows):
+            e = transpose[j, i]
+            out1[i] += e * v
+            out2[i] += e * w
 
-    Same arithmetic, to the bit, as two :func:`_matvec` calls; the shared loads make it faster.
-    """
+
+@njit(cache=True, inline='always')
+def _rank_two_update(matrix, left1, left2, right1, right2, scale):
+    """matrix <- matrix scale - (left1 right1' + left2 right2'), entry by entry as
+    m scale - (l1_i r1_j + l2_i r2_j); scale 1 multiplies nothing (m 1 = m exactly)."""
     n_rows, n_cols = matrix.shape
-    n_blocked = 4 * (n_rows // 4)
-    for block in range(n_rows // 4):
-        i = 4 * block
-        s0 = s1 = s2 = s3 = 0.0
-        t0 = t1 = t2 = t3 = 0.0
-        for j in range(n_cols):
-            v, w = first[j], second[j]
-            m0, m1, m2, m3 = matrix[i, j], matrix[i + 1, j], matrix[i + 2, j], matrix[i + 3, j]
-            s0 += m0 * v
-            s1 += m1 * v
-            s2 += m2 * v
-            s3 += m3 * v
-            t0 += m0 * w
-            t1 += m1 * w
-            t2 += m2 * w
-            t3 += m3 * w
-        out_first[i], out_first[i + 1], out_first[i + 2], out_first[i + 3] = s0, s1, s2, s3
-        out_second[i], out_second[i + 1], out_second[i + 2], out_second[i + 3] = t0, t1, t2, t3
-    for i in range(n_blocked, n_rows):
-        s0 = t0 = 0.0
-        for j in range(n_cols):
-            s0 += matrix[i, j] * first[j]
-            t0 += matrix[i, j] * second[j]
-        out_first[i], out_second[i] = s0, t0
+    for i in range(n_rows):
+        a, b = left1[i], left2[i]
+        if scale == 1.0:
+            for j in range(n_cols):
+                matrix[i, j] = matrix[i, j] - (a * right1[j] + b * right2[j])
+        else:
+            for j in range(n_cols):
+                matrix[i, j] = matrix[i, j] * scale - (a * right1[j] + b * right2[j])
 
 
 @njit(cache=True, inline='always')
@@ -183,35 +228,28 @@ def _rls_update(arrays, target1, target2, use_row2, inv_root_lambda):
     whatever the rounding (I - c f f' has eigenvalues 1 and 1/sqrt(1 + beta) > 0). Row 2 is
     applied to the S left by row 1 without forming it: with g = S' a2, S g and S f1 from one
     pass over the old S, f2 = g - c1 (S f1 . a2) f1 and S1 f2 = S g - c1 [(S f1 . a2) +
-    (f1 . f2)] S f1; S is then written once. Three passes over S for two rows. Forgetting,
-    P <- P / lambda, is folded in as S <- S / sqrt(lambda) (exact no-op for lambda = 1).
+    (f1 . f2)] S f1; S is then written once. Forgetting, P <- P / lambda, is folded in as
+    S <- S / sqrt(lambda) (exact no-op for lambda = 1).
+
+    S is kept twice, as ``p_sqrt`` and its transpose ``p_sqrt_t`` (equal entry by entry), so
+    that both S' a (rows of S) and S f (rows of S') are sums over contiguous rows: each pass
+    vectorises, with the additions in the order of a row-by-row product. Three passes over S
+    and one over S' for two rows.
     Returns a status; S is written only if it is STATUS_OK, i.e. if theta, the next control
     theta . regressor, f, S f and beta are finite (|c (S f)_i f_j| <= ||S||: a finite S stays
     finite then).
     """
-    theta, p_sqrt, regressor = arrays.theta, arrays.p_sqrt, arrays.regressor
+    theta, p_sqrt, p_sqrt_t, regressor = arrays.theta, arrays.p_sqrt, arrays.p_sqrt_t, arrays.regressor
     row1, row2 = arrays.row1, arrays.row2
     f1, g, sf1, sg = arrays.f1, arrays.g, arrays.s_f1, arrays.s_g
     n = theta.shape[0]
-    for j in range(n):
-        f1[j] = 0.0
-        g[j] = 0.0
-    for i in range(n):  # f1 = S' a1, g = S' a2, with S / sqrt(lambda)
-        w1 = row1[i] * inv_root_lambda
-        w2 = row2[i] * inv_root_lambda if use_row2 else 0.0
-        if w1 != 0.0 or w2 != 0.0:
-            for j in range(n):
-                entry = p_sqrt[i, j]
-                f1[j] += w1 * entry
-                g[j] += w2 * entry
-    if use_row2:
-        _matvec_pair(p_sqrt, f1, g, sf1, sg)  # S f1, S g
-    else:
-        _matvec(p_sqrt, f1, sf1)
-        sg[:] = 0.0
-    for i in range(n):
-        sf1[i] *= inv_root_lambda
-        sg[i] *= inv_root_lambda
+    # f1 = S' a1, g = S' a2 (a2 = 0 without row 2: g = 0), with S / sqrt(lambda)
+    _row_combinations(p_sqrt, row1, row2, inv_root_lambda, f1, g)
+    _products_from_transpose(p_sqrt_t, f1, g, sf1, sg)  # S f1, S g
+    if inv_root_lambda != 1.0:
+        for i in range(n):
+            sf1[i] *= inv_root_lambda
+            sg[i] *= inv_root_lambda
     beta1 = _dot(f1, f1)
     c1 = 1.0 / (1.0 + beta1 + math.sqrt(1.0 + beta1))
     gain1 = (target1 - _dot(row1, theta)) / (1.0 + beta1)
@@ -232,18 +270,22 @@ def _rls_update(arrays, target1, target2, use_row2, inv_root_lambda):
             theta[i] += sg[i] * gain2
         if not math.isfinite(gain2):
             return STATUS_NONFINITE_UPDATE
+    else:
+        for i in range(n):
+            sg[i] = 0.0
     if not (math.isfinite(gain1) and math.isfinite(c1) and math.isfinite(c2)):
         return STATUS_NONFINITE_UPDATE
-    for i in range(n):
-        if not (math.isfinite(sf1[i]) and math.isfinite(sg[i]) and math.isfinite(theta[i])):
-            return STATUS_NONFINITE_UPDATE
+    if not (_all_finite(sf1) and _all_finite(sg) and _all_finite(theta)):
+        return STATUS_NONFINITE_UPDATE
     if not math.isfinite(_dot(theta, regressor)):
         return STATUS_NONFINITE_OUTPUT
-    for i in range(n):  # S <- S / sqrt(lambda) - c1 (S f1) f1' - c2 (S1 f2) f2'
-        a = c1 * sf1[i]
-        b = c2 * sg[i]
-        for j in range(n):
-            p_sqrt[i, j] = p_sqrt[i, j] * inv_root_lambda - (a * f1[j] + b * g[j])
+    # S <- S / sqrt(lambda) - c1 (S f1) f1' - c2 (S1 f2) f2', and the same for S'
+    left1, left2 = arrays.left1, arrays.left2
+    for i in range(n):
+        left1[i] = c1 * sf1[i]
+        left2[i] = c2 * sg[i]
+    _rank_two_update(p_sqrt, left1, left2, f1, g, inv_root_lambda)
+    _rank_two_update(p_sqrt_t, f1, g, left1, left2, inv_root_lambda)
     return STATUS_OK
 
 
@@ -312,12 +354,13 @@ def rcac_step(arrays, performance, exogenous):
             phi_history[n_filter, :] = row1
             u_history[n_filter] = filtered_u
     if adapt:
-        arrays.theta_backup[:] = theta
-        scale = settings.row_scale
+        theta_backup = arrays.theta_backup
         for i in range(n):
-            row1[i] *= scale
+            theta_backup[i] = theta[i]
+        scale = settings.row_scale
         sqrt_weight = settings.sqrt_control_weight
         for i in range(n):
+            row1[i] *= scale
             row2[i] = sqrt_weight * regressor[i]
         inv_root_lambda = 1.0 / math.sqrt(settings.forgetting_factor)
         target = scale * (filtered_u - performance)
@@ -590,7 +633,7 @@ def relative_degree(markov: np.ndarray, rtol: float = 1e-9) -> int:
     return int(np.argmax(markov > rtol * markov.max())) + 1
 
 
-_SCRATCH_FIELDS = ('f1', 'g', 's_f1', 's_g', 'row1', 'row2', 'theta_backup')
+_SCRATCH_FIELDS = ('f1', 'g', 's_f1', 's_g', 'left1', 'left2', 'row1', 'row2', 'theta_backup')
 """The scratch fields of :class:`RcacArrays`: rows of one (7, n) array, in this order."""
 
 
@@ -599,13 +642,16 @@ def _rcac_step_from_python(settings_fields, state_fields, scratch, performance, 
     """:func:`rcac_step` for a call from Python, with plain tuples and the scratch rows as one
     array: numba types a plain tuple argument in C (a NamedTuple in Python, about 2 us more),
     at about 70 ns per array in it."""
-    adapt, filter_coeffs, theta, p_sqrt, regressor, phi_history, u_history = state_fields
+    adapt, filter_coeffs, theta, p_sqrt, p_sqrt_t, regressor, phi_history, u_history = (
+        state_fields
+    )
     arrays = RcacArrays(
         RcacSettings(*settings_fields),
         adapt,
         filter_coeffs,
         theta,
         p_sqrt,
+        p_sqrt_t,
         regressor,
         phi_history,
         u_history,
@@ -616,6 +662,8 @@ def _rcac_step_from_python(settings_fields, state_fields, scratch, performance, 
         scratch[4],
         scratch[5],
         scratch[6],
+        scratch[7],
+        scratch[8],
     )
     return rcac_step(arrays, performance, exogenous)
 
@@ -682,6 +730,7 @@ class RcacController:
             filter_coeffs=self._filter_coeffs,
             theta=np.full(n, self.config.theta0),
             p_sqrt=math.sqrt(self.config.alpha) * np.eye(n),
+            p_sqrt_t=math.sqrt(self.config.alpha) * np.eye(n),
             regressor=np.zeros(n),
             phi_history=np.zeros((n_taps, n)),
             u_history=np.zeros(n_taps),
