@@ -246,12 +246,21 @@ def test_config_rejects_bad_values_naming_key_and_range(key, value, allowed):
     assert allowed in str(info.value)
 
 
-def test_the_python_entry_names_the_scratch_rows_as_the_kernel_arrays_do():
-    # _rcac_step_from_python rebuilds RcacArrays from one scratch array, row by row
-    from rcac_friction_ros.core.controllers.rcac import _SCRATCH_FIELDS, RcacArrays
+def test_the_python_entry_views_the_buffer_where_the_kernel_arrays_are():
+    # _rcac_step_from_python rebuilds RcacArrays from one buffer and the layout's offsets
+    from rcac_friction_ros.core.controllers.rcac import _BUFFER_FIELDS, _FLOAT_SETTINGS
 
-    assert RcacArrays._fields[-len(_SCRATCH_FIELDS) :] == _SCRATCH_FIELDS
     controller = RcacController(RcacConfig(order=2), np.array([0.0, 1.0e-6]))
-    _, _, scratch = controller._fields
-    for row, name in enumerate(_SCRATCH_FIELDS):
-        assert np.shares_memory(getattr(controller.kernel_arrays, name), scratch[row])
+    buffer, layout = controller._buffer, controller._layout
+    offsets = layout[5:]
+    base = buffer.__array_interface__['data'][0]
+    for index, name in enumerate(_BUFFER_FIELDS):
+        field = getattr(controller.kernel_arrays, name)
+        assert field.__array_interface__['data'][0] == base + 8 * offsets[index], name
+        assert offsets[index + 1] - offsets[index] == field.size, name
+    settings = controller.kernel_arrays.settings
+    floats = buffer[offsets[len(_BUFFER_FIELDS)] :]
+    assert list(floats) == [getattr(settings, name) for name in _FLOAT_SETTINGS]
+    assert list(layout[:5]) == [6, 2, settings.order, settings.use_current_sample, 2]
+
+

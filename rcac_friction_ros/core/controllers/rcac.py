@@ -79,7 +79,7 @@ class RcacArrays(NamedTuple):
     """Everything :func:`rcac_step` reads and writes (arrays shared with the controller)."""
 
     settings: RcacSettings
-    adapt: np.ndarray  # (1,) bool: adaptation enabled (the only setting changed at run time)
+    adapt: np.ndarray  # (1,) 1.0: adaptation enabled, 0.0: frozen (changed at run time)
     filter_coeffs: np.ndarray  # (n_num + n_den,) numerator n_i, then denominator d_j of G_f
     theta: np.ndarray  # (n,) theta(k)
     p_sqrt: np.ndarray  # (n, n) S with P = S S'
@@ -102,7 +102,7 @@ class RcacNumericalError(ControllerNumericalError):
     """A non-finite value would have left the controller (policy 'error')."""
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _dot(x, y):
     """x . y with four interleaved partial sums (fixed order: reproducible)."""
     n = x.shape[0]
@@ -115,6 +115,22 @@ def _dot(x, y):
         s3 += x[i + 3] * y[i + 3]
     for i in range(4 * (n // 4), n):
         s0 += x[i] * y[i]
+    return (s0 + s1) + (s2 + s3)
+
+
+@njit(cache=True, inline='always')
+def _sum(x):
+    """The sum of x with four interleaved partial sums (fixed order: reproducible)."""
+    n = x.shape[0]
+    s0 = s1 = s2 = s3 = 0.0
+    for block in range(n // 4):
+        i = 4 * block
+        s0 += x[i]
+        s1 += x[i + 1]
+        s2 += x[i + 2]
+        s3 += x[i + 3]
+    for i in range(4 * (n // 4), n):
+        s0 += x[i]
     return (s0 + s1) + (s2 + s3)
 
 
@@ -289,7 +305,29 @@ def _rls_update(arrays, target1, target2, use_row2, inv_root_lambda):
     return STATUS_OK
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
+def _copy(source, target):
+    """target[:] = source, element by element (numba's slice assignment allocates a
+    temporary in case the two overlap)."""
+    for i in range(source.shape[0]):
+        target[i] = source[i]
+
+
+@njit(cache=True, inline='always')
+def _set_row(matrix, row, vector):
+    """matrix[row, :] = vector, indexed in place (a row view costs a reference count)."""
+    for i in range(vector.shape[0]):
+        matrix[row, i] = vector[i]
+
+
+@njit(cache=True, inline='always')
+def _copy_row(matrix, source, target):
+    """matrix[target, :] = matrix[source, :], indexed in place."""
+    for i in range(matrix.shape[1]):
+        matrix[target, i] = matrix[source, i]
+
+
+@njit(cache=True, inline='always')
 def _push(regressor, block, order, value):
     """Shift block ``block`` (0: u, 1: z, 2: w) of the regressor by one lag, insert ``value``."""
     start = block * order
@@ -330,7 +368,7 @@ def rcac_step(arrays, performance, exogenous):
         _push(regressor, 2, order, exogenous)
 
     status = STATUS_OK
-    adapt = arrays.adapt[0]
+    adapt = arrays.adapt[0] != 0.0
     row1, row2 = arrays.row1, arrays.row2
     filtered_u = 0.0
     if adapt or n_den > 0:  # Phi_f(k) = G_f Phi, u_f(k) = G_f u
@@ -349,14 +387,12 @@ def rcac_step(arrays, performance, exogenous):
                 for i in range(n):
                     row1[i] -= coeff * phi_history[n_filter + tap, i]
             for tap in range(n_den - 1, 0, -1):
-                phi_history[n_filter + tap, :] = phi_history[n_filter + tap - 1, :]
+                _copy_row(phi_history, n_filter + tap - 1, n_filter + tap)
                 u_history[n_filter + tap] = u_history[n_filter + tap - 1]
-            phi_history[n_filter, :] = row1
+            _set_row(phi_history, n_filter, row1)
             u_history[n_filter] = filtered_u
     if adapt:
-        theta_backup = arrays.theta_backup
-        for i in range(n):
-            theta_backup[i] = theta[i]
+        _copy(theta, arrays.theta_backup)
         scale = settings.row_scale
         sqrt_weight = settings.sqrt_control_weight
         for i in range(n):
@@ -373,7 +409,7 @@ def rcac_step(arrays, performance, exogenous):
     if status != STATUS_OK:  # theta back to its last finite value; S was not written
         control = last_u
         if adapt:
-            theta[:] = arrays.theta_backup
+            _copy(arrays.theta_backup, theta)
     if control > limit:
         control = limit
     elif control < -limit:
@@ -381,10 +417,10 @@ def rcac_step(arrays, performance, exogenous):
 
     # shift histories: Phi(k) joins phi_history, u(k), z(k), w(k) join the regressor
     for tap in range(n_filter - 1, 0, -1):
-        phi_history[tap, :] = phi_history[tap - 1, :]
+        _copy_row(phi_history, tap - 1, tap)
         u_history[tap] = u_history[tap - 1]
     if n_filter > 0:
-        phi_history[0, :] = regressor
+        _set_row(phi_history, 0, regressor)
         u_history[0] = control
     _push(regressor, 0, order, control)
     if not current:
@@ -395,14 +431,17 @@ def rcac_step(arrays, performance, exogenous):
 
 @njit(cache=True)
 def rcac_record(arrays, out):
-    """The record [trace P, theta_1 .. theta_3nc] into ``out``; trace P = ||S||_F^2."""
-    theta, p_sqrt = arrays.theta, arrays.p_sqrt
+    """The record [trace P, theta_1 .. theta_3nc] into ``out``; trace P = ||S||_F^2, as the
+    sum of S's column sums of squares (accumulated row by row: contiguous, vectorised; one
+    running sum over all n^2 entries would cost n^2 addition latencies)."""
+    theta, p_sqrt, column_sums = arrays.theta, arrays.p_sqrt, arrays.left1
     n = theta.shape[0]
-    trace = 0.0
+    for j in range(n):
+        column_sums[j] = 0.0
     for i in range(n):
         for j in range(n):
-            trace += p_sqrt[i, j] * p_sqrt[i, j]
-    out[0] = trace
+            column_sums[j] += p_sqrt[i, j] * p_sqrt[i, j]
+    out[0] = _sum(column_sums)
     for i in range(n):
         out[1 + i] = theta[i]
 
@@ -633,37 +672,87 @@ def relative_degree(markov: np.ndarray, rtol: float = 1e-9) -> int:
     return int(np.argmax(markov > rtol * markov.max())) + 1
 
 
+_MATRIX_FIELDS = ('p_sqrt', 'p_sqrt_t')
+"""(n, n) fields of :class:`RcacArrays`; they open the controller's buffer."""
 _SCRATCH_FIELDS = ('f1', 'g', 's_f1', 's_g', 'left1', 'left2', 'row1', 'row2', 'theta_backup')
-"""The scratch fields of :class:`RcacArrays`: rows of one (7, n) array, in this order."""
+"""(n,) scratch fields of :class:`RcacArrays`."""
+_FLOAT_SETTINGS = ('row_scale', 'sqrt_control_weight', 'forgetting_factor', 'force_limit_n')
+"""The float fields of :class:`RcacSettings`, at the end of the buffer; the others are
+integers, in the layout."""
+
+
+def _field_shapes(n: int, n_taps: int) -> dict[str, tuple[int, ...]]:
+    """Shape of every array field of :class:`RcacArrays` for n = 3 n_c parameters and n_taps
+    taps of G_f, in buffer order."""
+    return {
+        **{name: (n, n) for name in _MATRIX_FIELDS},
+        'adapt': (1,),
+        'filter_coeffs': (n_taps,),
+        'theta': (n,),
+        'regressor': (n,),
+        'phi_history': (n_taps, n),
+        'u_history': (n_taps,),
+        **{name: (n,) for name in _SCRATCH_FIELDS},
+    }
+
+
+_BUFFER_FIELDS = tuple(_field_shapes(1, 1))
+"""The array fields in buffer order; the layout holds their offsets in this order."""
+
+
+@njit(cache=True, inline='always')
+def _vector(buffer, offset, size):
+    """The view buffer[offset : offset + size]."""
+    return buffer[offset : offset + size]
+
+
+@njit(cache=True, inline='always')
+def _matrix(buffer, offset, rows, columns):
+    """The (rows, columns) C-ordered view of buffer[offset:]."""
+    return buffer[offset : offset + rows * columns].reshape(rows, columns)
 
 
 @njit(cache=True)
-def _rcac_step_from_python(settings_fields, state_fields, scratch, performance, exogenous):
-    """:func:`rcac_step` for a call from Python, with plain tuples and the scratch rows as one
-    array: numba types a plain tuple argument in C (a NamedTuple in Python, about 2 us more),
-    at about 70 ns per array in it."""
-    adapt, filter_coeffs, theta, p_sqrt, p_sqrt_t, regressor, phi_history, u_history = (
-        state_fields
+def _rcac_step_from_python(layout, buffer, performance, exogenous):
+    """:func:`rcac_step` for a call from Python on the controller's one buffer.
+
+    A numba call from Python costs about 0.3 us per array and more per tuple to type its
+    arguments; one float buffer and one int layout (``RcacController._layout``: n, n_taps,
+    order, use_current_sample, n_numerator, then the offset of each of ``_BUFFER_FIELDS``
+    and of the float settings) keep it to two arrays. The views are the kernel arrays the
+    engine is given, so both run :func:`rcac_step` on the same memory.
+    """
+    n, n_taps = layout[0], layout[1]
+    offsets = layout[5:]
+    settings_at = offsets[len(_BUFFER_FIELDS)]
+    settings = RcacSettings(
+        layout[2],
+        buffer[settings_at],
+        buffer[settings_at + 1],
+        buffer[settings_at + 2],
+        buffer[settings_at + 3],
+        layout[3] != 0,
+        layout[4],
     )
     arrays = RcacArrays(
-        RcacSettings(*settings_fields),
-        adapt,
-        filter_coeffs,
-        theta,
-        p_sqrt,
-        p_sqrt_t,
-        regressor,
-        phi_history,
-        u_history,
-        scratch[0],  # the rows in the order of _SCRATCH_FIELDS
-        scratch[1],
-        scratch[2],
-        scratch[3],
-        scratch[4],
-        scratch[5],
-        scratch[6],
-        scratch[7],
-        scratch[8],
+        settings,
+        _vector(buffer, offsets[2], 1),  # adapt
+        _vector(buffer, offsets[3], n_taps),  # filter_coeffs
+        _vector(buffer, offsets[4], n),  # theta
+        _matrix(buffer, offsets[0], n, n),  # p_sqrt
+        _matrix(buffer, offsets[1], n, n),  # p_sqrt_t
+        _vector(buffer, offsets[5], n),  # regressor
+        _matrix(buffer, offsets[6], n_taps, n),  # phi_history
+        _vector(buffer, offsets[7], n_taps),  # u_history
+        _vector(buffer, offsets[8], n),  # the scratch rows, in the order of _SCRATCH_FIELDS
+        _vector(buffer, offsets[9], n),
+        _vector(buffer, offsets[10], n),
+        _vector(buffer, offsets[11], n),
+        _vector(buffer, offsets[12], n),
+        _vector(buffer, offsets[13], n),
+        _vector(buffer, offsets[14], n),
+        _vector(buffer, offsets[15], n),
+        _vector(buffer, offsets[16], n),
     )
     return rcac_step(arrays, performance, exogenous)
 
@@ -723,21 +812,24 @@ class RcacController:
         what was done, in words."""
         n = self.config.n_theta
         n_taps = self._filter_coeffs.size
-        scratch = np.zeros((len(_SCRATCH_FIELDS), n))
-        self.kernel_arrays = RcacArrays(
-            settings=self._settings,
-            adapt=np.ones(1, dtype=np.bool_),
-            filter_coeffs=self._filter_coeffs,
-            theta=np.full(n, self.config.theta0),
-            p_sqrt=math.sqrt(self.config.alpha) * np.eye(n),
-            p_sqrt_t=math.sqrt(self.config.alpha) * np.eye(n),
-            regressor=np.zeros(n),
-            phi_history=np.zeros((n_taps, n)),
-            u_history=np.zeros(n_taps),
-            **dict(zip(_SCRATCH_FIELDS, scratch, strict=True)),
-        )
-        state = tuple(self.kernel_arrays)[1 : -len(_SCRATCH_FIELDS)]
-        self._fields = (tuple(self._settings), state, scratch)
+        shapes = _field_shapes(n, n_taps)
+        sizes = [math.prod(shape) for shape in shapes.values()]
+        offsets = np.cumsum([0, *sizes])  # of each field, then of the float settings
+        self._buffer = np.zeros(offsets[-1] + len(_FLOAT_SETTINGS))
+        views = {
+            name: self._buffer[start : start + size].reshape(shape)
+            for (name, shape), start, size in zip(shapes.items(), offsets, sizes, strict=False)
+        }
+        views['adapt'][0] = 1.0
+        views['filter_coeffs'][:] = self._filter_coeffs
+        views['theta'][:] = self.config.theta0
+        for name in _MATRIX_FIELDS:
+            np.fill_diagonal(views[name], math.sqrt(self.config.alpha))
+        self._buffer[offsets[-1] :] = [getattr(self._settings, name) for name in _FLOAT_SETTINGS]
+        self.kernel_arrays = RcacArrays(settings=self._settings, **views)
+        cfg = self._settings
+        head = [n, n_taps, cfg.order, int(cfg.use_current_sample), cfg.n_numerator]
+        self._layout = np.array([*head, *offsets], dtype=np.int64)
         self.held_samples = 0
         return 'theta = theta0, P = alpha I, regressor histories cleared, adaptation enabled'
 
@@ -762,11 +854,11 @@ class RcacController:
 
     @property
     def adaptation_enabled(self) -> bool:
-        return bool(self.kernel_arrays.adapt[0])
+        return bool(self.kernel_arrays.adapt[0] != 0.0)
 
     @adaptation_enabled.setter
     def adaptation_enabled(self, enabled: bool) -> None:
-        self.kernel_arrays.adapt[0] = bool(enabled)
+        self.kernel_arrays.adapt[0] = 1.0 if enabled else 0.0
 
     def set_adaptation(self, enabled: bool) -> str:
         """Enable or freeze the update of theta and P; what was done, in words."""
@@ -789,7 +881,7 @@ class RcacController:
         exogenous_signal 'command', w.
         """
         control, status = _rcac_step_from_python(
-            *self._fields, float(performance_m), float(exogenous)
+            self._layout, self._buffer, float(performance_m), float(exogenous)
         )
         if status == STATUS_OK:
             return control
