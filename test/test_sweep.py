@@ -330,7 +330,7 @@ def test_a_point_whose_run_raises_is_a_row_with_the_error(monkeypatch):
     def broken_simulate(scenario, progress=None):
         raise FloatingPointError('the engine gave up')
 
-    monkeypatch.setattr(worker, 'simulate', broken_simulate)
+    monkeypatch.setattr(worker, 'simulate_metrics', broken_simulate)
     point = expand_points(load_sweep_spec(REPO / 'config/sweeps/example_5_2_amplitude_mass.yaml'))[
         0
     ]

@@ -26,7 +26,15 @@ import math
 import numpy as np
 
 from .controllers import pid
-from .engine import SimulationResult
+from .engine import MetricsResult, SimulationResult
+from .metric_fold import (
+    SETTLING_BANDS,
+    STEP_WINDOW_FRACTION,
+    BandExit,
+    MetricInputs,
+    metric_window,
+    whole_periods_window,
+)
 
 INTERNAL_MODEL_THRESHOLD = 1.0e-2
 """|1 - M(e^{jW})| below this counts as a controller pole at exp(+-j W) (dimensionless).
@@ -37,12 +45,6 @@ z = 1 lies only W from exp(j W), so an integrator with |sum_i i M_i| < 30 also p
 ``controller_nearest_pole_distance`` tells the two apart (a resonator's pole is much closer
 than W).
 """
-
-STEP_WINDOW_FRACTION = 0.1
-"""Fraction of the run, at its end, over which a step command's steady metrics are taken."""
-
-SETTLING_BANDS = {'t_5pct_s': 0.05, 't_1pct_s': 0.01}
-"""Settling metrics: key -> band as a fraction of the command amplitude."""
 
 
 def tone_phasor(signal: np.ndarray, times_s: np.ndarray, omega_rad_s: float) -> complex:
@@ -74,32 +76,6 @@ def tone_phasor(signal: np.ndarray, times_s: np.ndarray, omega_rad_s: float) -> 
     if x.shape != t.shape or x.ndim != 1 or x.size == 0:
         raise ValueError(f'signal {x.shape} and times_s {t.shape} must be equal non-empty 1-D')
     return complex(2.0 / x.size * np.dot(x, np.exp(-1j * omega_rad_s * t)))
-
-
-def whole_periods_window(
-    n_samples: int, sample_period_s: float, period_s: float, n_periods: int | None = 1
-) -> slice | None:
-    """Slice of the last ``n_periods`` whole command periods of a run (None: all that fit).
-
-    Parameters
-    ----------
-    n_samples : length of the run (samples).
-    sample_period_s : h (s).
-    period_s : command period T (s), e.g. ``CommandConfig.period_s()``.
-    n_periods : periods in the window, or None for as many as fit.
-
-    Returns
-    -------
-    slice or None
-        ``slice(n_samples - n_periods * round(T / h), n_samples)``; None when the run is
-        shorter than the window (or than one period).
-    """
-    period_samples = int(round(period_s / sample_period_s))
-    fitting = n_samples // period_samples if period_samples > 0 else 0
-    count = fitting if n_periods is None else n_periods
-    if period_samples < 1 or fitting < 1 or count > fitting:
-        return None
-    return slice(n_samples - count * period_samples, n_samples)
 
 
 def dominant_frequency_rad_s(
@@ -160,18 +136,9 @@ def settling_time_s(
         sampled record this overestimates the continuous crossing by at most one sample
         period.
     """
-    if len(times_s) == 0:
-        return None
-    outside = np.flatnonzero(~(np.abs(np.asarray(error)) <= band))  # NaN counts as outside
-    if outside.size == 0:
-        settled_s = float(times_s[0])
-    elif outside[-1] == len(times_s) - 1:
-        return None
-    else:
-        settled_s = float(times_s[outside[-1] + 1])
-    last_step_s = float(times_s[-1] - times_s[-2]) if len(times_s) > 1 else 0.0
-    held_s = float(times_s[-1]) - settled_s + last_step_s  # the last sample holds for one step
-    return settled_s if held_s >= min_hold_s * (1.0 - 1e-12) else None
+    band_exit = BandExit(band)  # NaN counts as outside
+    band_exit.add(times_s, error)
+    return band_exit.settling_time_s(min_hold_s)
 
 
 def controller_polynomials(
@@ -337,17 +304,6 @@ def controller_residual(
     return abs(terms[0] - terms[1] - terms[2]) / scale if scale > 0.0 else None
 
 
-def _metric_window(result: SimulationResult) -> tuple[slice | None, float | None]:
-    """(window of the steady metrics, command period or None for a step)."""
-    n = result.times_s.size
-    command = result.scenario.command
-    if command.kind == 'step':
-        count = max(1, int(round(STEP_WINDOW_FRACTION * n)))
-        return (slice(n - count, n) if n else None), None
-    period_s = command.period_s()
-    return whole_periods_window(n, result.scenario.plant.sample_period_s, period_s), period_s
-
-
 def _settling_hold_s(duration_s: float, period_s: float | None, window_s: float | None) -> float:
     """How long |z| must stay in the band to count as settled (see :func:`settling_time_s`).
 
@@ -359,14 +315,24 @@ def _settling_hold_s(duration_s: float, period_s: float | None, window_s: float 
     return period_s if duration_s >= period_s else 0.5 * duration_s
 
 
-def _exogenous(result: SimulationResult) -> np.ndarray:
-    """w of Eq. (19)/(34): r ('command') or q1 ('first_position')."""
+def _exogenous(result: SimulationResult | MetricsResult, inputs: MetricInputs) -> np.ndarray:
+    """w of Eq. (19)/(34) over the kept samples: r ('command') or q1 ('first_position')."""
     if result.scenario.controller.exogenous_signal == 'command':
-        return result.command_m
-    return result.positions_m[:, 0]
+        return inputs.command_m
+    return inputs.positions_m[:, 0]
 
 
-def _tone_entry(result: SimulationResult, window: slice | None, omega_rad_s: float) -> dict:
+def _output(result: SimulationResult | MetricsResult, inputs: MetricInputs) -> np.ndarray:
+    """The performance position y over the kept samples."""
+    return inputs.positions_m[:, result.scenario.plant.performance_index]
+
+
+def _tone_entry(
+    result: SimulationResult | MetricsResult,
+    inputs: MetricInputs,
+    window: slice | None,
+    omega_rad_s: float,
+) -> dict:
     """One row of ``tones``: measured G_ur, G_uy and the final-theta controller response."""
     decimation = result.scenario.controller.decimation
     control_period_s = decimation * result.scenario.plant.sample_period_s
@@ -375,21 +341,22 @@ def _tone_entry(result: SimulationResult, window: slice | None, omega_rad_s: flo
     if window is None:
         entry.update(dict.fromkeys(MEASURED_TONE_KEYS), controller_residual=None)
     else:
-        t = result.times_s[window]
+        rows = inputs.local(window)
+        t = inputs.times_s[rows]
         entry.update(
             measured_tone(
                 t,
-                result.command_m[window],
-                result.control_n[window],
-                result.output_m[window],
+                inputs.command_m[rows],
+                inputs.control_n[rows],
+                _output(result, inputs)[rows],
                 omega_rad_s,
             )
         )
         # controller instants k % decimation == 0 inside the window
         instants = np.flatnonzero(np.arange(window.start, window.stop) % decimation == 0)
         phasors = (
-            tone_phasor(signal[window][instants], t[instants], omega_rad_s)
-            for signal in (result.control_n, result.performance_m, _exogenous(result))
+            tone_phasor(signal[rows][instants], t[instants], omega_rad_s)
+            for signal in (inputs.control_n, inputs.performance_m, _exogenous(result, inputs))
         )
         if result.adapts:
             entry['controller_residual'] = controller_residual(
@@ -401,7 +368,9 @@ def _tone_entry(result: SimulationResult, window: slice | None, omega_rad_s: flo
     return entry
 
 
-def _controller_tone(result: SimulationResult, omega_per_sample: float, period_s: float) -> dict:
+def _controller_tone(
+    result: SimulationResult | MetricsResult, omega_per_sample: float, period_s: float
+) -> dict:
     """The controller's own response at the tone: RCAC's from its final theta, PID's from its
     gains (its U/W is the direct path from r; it has no poles to report)."""
     if result.adapts:
@@ -426,16 +395,23 @@ def _relative(value: float | None, scale: float) -> float | None:
     return None if value is None or scale == 0.0 else value / scale
 
 
-def _theta_change_last_period(result: SimulationResult, period_s: float | None) -> float | None:
-    """||theta(end) - theta(end - T)|| / ||theta(end)|| over the last command period."""
-    if period_s is None or not result.adapts or result.theta_times_s.size == 0:
+def _theta_change_last_period(
+    result: SimulationResult | MetricsResult, inputs: MetricInputs, period_s: float | None
+) -> float | None:
+    """||theta(end) - theta(end - T)|| / ||theta(end)|| over the last command period.
+
+    theta(end - T) is the first record at t >= t_end - T - 1e-12; the inputs keep the
+    records from there (``MetricInputs.record``, [trace P, theta] rows).
+    """
+    if period_s is None or not result.adapts or inputs.record_count == 0:
         return None
-    end_s = result.theta_times_s[-1]
-    if end_s - result.theta_times_s[0] < period_s:
+    times_s, theta = inputs.record_times_s, inputs.record[:, 1:]
+    end_s = times_s[-1]
+    if end_s - inputs.record_first_time_s < period_s:
         return None
-    start_row = int(np.searchsorted(result.theta_times_s, end_s - period_s - 1e-12))
-    norm = float(np.linalg.norm(result.theta[-1]))
-    change = float(np.linalg.norm(result.theta[-1] - result.theta[start_row]))
+    start_row = int(np.searchsorted(times_s, end_s - period_s - 1e-12))
+    norm = float(np.linalg.norm(theta[-1]))
+    change = float(np.linalg.norm(theta[-1] - theta[start_row]))
     return change / norm if norm > 0.0 else None
 
 
@@ -454,7 +430,7 @@ def _json_safe(value):
     return value
 
 
-def analyse(result: SimulationResult) -> dict:
+def analyse(result: SimulationResult | MetricsResult) -> dict:
     """Metrics of one run and the Section IV check of Eqs. (29)-(30), JSON-serialisable.
 
     Steady metrics use the last whole command period (``CommandConfig.period_s()``); for a step
@@ -463,7 +439,10 @@ def analyse(result: SimulationResult) -> dict:
 
     Parameters
     ----------
-    result : a run of :func:`~.engine.simulate` (or any SimulationResult).
+    result : a run of :func:`~.engine.simulate` (or any SimulationResult), or a metrics-only
+        run of :func:`~.engine.simulate_metrics`: both give the same metrics to the bit. The
+        run is read through its ``metric_inputs()`` (:class:`~.metric_fold.MetricInputs`: the
+        last window of samples and reductions over the whole run).
 
     Returns
     -------
@@ -485,13 +464,13 @@ def analyse(result: SimulationResult) -> dict:
     scenario = result.scenario
     h_s = scenario.plant.sample_period_s
     amplitude_m = scenario.command.amplitude_m
-    window, period_s = _metric_window(result)
-    z, u, t = result.performance_m, result.control_n, result.times_s
-    after_1s = u[t >= 1.0]
+    inputs = result.metric_inputs()
+    window, period_s = metric_window(inputs.n_samples, scenario)
+    rows = None if window is None else inputs.local(window)
     analysis = {
         'scenario': scenario.name,
         'controller': scenario.controller.controller_type,
-        'duration_s': t.size * h_s,
+        'duration_s': inputs.n_samples * h_s,
         'sample_period_s': h_s,
         'control_period_s': scenario.controller.decimation * h_s,
         'period_s': period_s,
@@ -502,32 +481,33 @@ def analyse(result: SimulationResult) -> dict:
         't_5pct_s': None,
         't_1pct_s': None,
         'settling_hold_s': None,
-        'peak_abs_u_n': float(np.max(np.abs(u))) if u.size else None,
-        'peak_abs_u_after_1s_n': float(np.max(np.abs(after_1s))) if after_1s.size else None,
+        'peak_abs_u_n': inputs.peak_abs_u_n,
+        'peak_abs_u_after_1s_n': inputs.peak_abs_u_after_1s_n,
         'rms_u_last_period_n': None,
         'dominant_frequency_rad_s': None,
-        'theta_relative_change_last_period': _theta_change_last_period(result, period_s),
+        'theta_relative_change_last_period': _theta_change_last_period(result, inputs, period_s),
         'stopped_early': result.stopped_early,
         'held_samples': result.held_samples,
         'internal_model_threshold': INTERNAL_MODEL_THRESHOLD,
     }
     hold_s = _settling_hold_s(analysis['duration_s'], period_s, analysis['metric_window_s'])
     analysis['settling_hold_s'] = hold_s
-    for key, fraction in SETTLING_BANDS.items():
-        band_m = fraction * amplitude_m
-        analysis[key] = settling_time_s(t, z, band_m, hold_s) if amplitude_m else None
+    for key in SETTLING_BANDS:  # bands fraction * amplitude, see MetricFold
+        band_exit = inputs.band_exits[key]
+        analysis[key] = band_exit.settling_time_s(hold_s) if amplitude_m else None
     if window is not None:
-        analysis['rms_z_over_amplitude_last_period'] = _relative(_rms(z[window]), amplitude_m)
+        z, u = inputs.performance_m[rows], inputs.control_n[rows]
+        analysis['rms_z_over_amplitude_last_period'] = _relative(_rms(z), amplitude_m)
         analysis['max_abs_z_over_amplitude_last_period'] = _relative(
-            float(np.max(np.abs(z[window]))), amplitude_m
+            float(np.max(np.abs(z))), amplitude_m
         )
-        analysis['rms_u_last_period_n'] = _rms(u[window])
+        analysis['rms_u_last_period_n'] = _rms(u)
         if period_s is not None and window.stop - window.start >= 3:
             analysis['dominant_frequency_rad_s'] = dominant_frequency_rad_s(
-                result.output_m[window], h_s
+                _output(result, inputs)[rows], h_s
             )
     tones = scenario.command.frequencies_rad_s if period_s is not None else ()
-    analysis['tones'] = [_tone_entry(result, window, omega) for omega in tones]
+    analysis['tones'] = [_tone_entry(result, inputs, window, omega) for omega in tones]
     return _json_safe(analysis)
 
 
@@ -623,6 +603,8 @@ def format_table(analysis: dict) -> str:
 
 __all__ = [
     'INTERNAL_MODEL_THRESHOLD',
+    'SETTLING_BANDS',
+    'STEP_WINDOW_FRACTION',
     'analyse',
     'controller_denominator_abs',
     'controller_poles',

@@ -4,6 +4,14 @@ Each sample follows :mod:`.loop` (z = r - y, w, update instants, hold); x(k+1) =
 u(k)) (Eq. (16)/(31)). The loop calls the same kernels (``plant_step``, the controller's step
 through ``controller_step``, ``command_sample``) that :class:`~.plant.Plant`, the controller
 classes and the ROS nodes call per sample.
+
+Two ways to run, one compiled loop (``_run_chunk``, chunk by chunk):
+
+- :func:`simulate` keeps the whole histories (a :class:`SimulationResult`, O(run) memory);
+- :func:`simulate_metrics` keeps only what :func:`~.analysis.analyse` needs (a
+  :class:`MetricsResult`): each chunk is run into chunk-sized buffers and folded into a
+  :class:`~.metric_fold.MetricFold`, O(chunk + metric window) memory. analyse() gives the
+  same metrics of both to the bit.
 """
 
 from __future__ import annotations
@@ -21,9 +29,17 @@ from .controllers.base import STATUS_OK, STATUS_TEXT
 from .controllers.registry import build_controller as _build
 from .controllers.registry import controller_record, controller_step
 from .loop import loop_settings, sample_signals
+from .metric_fold import MetricFold, MetricInputs
 from .plant import Plant, plant_step
 
-__all__ = ['STATUS_NONFINITE_PLANT', 'SimulationResult', 'build_controller', 'simulate']
+__all__ = [
+    'STATUS_NONFINITE_PLANT',
+    'MetricsResult',
+    'SimulationResult',
+    'build_controller',
+    'simulate',
+    'simulate_metrics',
+]
 
 STATUS_NONFINITE_PLANT = 100
 """The loop's status when the plant's state or a friction force is no longer finite."""
@@ -38,8 +54,27 @@ def build_controller(scenario: Scenario):
     return _build(scenario.controller, scenario.plant)
 
 
+class _ControllerFacts:
+    """What a result says of its controller (needs ``scenario`` and ``final_record``)."""
+
+    @property
+    def adapts(self) -> bool:
+        """Whether the controller is RCAC (it records theta)."""
+        return self.scenario.controller.controller_type == 'rcac'
+
+    @property
+    def final_theta(self) -> np.ndarray:
+        self._require_rcac('final_theta')
+        return self.final_record[1:]
+
+    def _require_rcac(self, name: str) -> None:
+        if not self.adapts:
+            kind = self.scenario.controller.controller_type
+            raise AttributeError(f'{name}: a {kind} controller has no theta (see record)')
+
+
 @dataclass
-class SimulationResult:
+class SimulationResult(_ControllerFacts):
     """Time histories of one run; time on axis 0, SI units.
 
     positions_m, velocities_mps, friction_n : (n, n_masses) at each sample k (friction Ff(k)
@@ -67,10 +102,14 @@ class SimulationResult:
         """The performance position y (of the performance mass)."""
         return self.positions_m[:, self.scenario.plant.performance_index]
 
-    @property
-    def adapts(self) -> bool:
-        """Whether the controller is RCAC (it records theta)."""
-        return self.scenario.controller.controller_type == 'rcac'
+    def metric_inputs(self) -> MetricInputs:
+        """What :func:`~.analysis.analyse` reads: the histories folded as one chunk."""
+        fold = MetricFold(self.scenario, self.times_s.size)
+        fold.add_samples(
+            self.times_s, self.command_m, self.positions_m, self.control_n, self.performance_m
+        )
+        fold.add_records(self.record_times_s, self.record)
+        return fold.finish()
 
     # RCAC's record is [trace P, theta]: its parts by name
     @property
@@ -88,15 +127,32 @@ class SimulationResult:
         self._require_rcac('covariance_trace')
         return self.record[:, 0]
 
-    @property
-    def final_theta(self) -> np.ndarray:
-        self._require_rcac('final_theta')
-        return self.final_record[1:]
 
-    def _require_rcac(self, name: str) -> None:
-        if not self.adapts:
-            kind = self.scenario.controller.controller_type
-            raise AttributeError(f'{name}: a {kind} controller has no theta (see record)')
+@dataclass
+class MetricsResult(_ControllerFacts):
+    """A metrics-only run (:func:`simulate_metrics`): what :func:`~.analysis.analyse` needs.
+
+    ``inputs`` holds the last samples of the run (at most the longest metric window, at least
+    2), the controller records of the last command period and the reductions over the whole
+    run (:class:`~.metric_fold.MetricInputs`); its size does not grow with the duration.
+    ``final_record`` is the controller's record after the last sample.
+    """
+
+    scenario: Scenario
+    inputs: MetricInputs
+    final_record: np.ndarray
+    record_labels: tuple[str, ...]
+    held_samples: int = 0
+    stopped_early: str = ''
+
+    @property
+    def n_samples(self) -> int:
+        """Samples computed (fewer than the scenario's when the run stopped early)."""
+        return self.inputs.n_samples
+
+    def metric_inputs(self) -> MetricInputs:
+        """What :func:`~.analysis.analyse` reads (folded during the run)."""
+        return self.inputs
 
 
 class _Histories(NamedTuple):
@@ -113,13 +169,28 @@ class _Histories(NamedTuple):
     held_samples: np.ndarray  # (1,) int64
 
 
+def _histories(n_samples: int, n_masses: int, n_rows: int, n_labels: int) -> _Histories:
+    """Zeroed histories for ``n_samples`` samples and ``n_rows`` controller records."""
+    return _Histories(
+        command=np.zeros(n_samples),
+        positions=np.zeros((n_samples, n_masses)),
+        velocities=np.zeros((n_samples, n_masses)),
+        friction=np.zeros((n_samples, n_masses)),
+        control=np.zeros(n_samples),
+        performance=np.zeros(n_samples),
+        record=np.zeros((n_rows, n_labels)),
+        last_control=np.zeros(1),
+        held_samples=np.zeros(1, dtype=np.int64),
+    )
+
+
 def _from_sample(out: _Histories, k: int) -> _Histories:
     """``out`` with its per-sample histories starting at sample k (views; records whole)."""
     per_sample = ('command', 'positions', 'velocities', 'friction', 'control', 'performance')
     return out._replace(**{name: getattr(out, name)[k:] for name in per_sample})
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _plant_finite(state, friction_forces):
     """Whether every state entry and friction force is finite."""
     for i in range(state.shape[0]):
@@ -150,10 +221,11 @@ def _run_chunk(k_start, n_steps, settings, command_coeffs, plant, controller, ou
     out_record, last_control = out.record, out.last_control
     n_masses = friction_forces.shape[0]
     decimation, record_every = settings.decimation, settings.record_every
+    update_phase, record_phase = k_start % decimation, k_start % record_every  # k mod each
     for s in range(n_steps):
         k = k_start + s
         command, performance, exogenous = sample_signals(settings, command_coeffs, state, k)
-        if k % decimation == 0:
+        if update_phase == 0:
             control, status = controller_step(controller, performance, exogenous, command)
             if status != STATUS_OK:
                 if settings.stop_on_nonfinite:
@@ -167,12 +239,58 @@ def _run_chunk(k_start, n_steps, settings, command_coeffs, plant, controller, ou
             out_positions[s, j] = state[2 * j]
             out_velocities[s, j] = state[2 * j + 1]
             out_friction[s, j] = friction_forces[j]
-        if k % record_every == 0:
+        if record_phase == 0:
             controller_record(controller, out_record[k // record_every - first_row])
+        update_phase = 0 if update_phase == decimation - 1 else update_phase + 1
+        record_phase = 0 if record_phase == record_every - 1 else record_phase + 1
         plant_step(plant, last_control[0])
         if not _plant_finite(state, friction_forces):
             return s + 1, STATUS_NONFINITE_PLANT
     return n_steps, STATUS_OK
+
+
+def _run_chunks(
+    scenario: Scenario,
+    plant: Plant,
+    controller,
+    chunk_s: float,
+    buffers: Callable[[int], tuple[_Histories, int]],
+    after_chunk: Callable[[int, int], None] | None,
+    progress: Callable[[float], None] | None,
+) -> tuple[int, str]:
+    """Run the scenario in chunks of ``chunk_s``; (samples done, why it stopped or '').
+
+    ``buffers(k_start)`` gives the histories and first record row the chunk starting at
+    k_start writes (see ``_run_chunk``); ``after_chunk(k_start, samples_run)`` is called after
+    every chunk, the last one of a stopped run too; then ``progress(fraction)``.
+    """
+    settings = loop_settings(scenario)
+    command_coeffs = scenario.command.coefficients()
+    h = scenario.plant.sample_period_s
+    n = scenario.n_samples
+    chunk = max(1, int(round(chunk_s / h)))
+    done = 0
+    while done < n:
+        steps = min(chunk, n - done)
+        out, first_row = buffers(done)
+        ran, status = _run_chunk(
+            done,
+            steps,
+            settings,
+            command_coeffs,
+            plant.kernel_arrays,
+            controller.kernel_arrays,
+            out,
+            first_row,
+        )
+        if after_chunk is not None:
+            after_chunk(done, ran)
+        done += ran
+        if status != STATUS_OK:
+            return done, f'{_STOP_TEXT[status]} at t = {done * h:.3f} s'
+        if progress is not None:
+            progress(done / n)
+    return done, ''
 
 
 def simulate(
@@ -185,52 +303,22 @@ def simulate(
 
     On a non-finite controller value under policy 'error', or a plant state or friction force
     that is no longer finite (the plant diverged; under either policy), the run stops there and
-    ``stopped_early`` says why; the histories are truncated to the samples computed.
+    ``stopped_early`` says why; the histories are truncated to the samples computed. Memory
+    grows with the duration; :func:`simulate_metrics` runs the same loop for the metrics only.
     """
     if duration_s is not None:
         scenario = scenario.with_duration(duration_s)
     plant = Plant(scenario.plant)
     controller = build_controller(scenario)
-    settings = loop_settings(scenario)
+    every = loop_settings(scenario).record_every
     h = scenario.plant.sample_period_s
     n = scenario.n_samples
-    n_masses = scenario.plant.n_masses
     labels = controller.record_labels()
-    n_rows = (n - 1) // settings.record_every + 1
-    out = _Histories(
-        command=np.zeros(n),
-        positions=np.zeros((n, n_masses)),
-        velocities=np.zeros((n, n_masses)),
-        friction=np.zeros((n, n_masses)),
-        control=np.zeros(n),
-        performance=np.zeros(n),
-        record=np.zeros((n_rows, len(labels))),
-        last_control=np.zeros(1),
-        held_samples=np.zeros(1, dtype=np.int64),
+    out = _histories(n, scenario.plant.n_masses, (n - 1) // every + 1, len(labels))
+    keep, stopped = _run_chunks(
+        scenario, plant, controller, chunk_s, lambda k: (_from_sample(out, k), 0), None, progress
     )
-    command_coeffs = scenario.command.coefficients()
-    chunk = max(1, int(round(chunk_s / h)))
-    done, stopped = 0, ''
-    while done < n:
-        steps = min(chunk, n - done)
-        ran, status = _run_chunk(
-            done,
-            steps,
-            settings,
-            command_coeffs,
-            plant.kernel_arrays,
-            controller.kernel_arrays,
-            _from_sample(out, done),
-            0,
-        )
-        done += ran
-        if status != STATUS_OK:
-            stopped = f'{_STOP_TEXT[status]} at t = {done * h:.3f} s'
-            break
-        if progress is not None:
-            progress(done / n)
-    keep = done
-    rows = (keep - 1) // settings.record_every + 1 if keep else 0
+    rows = (keep - 1) // every + 1 if keep else 0
     return SimulationResult(
         scenario=scenario,
         times_s=np.arange(keep) * h,
@@ -240,8 +328,61 @@ def simulate(
         friction_n=out.friction[:keep],
         control_n=out.control[:keep],
         performance_m=out.performance[:keep],
-        record_times_s=np.arange(rows) * settings.record_every * h,
+        record_times_s=np.arange(rows) * every * h,
         record=out.record[:rows],
+        final_record=controller.record(),
+        record_labels=labels,
+        held_samples=int(out.held_samples[0]),
+        stopped_early=stopped,
+    )
+
+
+def simulate_metrics(
+    scenario: Scenario,
+    duration_s: float | None = None,
+    progress: Callable[[float], None] | None = None,
+    chunk_s: float = 10.0,
+) -> MetricsResult:
+    """Run the closed loop offline keeping only what :func:`~.analysis.analyse` needs.
+
+    The same compiled loop as :func:`simulate`, run chunk by chunk into buffers of
+    ``chunk_s`` of samples that are folded (:class:`~.metric_fold.MetricFold`) after every
+    chunk and reused: memory is O(chunk + metric window), whatever the duration, and
+    ``analyse`` of the result equals ``analyse`` of :func:`simulate`'s to the bit (early
+    stops included). Parameters, progress and stopping as :func:`simulate`.
+    """
+    if duration_s is not None:
+        scenario = scenario.with_duration(duration_s)
+    plant = Plant(scenario.plant)
+    controller = build_controller(scenario)
+    every = loop_settings(scenario).record_every
+    h = scenario.plant.sample_period_s
+    chunk = max(1, int(round(chunk_s / h)))
+    labels = controller.record_labels()
+    out = _histories(chunk, scenario.plant.n_masses, chunk // every + 2, len(labels))
+    fold = MetricFold(scenario, scenario.n_samples)
+
+    def first_row(k_start: int) -> int:  # the record of the first k >= k_start, k % every == 0
+        return -(-k_start // every)
+
+    def fold_chunk(k_start: int, ran: int) -> None:
+        fold.add_samples(
+            np.arange(k_start, k_start + ran) * h,
+            out.command[:ran],
+            out.positions[:ran],
+            out.control[:ran],
+            out.performance[:ran],
+        )
+        row = first_row(k_start)
+        rows = (k_start + ran - 1) // every + 1 - row if ran else 0
+        fold.add_records(np.arange(row, row + rows) * every * h, out.record[:rows])
+
+    _, stopped = _run_chunks(
+        scenario, plant, controller, chunk_s, lambda k: (out, first_row(k)), fold_chunk, progress
+    )
+    return MetricsResult(
+        scenario=scenario,
+        inputs=fold.finish(),
         final_record=controller.record(),
         record_labels=labels,
         held_samples=int(out.held_samples[0]),

@@ -4,6 +4,8 @@ The metrics are :func:`~rcac_friction_ros.core.analysis.analyse`'s, exactly what
 ``rcac-sim --json`` writes, flattened into one row: the per-tone list becomes
 ``tone_<i>_<name>`` (i from 1). A point that raises is a row with status 'error' and the
 error's text; a run that stops early (non-finite values) keeps its metrics, status 'stopped'.
+A point needs only the metrics: it runs :func:`~rcac_friction_ros.core.engine.simulate_metrics`
+(memory independent of the duration; the same metrics as a full run, to the bit).
 The functions here take and return plain data (dicts, lists, numbers, strings), so a local
 process pool and a Dask cluster pickle the same things.
 """
@@ -19,7 +21,7 @@ import time
 
 from ..core import kernels
 from ..core.analysis import analyse
-from ..core.engine import simulate
+from ..core.engine import simulate_metrics
 from ..scenarios import scenario_from_parameters
 
 STATUS_OK = 'ok'
@@ -64,7 +66,8 @@ def run_point(parameters: dict, source: str) -> dict:
     """
     started_s = time.monotonic()
     try:
-        result = simulate(scenario_from_parameters(parameters, source), progress=_stop_check)
+        scenario = scenario_from_parameters(parameters, source)
+        result = simulate_metrics(scenario, progress=_stop_check)
         row = {'status': STATUS_STOPPED if result.stopped_early else STATUS_OK}
         row['error'] = result.stopped_early
         row |= flat_metrics(analyse(result))
