@@ -255,7 +255,12 @@ def _rls_update(arrays, target1, target2, use_row2, inv_root_lambda):
     theta . regressor, f, S f and beta are finite (|c (S f)_i f_j| <= ||S||: a finite S stays
     finite then).
     """
-    theta, p_sqrt, p_sqrt_t, regressor = arrays.theta, arrays.p_sqrt, arrays.p_sqrt_t, arrays.regressor
+    theta, p_sqrt, p_sqrt_t, regressor = (
+        arrays.theta,
+        arrays.p_sqrt,
+        arrays.p_sqrt_t,
+        arrays.regressor,
+    )
     row1, row2 = arrays.row1, arrays.row2
     f1, g, sf1, sg = arrays.f1, arrays.g, arrays.s_f1, arrays.s_g
     n = theta.shape[0]
