@@ -22,6 +22,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from ._zoh_memo import matrix_exponential
 from .friction import FrictionConfigBase, friction_config, friction_update, kind_of
 from .spec import ConfigError, setting, validate
 
@@ -167,9 +168,7 @@ def discretise(
     augmented = np.zeros((n + m, n + m))
     augmented[:n, :n] = a_c
     augmented[:n, n:] = b_c
-    import scipy.linalg  # 0.2 s to import: only where a zoh model is built
-
-    phi = scipy.linalg.expm(augmented * step_s)
+    phi = matrix_exponential(augmented * step_s)
     return phi[:n, :n].copy(), phi[:n, n:].copy()
 
 
