@@ -262,5 +262,3 @@ def test_the_python_entry_views_the_buffer_where_the_kernel_arrays_are():
     floats = buffer[offsets[len(_BUFFER_FIELDS)] :]
     assert list(floats) == [getattr(settings, name) for name in _FLOAT_SETTINGS]
     assert list(layout[:5]) == [6, 2, settings.order, settings.use_current_sample, 2]
-
-

@@ -2,14 +2,15 @@
 
 ::
 
-    rcac-sim NAME|FILE [--duration S] [--json FILE] [--plot FILE.png]
+    rcac-sim NAME|FILE [--duration S] [--json FILE] [--plot FILE.png | --metrics-only]
     rcac-sim --list
 
 NAME is a bundled example (``rcac-sim --list``), FILE any scenario file (docs/scenario_schema.md).
 Errors in the arguments or the scenario print one line on stderr and return 2, among them a run
 beyond the work limit (``core.config.MAX_WORK_S``); a run that stops early (a non-finite
 controller value under policy 'error', or a plant that diverged to non-finite values) still
-writes its outputs and returns 1.
+writes its outputs and returns 1. ``--metrics-only`` keeps only what the metrics need
+(memory independent of the duration; the same table and JSON), so it cannot draw ``--plot``.
 """
 
 from __future__ import annotations
@@ -19,13 +20,17 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from ..core.config import Scenario
-from ..core.engine import simulate
-from ..core.spec import ConfigError
-from ..scenarios import ScenarioError, list_examples, load_scenario, resolve_scenario
-from .arguments import HelpFormatter, OneLineParser, docstring_help
-from .report import EXIT_USAGE, output_paths, report
+from ..scenarios.errors import ScenarioError
+from .arguments import EXIT_USAGE, HelpFormatter, OneLineParser, docstring_help
+
+if TYPE_CHECKING:
+    from ..core.config import Scenario
+
+# The core (numba, numpy), the scenario loader and the report are imported where a run needs
+# them, so that --help and --list start in well under 0.3 s (test/test_startup_imports.py,
+# bench/bench_startup.py).
 
 PROGRAM = 'rcac-sim'
 
@@ -67,10 +72,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument('--json', type=Path, metavar='FILE', help='write the metrics as JSON')
     parser.add_argument('--plot', type=Path, metavar='FILE.png', help='write the figure')
+    parser.add_argument(
+        '--metrics-only',
+        action='store_true',
+        help='keep no histories, only what the metrics need (same metrics; not with --plot)',
+    )
     return parser
 
 
 def _load(args: argparse.Namespace) -> Scenario:
+    from ..core.spec import ConfigError
+    from ..scenarios import load_scenario, resolve_scenario
+
     scenario = load_scenario(resolve_scenario(args.scenario))
     if args.duration is not None:
         if not args.duration > 0.0 or args.duration == float('inf'):
@@ -87,6 +100,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if isinstance(args, int):  # --help, or a usage error already printed
         return args
     if args.list:
+        from ..scenarios.examples import list_examples
+
         for name in list_examples():
             print(name)
         return 0
@@ -96,14 +111,21 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return EXIT_USAGE
+    from .report import output_paths, report
+
     try:
         scenario = _load(args)
         json_path, plot_path = output_paths(args.json, args.plot)
+        if args.metrics_only and plot_path is not None:
+            raise ScenarioError('--plot draws the histories: not allowed with --metrics-only')
     except ScenarioError as error:
         print(f'{PROGRAM}: error: {error}', file=sys.stderr)
         return EXIT_USAGE
 
-    result = simulate(scenario, progress=_Progress(scenario.name, scenario.duration_s))
+    from ..core.engine import simulate, simulate_metrics
+
+    run = simulate_metrics if args.metrics_only else simulate
+    result = run(scenario, progress=_Progress(scenario.name, scenario.duration_s))
     return report(result, json_path, plot_path, PROGRAM)
 
 

@@ -10,16 +10,45 @@ ROS-free (``mcap`` and ``rosbags`` only), so recordings can be analysed without 
   short (a killed recorder) is read as far as it is intact.
 - :func:`recover`: an unfinished or damaged recording rewritten as a complete bag
   (``rcac-recover``).
+
+The names are loaded on first use (PEP 562 ``__getattr__``): the recorder and the replay node
+import only the modules they use (not the offline writer, which loads the engine, nor the
+reconstruction and recovery), before they are ready (bench/bench_startup.py).
 """
 
-from ..interface.topics import DEFAULT_TOPIC_NAMES, DEFAULT_TOPICS, TopicSpec
-from .integrity import SampleTracker, TopicIntegrity
-from .metadata import RecordingError
-from .offline import write_result_to_mcap
-from .reader import mcap_files, read_raw
-from .reconstruct import LoadedRun, load_run, read_run
-from .recover import RecoveryReport, recover
-from .writer import BagSummary, RunWriter
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # what the lazy names are, for type checkers and editors
+    from ..interface.topics import DEFAULT_TOPIC_NAMES, DEFAULT_TOPICS, TopicSpec
+    from .integrity import SampleTracker, TopicIntegrity
+    from .metadata import RecordingError
+    from .offline import write_result_to_mcap
+    from .reader import mcap_files, read_raw
+    from .reconstruct import LoadedRun, load_run, read_run
+    from .recover import RecoveryReport, recover
+    from .writer import BagSummary, RunWriter
+
+_MODULE_OF = {
+    'DEFAULT_TOPICS': '..interface.topics',
+    'DEFAULT_TOPIC_NAMES': '..interface.topics',
+    'TopicSpec': '..interface.topics',
+    'SampleTracker': '.integrity',
+    'TopicIntegrity': '.integrity',
+    'RecordingError': '.metadata',
+    'write_result_to_mcap': '.offline',
+    'mcap_files': '.reader',
+    'read_raw': '.reader',
+    'LoadedRun': '.reconstruct',
+    'load_run': '.reconstruct',
+    'read_run': '.reconstruct',
+    'RecoveryReport': '.recover',
+    'recover': '.recover',
+    'BagSummary': '.writer',
+    'RunWriter': '.writer',
+}
 
 __all__ = [
     'DEFAULT_TOPICS',
@@ -39,3 +68,16 @@ __all__ = [
     'recover',
     'write_result_to_mcap',
 ]
+
+
+def __getattr__(name: str):
+    module = _MODULE_OF.get(name)
+    if module is None:
+        raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+    value = getattr(importlib.import_module(module, __name__), name)
+    globals()[name] = value  # once: later look-ups do not come here
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from .loader import PACKAGE, ScenarioError
+from .errors import PACKAGE, ScenarioError
 
 
 def _installed_config_dir() -> Path | None:

@@ -49,9 +49,9 @@ from ..core.controllers.registry import build_controller
 from ..core.friction import CONFIG_CLASSES as FRICTION_CLASSES
 from ..core.plant import PlantConfig
 from ..core.spec import ConfigError, construct, field_specs, setting_value
+from .errors import PACKAGE, ScenarioError
 from .schema import DEFAULT_CONTROLLER, ParameterSpec, parameter_schema, top_sections
 
-PACKAGE = 'rcac_friction_ros'
 WILDCARD_NODE = '/**'
 MAX_MASSES = 100
 MAX_FILE_BYTES = 1_000_000
@@ -59,19 +59,6 @@ MAX_FILE_BYTES = 1_000_000
 MAX_LIST_ITEMS = 10_000
 """Longest list converted at all (the settings' own limits are lower)."""
 _MASS_KEY = re.compile(r'^friction\.mass_(\d+)(?:\.|$)')
-
-
-class ScenarioError(ValueError):
-    """An invalid scenario file or parameter set.
-
-    Attributes
-    ----------
-    key : the dotted parameter name at fault, or None when the error concerns the whole file.
-    """
-
-    def __init__(self, message: str, key: str | None = None):
-        super().__init__(message)
-        self.key = key
 
 
 def allowed_values_text(spec: ParameterSpec) -> str:
