@@ -12,7 +12,6 @@ written where the directory is not writable (numba's cache directory, chosen by
 from __future__ import annotations
 
 import hashlib
-import importlib.metadata
 import os
 import tempfile
 from pathlib import Path
@@ -28,8 +27,10 @@ def _memo_dir() -> Path | None:
 
 
 def _key(augmented: np.ndarray) -> str:
+    import scipy  # numba has imported it (its version check): no cost
+
     digest = hashlib.sha256()
-    digest.update(importlib.metadata.version('scipy').encode())
+    digest.update(scipy.__version__.encode())
     digest.update(str(augmented.shape).encode())
     digest.update(np.ascontiguousarray(augmented, dtype=np.float64).tobytes())
     return digest.hexdigest()[:32]

@@ -234,7 +234,7 @@ class PlantArrays(NamedTuple):
     sub_step_s: float
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True)
 def plant_step(arrays, control_force_n):
     """Advance the plant over one sample h with the control force held (Eqs. (14)/(16)).
 

@@ -102,7 +102,7 @@ class RcacNumericalError(ControllerNumericalError):
     """A non-finite value would have left the controller (policy 'error')."""
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True)
 def _dot(x, y):
     """x . y with four interleaved partial sums (fixed order: reproducible)."""
     n = x.shape[0]
@@ -332,7 +332,7 @@ def _copy_row(matrix, source, target):
         matrix[target, i] = matrix[source, i]
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True)
 def _push(regressor, block, order, value):
     """Shift block ``block`` (0: u, 1: z, 2: w) of the regressor by one lag, insert ``value``."""
     start = block * order

@@ -41,7 +41,7 @@ def _arrays_class(arrays):
     return arrays.instance_class if isinstance(arrays, types.BaseNamedTuple) else None
 
 
-@overload(controller_step, inline='always')
+@overload(controller_step)
 def _step_for(arrays, performance, exogenous, reference):
     kind = _arrays_class(arrays)
     if kind is rcac.RcacArrays:
@@ -55,7 +55,7 @@ def _step_for(arrays, performance, exogenous, reference):
     return None
 
 
-@overload(controller_record, inline='always')
+@overload(controller_record)
 def _record_for(arrays, out):
     kind = _arrays_class(arrays)
     if kind is rcac.RcacArrays:
