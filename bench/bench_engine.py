@@ -55,7 +55,7 @@ from rcac_friction_ros.core.plant import Plant
 from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import LoadWatch, cpu_name, print_load  # noqa: E402
+from machine import LoadWatch, cpu_name, print_header, write_json  # noqa: E402
 from numpy_reference import ReferenceRcac, simulate_reference  # noqa: E402
 
 RCAC_SIM = Path(sys.executable).parent / 'rcac-sim'
@@ -448,17 +448,7 @@ def _print_cross(report: dict) -> None:
 
 
 def _print_report(report: dict) -> None:
-    machine = report['machine']
-    print(
-        f'machine: {machine["cpu"]}, {machine["cpus"]} CPUs; python {machine["python"]}, '
-        f'numpy {machine["numpy"]}, numba {machine["numba"]}'
-    )
-    share = print_load(machine)
-    busy = share if share is not None else machine['load_end'][0]
-    if busy > 0.5 * machine['cpus'] - 0.5:
-        print('WARNING: the machine was busy; numbers are pessimistic')
-    if report['quick']:
-        print('QUICK run: short durations, numbers are indicative only')
+    print_header(report)
     _print_throughput(report)
     _print_cli(report)
     _print_rcac(report)
@@ -508,8 +498,7 @@ def main(argv: list[str] | None = None) -> int:
     report['first_call'] = first_call_times()
     report['machine'].update(watch.finish())
     _print_report(report)
-    if args.json is not None:
-        args.json.write_text(json.dumps(report, indent=2) + '\n', encoding='utf-8')
+    write_json(args.json, report)
     return 0
 
 

@@ -52,7 +52,7 @@ from rcac_friction_ros.scenarios import (
 )
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import LoadWatch, cpu_name, print_load  # noqa: E402
+from machine import LoadWatch, cpu_name, print_header, write_json  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 FIGURE = REPO / 'docs' / 'figures' / 'cost_growth.png'
@@ -259,17 +259,7 @@ def plot(report: dict, path: Path) -> None:
 
 
 def _print_report(report: dict) -> None:
-    machine = report['machine']
-    print(
-        f'machine: {machine["cpu"]}, {machine["cpus"]} CPUs; python {machine["python"]}, '
-        f'numpy {machine["numpy"]}, numba {machine["numba"]}'
-    )
-    share = print_load(machine)
-    busy = share if share is not None else machine['load_end'][0]
-    if busy > 0.5 * machine['cpus'] - 0.5:
-        print('WARNING: the machine was busy; numbers are pessimistic')
-    if report['quick']:
-        print('QUICK run: short durations, numbers are indicative only')
+    print_header(report)
     orders = report['orders']
     print(
         f'\n1. {ORDER_SCENARIO} against the controller order (median of {report["runs"]} '
@@ -351,8 +341,7 @@ def main(argv: list[str] | None = None) -> int:
     report['memory'] = memory(120.0 if quick else MEMORY_DURATION_S)
     report['machine'].update(watch.finish())
     _print_report(report)
-    if args.json is not None:
-        args.json.write_text(json.dumps(report, indent=2) + '\n', encoding='utf-8')
+    write_json(args.json, report)
     if args.plot is not None:
         plot(report, args.plot)
     return 0

@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import argparse
 import fcntl
-import json
 import os
 import platform
 import random
@@ -52,7 +51,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import LoadWatch, cpu_name, print_load  # noqa: E402
+from machine import LoadWatch, cpu_name, print_header, write_json  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -318,14 +317,7 @@ def _line(label: str, times: dict, target_s: float | None = None) -> str:
 
 
 def _print_report(report: dict) -> None:
-    machine = report['machine']
-    print(f'machine: {machine["cpu"]}, {machine["cpus"]} CPUs; python {machine["python"]}')
-    share = print_load(machine)
-    busy = share if share is not None else machine['load_end'][0]
-    if busy > 0.5 * machine['cpus'] - 0.5:
-        print('WARNING: the machine was busy; numbers are pessimistic')
-    if report['quick']:
-        print('QUICK run: fewer runs, numbers are indicative only')
+    print_header(report, 'fewer runs')
     cli = report['cli']
     print(f'\nwall time, spawn to exit, median (min-max) of {report["runs"]} runs')
     print(_line('rcac-sim --list', cli['list'], TARGET_LIST_S))
@@ -374,8 +366,7 @@ def main(argv: list[str] | None = None) -> int:
     report['imports'] = import_tops()
     report['machine'].update(watch.finish())
     _print_report(report)
-    if args.json is not None:
-        args.json.write_text(json.dumps(report, indent=2) + '\n', encoding='utf-8')
+    write_json(args.json, report)
     return 0
 
 

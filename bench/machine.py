@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import platform
 import resource
@@ -69,3 +70,27 @@ def print_load(machine: dict) -> float | None:
             f'{machine["bench_wall_s"]:.0f} s run (of {machine["cpus"]})'
         )
     return share
+
+
+def print_header(report: dict, quick_note: str = 'short durations') -> None:
+    """The opening lines of a bench report: the machine, its load, a warning when others kept
+    it busy, and whether this was a quick run."""
+    machine = report['machine']
+    versions = ''.join(
+        f', {name} {machine[name]}' for name in ('numpy', 'numba') if name in machine
+    )
+    print(
+        f'machine: {machine["cpu"]}, {machine["cpus"]} CPUs; python {machine["python"]}{versions}'
+    )
+    share = print_load(machine)
+    busy = share if share is not None else machine['load_end'][0]
+    if busy > 0.5 * machine['cpus'] - 0.5:
+        print('WARNING: the machine was busy; numbers are pessimistic')
+    if report['quick']:
+        print(f'QUICK run: {quick_note}, numbers are indicative only')
+
+
+def write_json(path, report: dict) -> None:
+    """The report as JSON at ``path`` (a pathlib.Path), if one was given."""
+    if path is not None:
+        path.write_text(json.dumps(report, indent=2) + '\n', encoding='utf-8')

@@ -147,8 +147,9 @@ def _all_finite(x):
 @njit(cache=True, inline='always')
 def _row_combinations(matrix, w1, w2, scale, out1, out2):
     """out1 = matrix' (scale w1), out2 = matrix' (scale w2): the rows of ``matrix`` summed in
-    row order, four rows per pass over the outputs (the additions of one row at a time, in
-    the same order; contiguous in the inner loop, so it vectorises)."""
+    row order from 0, four rows per pass over the outputs (the additions of one row at a
+    time, in the same order; contiguous in the inner loop, so it vectorises). Given S', it is
+    S v in the order of a row-by-row product of S (x y = y x, and v 1 = v)."""
     n_rows, n_cols = matrix.shape
     for j in range(n_cols):
         out1[j] = 0.0
@@ -181,42 +182,6 @@ def _row_combinations(matrix, w1, w2, scale, out1, out2):
             e = matrix[i, j]
             out1[j] += a * e
             out2[j] += b * e
-
-
-@njit(cache=True, inline='always')
-def _products_from_transpose(transpose, v1, v2, out1, out2):
-    """out1 = M v1, out2 = M v2 given ``transpose`` = M': each out[i] sums M[i, j] v[j] in
-    column order j = 0, 1, ... from 0 (the order of a row-by-row product), four columns per
-    pass over the outputs, contiguous in the inner loop."""
-    n_cols, n_rows = transpose.shape
-    for i in range(n_rows):
-        out1[i] = 0.0
-        out2[i] = 0.0
-    n_blocked = 4 * (n_cols // 4)
-    for j in range(0, n_blocked, 4):
-        v0, va, vb, vc = v1[j], v1[j + 1], v1[j + 2], v1[j + 3]
-        w0, wa, wb, wc = v2[j], v2[j + 1], v2[j + 2], v2[j + 3]
-        for i in range(n_rows):
-            x, y = out1[i], out2[i]
-            e = transpose[j, i]
-            x += e * v0
-            y += e * w0
-            e = transpose[j + 1, i]
-            x += e * va
-            y += e * wa
-            e = transpose[j + 2, i]
-            x += e * vb
-            y += e * wb
-            e = transpose[j + 3, i]
-            x += e * vc
-            y += e * wc
-            out1[i], out2[i] = x, y
-    for j in range(n_blocked, n_cols):
-        v, w = v1[j], v2[j]
-        for i in range(n_rows):
-            e = transpose[j, i]
-            out1[i] += e * v
-            out2[i] += e * w
 
 
 @njit(cache=True, inline='always')
@@ -266,7 +231,7 @@ def _rls_update(arrays, target1, target2, use_row2, inv_root_lambda):
     n = theta.shape[0]
     # f1 = S' a1, g = S' a2 (a2 = 0 without row 2: g = 0), with S / sqrt(lambda)
     _row_combinations(p_sqrt, row1, row2, inv_root_lambda, f1, g)
-    _products_from_transpose(p_sqrt_t, f1, g, sf1, sg)  # S f1, S g
+    _row_combinations(p_sqrt_t, f1, g, 1.0, sf1, sg)  # S f1, S g
     if inv_root_lambda != 1.0:
         for i in range(n):
             sf1[i] *= inv_root_lambda
