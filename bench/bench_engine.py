@@ -33,10 +33,8 @@ one with a warm numba cache).
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
-import platform
 import statistics
 import subprocess
 import sys
@@ -55,7 +53,7 @@ from rcac_friction_ros.core.plant import Plant
 from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import LoadWatch, cpu_name, print_header, write_json  # noqa: E402
+from machine import LoadWatch, bench_parser, finish, machine_entry, print_header  # noqa: E402
 from numpy_reference import ReferenceRcac, simulate_reference  # noqa: E402
 
 RCAC_SIM = Path(sys.executable).parent / 'rcac-sim'
@@ -464,21 +462,13 @@ def _print_report(report: dict) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--quick', action='store_true', help='short smoke run (~1 min)')
-    parser.add_argument('--json', type=Path, metavar='FILE', help='also write results as JSON')
+    parser = bench_parser(__doc__, 'short smoke run (~1 min)')
     args = parser.parse_args(argv)
 
     quick = args.quick
     report = {
         'quick': quick,
-        'machine': {
-            'cpu': cpu_name(),
-            'cpus': os.cpu_count(),
-            'python': platform.python_version(),
-            'numpy': np.__version__,
-            'numba': numba.__version__,
-        },
+        'machine': machine_entry(numpy=np.__version__, numba=numba.__version__),
     }
     watch = LoadWatch()
     engine_s, reference_s = (10.0, 1.0) if quick else (100.0, 5.0)
@@ -496,10 +486,7 @@ def main(argv: list[str] | None = None) -> int:
     report['per_call'] = per_call_cost(RCAC_SCENARIO, 10_000 if quick else 100_000)
     report['cross'] = cross_implementation(RCAC_SCENARIO, 1_000 if quick else 5_000, rounds=5)
     report['first_call'] = first_call_times()
-    report['machine'].update(watch.finish())
-    _print_report(report)
-    write_json(args.json, report)
-    return 0
+    return finish(report, watch, _print_report, args.json)
 
 
 if __name__ == '__main__':

@@ -29,12 +29,9 @@ Usage: ``python bench/bench_growth.py [--quick] [--json FILE] [--plot [FILE]]``
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import math
-import os
-import platform
 import subprocess
 import sys
 import time
@@ -52,7 +49,7 @@ from rcac_friction_ros.scenarios import (
 )
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import LoadWatch, cpu_name, print_header, write_json  # noqa: E402
+from machine import LoadWatch, bench_parser, finish, machine_entry, print_header  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 FIGURE = REPO / 'docs' / 'figures' / 'cost_growth.png'
@@ -309,9 +306,7 @@ def _print_report(report: dict) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--quick', action='store_true', help='short smoke run (~1 min)')
-    parser.add_argument('--json', type=Path, metavar='FILE', help='also write results as JSON')
+    parser = bench_parser(__doc__, 'short smoke run (~1 min)')
     parser.add_argument(
         '--plot',
         type=Path,
@@ -327,24 +322,16 @@ def main(argv: list[str] | None = None) -> int:
     report = {
         'quick': quick,
         'runs': runs,
-        'machine': {
-            'cpu': cpu_name(),
-            'cpus': os.cpu_count(),
-            'python': platform.python_version(),
-            'numpy': np.__version__,
-            'numba': numba.__version__,
-        },
+        'machine': machine_entry(numpy=np.__version__, numba=numba.__version__),
     }
     watch = LoadWatch()
     report['orders'] = order_growth(5.0 if quick else ORDER_DURATION_S, runs)
     report['masses'] = mass_growth(10.0 if quick else MASS_DURATION_S, runs)
     report['memory'] = memory(120.0 if quick else MEMORY_DURATION_S)
-    report['machine'].update(watch.finish())
-    _print_report(report)
-    write_json(args.json, report)
+    status = finish(report, watch, _print_report, args.json)
     if args.plot is not None:
         plot(report, args.plot)
-    return 0
+    return status
 
 
 if __name__ == '__main__':

@@ -34,7 +34,6 @@ Usage: ``python bench/bench_startup.py [--quick] [--json FILE]`` (about 2 min; -
 
 from __future__ import annotations
 
-import argparse
 import fcntl
 import os
 import platform
@@ -51,7 +50,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import LoadWatch, cpu_name, print_header, write_json  # noqa: E402
+from machine import LoadWatch, bench_parser, cpu_name, finish, print_header  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -343,9 +342,7 @@ def _print_report(report: dict) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--quick', action='store_true', help='fewer runs (~1 min)')
-    parser.add_argument('--json', type=Path, metavar='FILE', help='also write results as JSON')
+    parser = bench_parser(__doc__, 'fewer runs (~1 min)')
     args = parser.parse_args(argv)
 
     runs, cold_runs = (3, 1) if args.quick else (5, 3)
@@ -364,10 +361,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix='bench_startup_') as tmp:
         report['nodes'] = node_times(runs, Path(tmp))
     report['imports'] = import_tops()
-    report['machine'].update(watch.finish())
-    _print_report(report)
-    write_json(args.json, report)
-    return 0
+    return finish(report, watch, _print_report, args.json)
 
 
 if __name__ == '__main__':

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import platform
@@ -94,3 +95,32 @@ def write_json(path, report: dict) -> None:
     """The report as JSON at ``path`` (a pathlib.Path), if one was given."""
     if path is not None:
         path.write_text(json.dumps(report, indent=2) + '\n', encoding='utf-8')
+
+
+def bench_parser(doc: str, quick_help: str) -> argparse.ArgumentParser:
+    """The arguments every bench takes: --quick (``quick_help`` says what it shortens) and
+    --json FILE; the description is the first line of the bench's docstring ``doc``."""
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
+    parser.add_argument('--quick', action='store_true', help=quick_help)
+    parser.add_argument('--json', type=Path, metavar='FILE', help='also write results as JSON')
+    return parser
+
+
+def finish(report: dict, watch: LoadWatch, print_report, json_path) -> int:
+    """Close the load watch into the report's machine entry, print the report, write it as
+    JSON if asked; the exit status 0."""
+    report['machine'].update(watch.finish())
+    print_report(report)
+    write_json(json_path, report)
+    return 0
+
+
+def machine_entry(**versions: str) -> dict:
+    """A report's ``machine`` entry: the CPU, its count, Python's version and the given
+    package versions (e.g. numpy=np.__version__)."""
+    return {
+        'cpu': cpu_name(),
+        'cpus': os.cpu_count(),
+        'python': platform.python_version(),
+        **versions,
+    }
