@@ -214,8 +214,8 @@ def _rls_update(arrays, target1, target2, use_row2, inv_root_lambda):
 
     S is kept twice, as ``p_sqrt`` and its transpose ``p_sqrt_t`` (equal entry by entry), so
     that both S' a (rows of S) and S f (rows of S') are sums over contiguous rows: each pass
-    vectorises, with the additions in the order of a row-by-row product. Three passes over S
-    and one over S' for two rows.
+    vectorises, with the additions in the order of a row-by-row product. Two passes over each
+    (a product, then the write-back) for two rows.
     Returns a status; S is written only if it is STATUS_OK, i.e. if theta, the next control
     theta . regressor, f, S f and beta are finite (|c (S f)_i f_j| <= ||S||: a finite S stays
     finite then).
