@@ -28,7 +28,7 @@ from .config import Scenario
 from .controllers.base import STATUS_OK, STATUS_TEXT
 from .controllers.registry import build_controller as _build
 from .controllers.registry import controller_record, controller_step
-from .loop import loop_settings, sample_signals
+from .loop import LoopSettings, loop_settings, sample_signals
 from .metric_fold import MetricFold, MetricInputs
 from .plant import Plant, plant_step
 
@@ -249,26 +249,41 @@ def _run_chunk(k_start, n_steps, settings, command_coeffs, plant, controller, ou
     return n_steps, STATUS_OK
 
 
+class _Loop(NamedTuple):
+    """One offline run's scenario (its duration applied), plant, controller and loop."""
+
+    scenario: Scenario
+    plant: Plant
+    controller: object  # the scenario's controller (controllers.registry)
+    settings: LoopSettings
+    chunk: int  # samples per chunk of the compiled loop
+
+
+def _loop(scenario: Scenario, duration_s: float | None, chunk_s: float) -> _Loop:
+    if duration_s is not None:
+        scenario = scenario.with_duration(duration_s)
+    chunk = max(1, int(round(chunk_s / scenario.plant.sample_period_s)))
+    return _Loop(
+        scenario, Plant(scenario.plant), build_controller(scenario), loop_settings(scenario), chunk
+    )
+
+
 def _run_chunks(
-    scenario: Scenario,
-    plant: Plant,
-    controller,
-    chunk_s: float,
+    loop: _Loop,
     buffers: Callable[[int], tuple[_Histories, int]],
     after_chunk: Callable[[int, int], None] | None,
     progress: Callable[[float], None] | None,
 ) -> tuple[int, str]:
-    """Run the scenario in chunks of ``chunk_s``; (samples done, why it stopped or '').
+    """Run the loop in chunks of ``loop.chunk`` samples; (samples done, why it stopped or '').
 
     ``buffers(k_start)`` gives the histories and first record row the chunk starting at
     k_start writes (see ``_run_chunk``); ``after_chunk(k_start, samples_run)`` is called after
     every chunk, the last one of a stopped run too; then ``progress(fraction)``.
     """
-    settings = loop_settings(scenario)
+    scenario, plant, controller, settings, chunk = loop
     command_coeffs = scenario.command.coefficients()
     h = scenario.plant.sample_period_s
     n = scenario.n_samples
-    chunk = max(1, int(round(chunk_s / h)))
     done = 0
     while done < n:
         steps = min(chunk, n - done)
@@ -306,18 +321,13 @@ def simulate(
     ``stopped_early`` says why; the histories are truncated to the samples computed. Memory
     grows with the duration; :func:`simulate_metrics` runs the same loop for the metrics only.
     """
-    if duration_s is not None:
-        scenario = scenario.with_duration(duration_s)
-    plant = Plant(scenario.plant)
-    controller = build_controller(scenario)
-    every = loop_settings(scenario).record_every
+    loop = _loop(scenario, duration_s, chunk_s)
+    scenario, controller, every = loop.scenario, loop.controller, loop.settings.record_every
     h = scenario.plant.sample_period_s
     n = scenario.n_samples
     labels = controller.record_labels()
     out = _histories(n, scenario.plant.n_masses, (n - 1) // every + 1, len(labels))
-    keep, stopped = _run_chunks(
-        scenario, plant, controller, chunk_s, lambda k: (_from_sample(out, k), 0), None, progress
-    )
+    keep, stopped = _run_chunks(loop, lambda k: (_from_sample(out, k), 0), None, progress)
     rows = (keep - 1) // every + 1 if keep else 0
     return SimulationResult(
         scenario=scenario,
@@ -351,15 +361,11 @@ def simulate_metrics(
     ``analyse`` of the result equals ``analyse`` of :func:`simulate`'s to the bit (early
     stops included). Parameters, progress and stopping as :func:`simulate`.
     """
-    if duration_s is not None:
-        scenario = scenario.with_duration(duration_s)
-    plant = Plant(scenario.plant)
-    controller = build_controller(scenario)
-    every = loop_settings(scenario).record_every
+    loop = _loop(scenario, duration_s, chunk_s)
+    scenario, controller, every = loop.scenario, loop.controller, loop.settings.record_every
     h = scenario.plant.sample_period_s
-    chunk = max(1, int(round(chunk_s / h)))
     labels = controller.record_labels()
-    out = _histories(chunk, scenario.plant.n_masses, chunk // every + 2, len(labels))
+    out = _histories(loop.chunk, scenario.plant.n_masses, loop.chunk // every + 2, len(labels))
     fold = MetricFold(scenario, scenario.n_samples)
 
     def first_row(k_start: int) -> int:  # the record of the first k >= k_start, k % every == 0
@@ -377,9 +383,7 @@ def simulate_metrics(
         rows = (k_start + ran - 1) // every + 1 - row if ran else 0
         fold.add_records(np.arange(row, row + rows) * every * h, out.record[:rows])
 
-    _, stopped = _run_chunks(
-        scenario, plant, controller, chunk_s, lambda k: (out, first_row(k)), fold_chunk, progress
-    )
+    _, stopped = _run_chunks(loop, lambda k: (out, first_row(k)), fold_chunk, progress)
     return MetricsResult(
         scenario=scenario,
         inputs=fold.finish(),
