@@ -10,8 +10,9 @@ for (test/test_startup_imports.py). ``list_examples``, ``resolve_scenario`` and
 
 from __future__ import annotations
 
-import importlib
 from typing import TYPE_CHECKING
+
+from .._lazy_names import lazy_names
 
 if TYPE_CHECKING:  # what the lazy names are, for type checkers and editors
     from .docs import schema_markdown
@@ -29,19 +30,19 @@ if TYPE_CHECKING:  # what the lazy names are, for type checkers and editors
     from .schema import ParameterSpec, parameter_schema
 
 _MODULE_OF = {
-    'ParameterSpec': 'schema',
-    'ScenarioError': 'errors',
-    'allowed_values_text': 'loader',
-    'dump_scenario': 'loader',
-    'list_examples': 'examples',
-    'load_scenario': 'loader',
-    'parameter_schema': 'schema',
-    'parameters_from_yaml': 'loader',
-    'resolve_scenario': 'examples',
-    'scenario_from_parameters': 'loader',
-    'scenario_to_parameters': 'loader',
-    'scenario_yaml': 'loader',
-    'schema_markdown': 'docs',
+    'ParameterSpec': '.schema',
+    'ScenarioError': '.errors',
+    'allowed_values_text': '.loader',
+    'dump_scenario': '.loader',
+    'list_examples': '.examples',
+    'load_scenario': '.loader',
+    'parameter_schema': '.schema',
+    'parameters_from_yaml': '.loader',
+    'resolve_scenario': '.examples',
+    'scenario_from_parameters': '.loader',
+    'scenario_to_parameters': '.loader',
+    'scenario_yaml': '.loader',
+    'schema_markdown': '.docs',
 }
 
 __all__ = [
@@ -61,14 +62,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str):
-    module = _MODULE_OF.get(name)
-    if module is None:
-        raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
-    value = getattr(importlib.import_module(f'.{module}', __name__), name)
-    globals()[name] = value  # once: later look-ups do not come here
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_names(__name__, _MODULE_OF)
