@@ -12,6 +12,8 @@ import os
 
 import pytest
 
+pytest_plugins = ['null_device_check', 'dispatch_pass']
+
 DOMAINS = range(1, 102)  # ROS_DOMAIN_ID values whose ports are safe on Linux
 HELD_PER_WORKER = 4  # a test uses up to this many domains at once; older locks are released
 LOCK_DIR = '/tmp'

@@ -33,6 +33,8 @@ from rcac_friction_ros.core.engine import SimulationResult, simulate
 from rcac_friction_ros.core.friction import friction_config
 from rcac_friction_ros.core.plant import PlantConfig
 
+pytestmark = pytest.mark.numerical
+
 SAMPLE_S = 1.0e-3
 PERIOD_S = 20.0  # Examples 5.x: r = 5 sin(pi/10 t)
 OMEGA_RAD_S = 2.0 * math.pi / PERIOD_S

@@ -29,6 +29,8 @@ from rcac_friction_ros.scenarios import (
     scenario_to_parameters,
 )
 
+pytestmark = pytest.mark.numerical
+
 ONE_TONE = CommandConfig(amplitudes_m=(5.0,), frequencies_rad_s=(0.3,), phases_rad=(0.0,))
 ONE_DOF_EXAMPLES = ['example_5_1', 'example_5_2', 'example_5_3', 'example_5_4_dahl']
 ONE_DOF_EXAMPLES.append('example_5_4_lugre')

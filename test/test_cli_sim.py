@@ -13,6 +13,8 @@ from rcac_friction_ros.scenarios import (
     scenario_to_parameters,
 )
 
+pytestmark = pytest.mark.numerical
+
 DOCUMENTED_KEYS = {
     'rms_z_over_amplitude_last_period',
     't_5pct_s',

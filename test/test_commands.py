@@ -7,6 +7,8 @@ import pytest
 
 from rcac_friction_ros.core.commands import CommandConfig, common_period_s
 
+pytestmark = pytest.mark.numerical
+
 
 def test_harmonic_command_is_the_sum_of_its_tones():
     command = CommandConfig(

@@ -11,6 +11,8 @@ from rcac_friction_ros.core.engine import build_controller, simulate
 from rcac_friction_ros.core.plant import Plant
 from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 
+pytestmark = pytest.mark.numerical
+
 
 def _stepwise(scenario, duration_s):
     """The closed loop sample by sample through Plant.step and RcacController.step."""

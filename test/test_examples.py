@@ -17,6 +17,8 @@ from rcac_friction_ros.core.analysis import analyse
 from rcac_friction_ros.core.engine import simulate
 from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 
+pytestmark = pytest.mark.numerical
+
 ONE_DOF = ['example_5_1', 'example_5_2', 'example_5_3', 'example_5_4_dahl', 'example_5_4_lugre']
 TWO_DOF = ['example_6_1', 'example_6_2']
 

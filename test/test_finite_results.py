@@ -36,6 +36,8 @@ from rcac_friction_ros.scenarios import (
     scenario_to_parameters,
 )
 
+pytestmark = pytest.mark.numerical
+
 MODELS = sorted(name for name, config in CONFIG_CLASSES.items() if field_specs(config))
 
 

@@ -17,6 +17,8 @@ from scipy.integrate import solve_ivp
 
 from rcac_friction_ros.core.friction import FrictionConfigBase, FrictionModel, friction_config
 
+pytestmark = pytest.mark.numerical
+
 # Deterministic hypothesis runs: no example database, derandomized search.
 PROPERTY_SETTINGS = settings(max_examples=60, deadline=None, derandomize=True, database=None)
 

@@ -23,6 +23,8 @@ from rcac_friction_ros.cli.friction_tool import MODEL_SETTINGS, main
 from rcac_friction_ros.core.friction import CONFIG_CLASSES, friction_config
 from rcac_friction_ros.core.spec import field_specs
 
+pytestmark = pytest.mark.numerical
+
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
 
 

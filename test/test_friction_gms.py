@@ -22,6 +22,8 @@ from rcac_friction_ros.core.friction import lugre, maxwell_slip
 from rcac_friction_ros.core.friction.gms import GmsConfig, at_rest, stribeck_force_n, update
 from rcac_friction_ros.core.spec import ConfigError
 
+pytestmark = pytest.mark.numerical
+
 # Deterministic hypothesis runs: no example database, derandomized search.
 PROPERTY_SETTINGS = settings(max_examples=60, deadline=None, derandomize=True, database=None)
 

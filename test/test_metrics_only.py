@@ -16,6 +16,8 @@ from rcac_friction_ros.core.engine import MetricsResult, simulate, simulate_metr
 from rcac_friction_ros.core.metric_fold import MetricFold, metric_window
 from rcac_friction_ros.scenarios import list_examples, load_scenario, resolve_scenario
 
+pytestmark = pytest.mark.numerical
+
 
 def _example(name):
     return load_scenario(resolve_scenario(name))

@@ -124,6 +124,7 @@ def _lockstep_run(ros, name: str, duration_s: float):
     return scenario, control, positions, raw
 
 
+@pytest.mark.numerical  # the same-machine twin, also under the dispatch pass
 def test_lockstep_1dof_run_equals_the_offline_engine_to_the_last_bit(ros):
     scenario, control, positions, raw = _lockstep_run(ros, 'example_5_1', 2.0)
     offline = simulate(scenario, duration_s=2.0)
@@ -150,6 +151,7 @@ def test_lockstep_1dof_run_equals_the_offline_engine_to_the_last_bit(ros):
         assert {m.header.frame_id for m in _messages(raw[topic], message_type)} == {'world'}
 
 
+@pytest.mark.numerical  # the same-machine twin, also under the dispatch pass
 def test_lockstep_2dof_run_equals_the_offline_engine_to_the_last_bit(ros):
     scenario, control, positions, _ = _lockstep_run(ros, 'example_6_2', 1.0)
     offline = simulate(scenario, duration_s=1.0)
@@ -158,6 +160,7 @@ def test_lockstep_2dof_run_equals_the_offline_engine_to_the_last_bit(ros):
     assert np.array_equal(positions, offline.positions_m)
 
 
+@pytest.mark.numerical  # the same-machine twin, also under the dispatch pass
 def test_lockstep_pid_run_equals_the_offline_engine_to_the_last_bit(ros):
     scenario, control, positions, raw = _lockstep_run(ros, 'example_5_1_pid', 1.0)
     offline = simulate(scenario, duration_s=1.0)
@@ -171,6 +174,7 @@ def test_lockstep_pid_run_equals_the_offline_engine_to_the_last_bit(ros):
     assert np.array_equal(last.data[1:], offline.final_record)
 
 
+@pytest.mark.numerical  # the same-machine twin, also under the dispatch pass
 def test_lockstep_chain_of_three_gms_masses_equals_the_offline_engine_to_the_last_bit(ros):
     scenario, control, positions, raw = _lockstep_run(ros, 'chain_3_gms', 1.0)
     offline = simulate(scenario, duration_s=1.0)

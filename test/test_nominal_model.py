@@ -27,6 +27,8 @@ from rcac_friction_ros.scenarios import (
     scenario_to_parameters,
 )
 
+pytestmark = pytest.mark.numerical
+
 ONE_MASS = PlantConfig(masses_kg=(1.0,), spring_stiffness_n_per_m=1.0, damping_n_s_per_m=2.0)
 CHAIN = PlantConfig(
     masses_kg=(1.0, 2.0),

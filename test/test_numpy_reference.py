@@ -36,6 +36,8 @@ from rcac_friction_ros.core.engine import simulate
 from rcac_friction_ros.core.friction import FrictionModel, friction_config
 from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 
+pytestmark = pytest.mark.numerical
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'bench'))
 from numpy_reference import ReferenceFriction, simulate_reference  # noqa: E402
 

@@ -20,6 +20,8 @@ from rcac_friction_ros.core.controllers.pid import (
 from rcac_friction_ros.core.plant import PlantConfig
 from rcac_friction_ros.core.spec import ConfigError
 
+pytestmark = pytest.mark.numerical
+
 # A dyadic control period: K_i h_c e and k h_c are then exact binary fractions, so sums of
 # them are exact and the tests below can compare with ==.
 H_DYADIC_S = 2.0**-10

@@ -25,6 +25,8 @@ from rcac_friction_ros.core.plant import (
     plant_step,
 )
 
+pytestmark = pytest.mark.numerical
+
 NO_FRICTION = friction_config()
 H_S = 1.0e-3  # the paper's sample period h (s)
 

@@ -19,6 +19,8 @@ from rcac_friction_ros.core.controllers.rcac import (
 )
 from rcac_friction_ros.core.spec import ConfigError
 
+pytestmark = pytest.mark.numerical
+
 
 def _drive(controller, performance, exogenous):
     """Step the controller; return the regressors Phi(k) it used and its outputs u(k)."""

@@ -62,6 +62,8 @@ from rcac_friction_ros.recording.metadata import scenario_from_record
 from rcac_friction_ros.recording.offline import result_messages
 from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 
+pytestmark = pytest.mark.numerical
+
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / 'config' / 'example_5_1.yaml'
 RECORDING_PACKAGE = REPO / 'rcac_friction_ros' / 'recording'

@@ -36,7 +36,7 @@ from rcac_friction_ros.sweep.worker import RUN_COLUMNS
 
 # one pytest-xdist worker runs them all: they share the local sweep (a module fixture), and
 # two sweeps of two worker processes each at once would only slow a two-core machine down
-pytestmark = pytest.mark.xdist_group('sweep')
+pytestmark = [pytest.mark.xdist_group('sweep'), pytest.mark.numerical]
 
 REPO = Path(__file__).resolve().parents[1]
 STARTUP_TIMEOUT_S = 300.0

@@ -12,6 +12,8 @@ from rcac_friction_ros.core import _zoh_memo
 from rcac_friction_ros.core.friction import friction_config
 from rcac_friction_ros.core.plant import PlantConfig, continuous_model, discretise
 
+pytestmark = pytest.mark.numerical
+
 
 @pytest.fixture
 def memo_dir(tmp_path, monkeypatch):

@@ -4,17 +4,18 @@
 
     rcac-analyze RUN_DIR|RUN.mcap [--json FILE] [--plot FILE.png] [--compare-offline]
 
-RUN_DIR is a bag directory written by ``mcap_recorder`` (or ``write_result_to_mcap``), RUN.mcap
-its MCAP file. The run is rebuilt from the header stamps and the scenario in the file's
-metadata (:func:`rcac_friction_ros.recording.load_run`), then analysed exactly like an offline
-run: same table, same JSON keys, same figure, and in the JSON a ``recording`` entry (files,
-per-topic integrity, messages dropped per topic and reason, fault events). On stderr: an
-unfinished recording (a killed recorder: read as far as it is intact, ``rcac-recover`` makes
-it complete), missing samples, one line for the bad messages dropped (truncated, NaN, wrong
-length, stamps off the grid or outside the run, duplicates) and the fault events of
-/rcac/events (counts per fault and node, the first few). Bad input (no such file, not an MCAP
-file, a damaged one, bad metadata.yaml, no scenario metadata, missing topics) prints one line
-on stderr and returns 2; a run the controller stopped returns 1.
+RUN_DIR is a bag directory written by ``mcap_recorder`` (or ``write_result_to_mcap``), or the
+run directory ``scripts/run_experiment.sh`` writes (its ``recording/`` bag is read, and a line
+on stderr says so); RUN.mcap an MCAP file. The run is rebuilt from the header stamps and the
+scenario in the file's metadata (:func:`rcac_friction_ros.recording.load_run`), then analysed
+exactly like an offline run: same table, same JSON keys, same figure, and in the JSON a
+``recording`` entry (files, per-topic integrity, messages dropped per topic and reason, fault
+events). On stderr: an unfinished recording (a killed recorder: read as far as it is intact,
+``rcac-recover`` makes it complete), missing samples, one line for the bad messages dropped
+(truncated, NaN, wrong length, stamps off the grid or outside the run, duplicates) and the
+fault events of /rcac/events (counts per fault and node, the first few). Bad input (no such
+file, not an MCAP file, a damaged one, bad metadata.yaml, no scenario metadata, missing topics)
+prints one line on stderr and returns 2; a run the controller stopped returns 1.
 
 ``--compare-offline`` also simulates the recorded scenario offline over the recorded samples
 and prints the largest differences of force and positions: a lockstep run is bit-identical,
@@ -31,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.engine import SimulationResult, simulate
-from ..recording import LoadedRun, RecordingError, load_run
+from ..recording import LoadedRun, RecordingError, load_run, locate_recording
 from ..scenarios import ScenarioError
 from .arguments import HelpFormatter, docstring_help
 from .report import EXIT_USAGE, output_paths, report
@@ -47,7 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         'recording',
         metavar='RUN_DIR|RUN.mcap',
-        help='bag directory or .mcap file of a recorded run',
+        help='bag directory, .mcap file, or run_experiment.sh run directory',
     )
     parser.add_argument('--json', type=Path, metavar='FILE', help='write the metrics as JSON')
     parser.add_argument('--plot', type=Path, metavar='FILE.png', help='write the figure')
@@ -107,7 +108,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         json_path, plot_path = output_paths(args.json, args.plot)
-        loaded = load_run(args.recording)
+        recording, note = locate_recording(args.recording)
+        if note:
+            print(f'{PROGRAM}: {note}', file=sys.stderr)
+        loaded = load_run(recording)
     except (RecordingError, ScenarioError) as error:
         print(f'{PROGRAM}: error: {error}', file=sys.stderr)
         return EXIT_USAGE
@@ -115,7 +119,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     result = loaded.result
     info = loaded.info
     print(
-        f'{args.recording}: scenario {result.scenario.name}, {result.times_s.size} samples'
+        f'{recording}: scenario {result.scenario.name}, {result.times_s.size} samples'
         + (f', recorded {info["start_time"]}' if 'start_time' in info else '')
         + (
             f' by {info["package"]} {info["package_version"]}' if 'package_version' in info else ''

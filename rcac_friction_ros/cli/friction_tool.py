@@ -22,19 +22,20 @@ CSV; |t| (s), |q| (m) and the velocity of every interval (m/s) at most
 ``core.spec.MAGNITUDE_LIMIT``, the bound within which every accepted setting gives finite
 forces. Errors in the arguments, the parameter file or the motion file (and a force or energy
 that is not finite, which the bounds rule out) print one line on stderr and return 2; the
-output files are written to temporary files and renamed only once everything succeeded.
+output files are written to temporary files and published only once everything succeeded
+(``output_files``: a regular file is replaced atomically, a device or FIFO written in place, a
+symlink written through).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import io
 import math
-import os
 import stat
 import sys
-import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -48,6 +49,7 @@ from ..core.friction import (
     friction_config,
 )
 from ..core.spec import MAGNITUDE_LIMIT, field_specs
+from ..output_files import OutputPathError, check_output_path, staged_output
 from .arguments import OneLineParser
 
 PROGRAM = 'rcac-friction'
@@ -344,23 +346,6 @@ def read_motion(path: Path) -> tuple[np.ndarray, np.ndarray]:
 # --------------------------------------------------------------------------------------------
 
 
-def _temporary_sibling(path: Path) -> Path:
-    """A fresh, empty file next to ``path`` (same directory, so the final rename is atomic)."""
-    try:
-        descriptor, name = tempfile.mkstemp(
-            dir=path.parent, prefix=f'.{path.name}.', suffix=f'.tmp{path.suffix}'
-        )
-    except FileNotFoundError:
-        raise ToolError(f'{path}: cannot write: directory {path.parent} does not exist') from None
-    except OSError as error:
-        raise ToolError(f'{path}: cannot write: {error.strerror}') from None
-    os.close(descriptor)
-    umask = os.umask(0)  # mkstemp creates 0600; give the output the usual 0666 & ~umask
-    os.umask(umask)
-    os.chmod(name, 0o666 & ~umask)
-    return Path(name)
-
-
 def write_force_csv(
     path: Path, times_s: np.ndarray, positions_m: np.ndarray, forces_n: np.ndarray
 ) -> None:
@@ -508,6 +493,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace, print_line: Callable[[str], None]) -> None:
     """Read, compute, write: the whole command once the arguments are parsed."""
+    for path, option in ((args.output, '--output'), (args.plot, '--plot')):
+        if path is not None:
+            try:
+                check_output_path(path, option)
+            except OutputPathError as error:
+                raise ToolError(str(error)) from None
     plot_format = None
     if args.plot is not None:
         plot_format = args.plot.suffix.lstrip('.').lower()
@@ -526,7 +517,13 @@ def run(args: argparse.Namespace, print_line: Callable[[str], None]) -> None:
         dissipated_j = dissipated_energy_j(args.model, positions_m, forces_n)
     _check_finite(args.input, args.model, times_s, positions_m, forces_n, dissipated_j)
 
-    outputs = [(args.output, lambda path: write_force_csv(path, times_s, positions_m, forces_n))]
+    outputs = [
+        (
+            args.output,
+            lambda path: write_force_csv(path, times_s, positions_m, forces_n),
+            '--output',
+        )
+    ]
     if args.plot is not None:
         outputs.append(
             (
@@ -534,21 +531,17 @@ def run(args: argparse.Namespace, print_line: Callable[[str], None]) -> None:
                 lambda path: plot_hysteresis(
                     path, plot_format, args.model, times_s, positions_m, forces_n, dissipated_j
                 ),
+                '--plot',
             )
         )
-    temporaries: list[tuple[Path, Path]] = []
     try:
-        for final_path, write in outputs:
-            temporary = _temporary_sibling(final_path)
-            temporaries.append((temporary, final_path))
-            write(temporary)
-        for temporary, final_path in temporaries:
-            os.replace(temporary, final_path)
+        with contextlib.ExitStack() as published:  # published once every one is written
+            for final_path, write, option in outputs:
+                write(published.enter_context(staged_output(final_path, option)))
     except OSError as error:
         raise ToolError(f'cannot write output: {error}') from None
-    finally:
-        for temporary, _ in temporaries:
-            temporary.unlink(missing_ok=True)
+    except OutputPathError as error:
+        raise ToolError(str(error)) from None
 
     print_line(
         f'{args.model}: {times_s.size} samples, t = {times_s[0]:.6g} .. {times_s[-1]:.6g} s, '
@@ -556,7 +549,7 @@ def run(args: argparse.Namespace, print_line: Callable[[str], None]) -> None:
     )
     print_line(f'force F = {forces_n.min():.6g} .. {forces_n.max():.6g} N')
     print_line(f'dissipated energy sum F dq = {dissipated_j:.6g} J')
-    written = [str(path) for path, _ in outputs]
+    written = [str(path) for path, _, _ in outputs]
     print_line(f'wrote {", ".join(written)}')
 
 

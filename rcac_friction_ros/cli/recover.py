@@ -10,7 +10,9 @@ A recorder stopped by SIGKILL, a crash or a power loss leaves an MCAP file witho
 beside the input (``--out DIR`` elsewhere), or over the input with ``--in-place`` (through a
 temporary file renamed over it). The new bag is chunked and indexed with a summary and
 ``metadata.yaml``, and carries a ``recovery`` record (what was read, how many messages);
-``rcac-analyze``, ``mcap_replay``, ``ros2 bag`` and ``rosbags`` read it. A complete recording is
+``rcac-analyze``, ``mcap_replay``, ``ros2 bag`` and ``rosbags`` read it. A run directory of
+``scripts/run_experiment.sh`` stands for its ``recording/`` bag (a line on stderr says so); a
+symlinked file is recovered in place through the link. A complete recording is
 left alone. Prints one line saying what was found and recovered; a path that is not a
 recording prints one line on stderr and returns 2.
 """
@@ -23,7 +25,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from ..interface import exit_codes
-from ..recording import RecordingError, recover
+from ..recording import RecordingError, locate_recording, recover
 from .arguments import HelpFormatter, docstring_help
 
 PROGRAM = 'rcac-recover'
@@ -35,7 +37,10 @@ def build_parser() -> argparse.ArgumentParser:
         prog=PROGRAM, description=description, epilog=epilog, formatter_class=HelpFormatter
     )
     parser.add_argument(
-        'recording', type=Path, metavar='RUN_DIR|RUN.mcap', help='bag directory or .mcap file'
+        'recording',
+        type=Path,
+        metavar='RUN_DIR|RUN.mcap',
+        help='bag directory, .mcap file, or run_experiment.sh run directory',
     )
     where = parser.add_mutually_exclusive_group()
     where.add_argument(
@@ -50,7 +55,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        report = recover(args.recording, args.out, in_place=args.in_place)
+        recording, note = locate_recording(args.recording)
+        if note:
+            print(f'{PROGRAM}: {note}', file=sys.stderr)
+        report = recover(recording, args.out, in_place=args.in_place)
     except RecordingError as error:
         print(f'{PROGRAM}: error: {error}', file=sys.stderr)
         return exit_codes.USAGE

@@ -17,6 +17,8 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+import yaml
+
 from ..core.controllers.auto_settings import derived_settings
 from ..core.spec import ConfigError
 from ..scenarios import ScenarioError, load_scenario, resolve_scenario
@@ -38,9 +40,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _yaml_value(value) -> str:
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    return repr(float(value))
+    """A setting's value as a YAML scalar that reads back equal: true/false, an integer, a
+    float to the last bit (``1.0e+16``, never ``1e16``, which YAML 1.1 reads as a string), or
+    a choice such as ``standard``."""
+    return yaml.safe_dump({'v': value}, width=1 << 16).removeprefix('v: ').strip()
 
 
 def settings_text(scenario) -> str:

@@ -34,6 +34,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..output_files import OutputPathError, staged_output
 from ..sweep import (
     DaskRunner,
     Job,
@@ -141,13 +142,15 @@ def _plots(spec, points, rows: list[dict], args, settings_columns: list[str]) ->
         if args.heat_map in numeric:
             path = args.out / f'heat_map_{args.heat_map}.png'
             rows_by_id = {row['point_id']: row for row in rows}
-            plot_heat_map(path, spec, points, rows_by_id, args.heat_map)
+            with staged_output(path) as staged:
+                plot_heat_map(staged, spec, points, rows_by_id, args.heat_map)
             print(f'wrote {path}')
         else:
             _note(f'no heat map: {args.heat_map} has no finite value')
     x_metric, y_metric = args.pareto
     path = args.out / f'pareto_{y_metric}_vs_{x_metric}.png'
-    front = plot_pareto(path, rows, x_metric, y_metric, settings_columns)
+    with staged_output(path) as staged:
+        front = plot_pareto(staged, rows, x_metric, y_metric, settings_columns)
     print(f'wrote {path} ({front} non-dominated points)')
     return 0
 
@@ -252,8 +255,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 return _dry_run(points)
             check_directory(args.out, spec_hash)
             return _run(spec, points, spec_hash, args)
-        except SweepError as error:
-            return _error(str(error))
+        except (SweepError, OutputPathError) as error:  # a table or plot path that is taken:
+            return _error(str(error))  # the finished points stay in the log, for a resume
     except _Stop as stop:  # during the checks: nothing was run
         return SIGNAL_BASE + stop.signal_number
     finally:

@@ -75,7 +75,18 @@ def tone_phasor(signal: np.ndarray, times_s: np.ndarray, omega_rad_s: float) -> 
     t = np.asarray(times_s, dtype=np.float64)
     if x.shape != t.shape or x.ndim != 1 or x.size == 0:
         raise ValueError(f'signal {x.shape} and times_s {t.shape} must be equal non-empty 1-D')
-    return complex(2.0 / x.size * np.dot(x, np.exp(-1j * omega_rad_s * t)))
+    return complex(2.0 / x.size * _sum_of_products(x, np.exp(-1j * omega_rad_s * t)))
+
+
+def _sum_of_products(a: np.ndarray, b: np.ndarray) -> complex | float:
+    """sum_k a_k b_k without BLAS: correctly rounded products, then numpy's pairwise sum.
+
+    BLAS dot kernels peel to the data's alignment, so their bits depend on where an array lies
+    in memory (seen with OpenBLAS's SSE3 kernels on a row view of the theta records); this is
+    the same for the same values wherever they are, so a full run and a metrics-only run,
+    whose buffers differ, give the same metrics.
+    """
+    return np.sum(a * b)
 
 
 def dominant_frequency_rad_s(
@@ -157,7 +168,7 @@ def controller_polynomials(
         raise ValueError(f'theta has shape {theta.shape}: allowed (3 n_c,)')
     blocks = theta.reshape(3, -1)
     delays = np.exp(-1j * omega_per_sample_rad * np.arange(1, blocks.shape[1] + 1))
-    m_value, n_value, q_value = (complex(block @ delays) for block in blocks)
+    m_value, n_value, q_value = (complex(_sum_of_products(block, delays)) for block in blocks)
     return m_value, n_value, q_value
 
 
@@ -387,6 +398,11 @@ def _controller_tone(
     return response
 
 
+def _norm(values: np.ndarray) -> float:
+    """The Euclidean norm, BLAS-free (see :func:`_sum_of_products`)."""
+    return math.sqrt(float(_sum_of_products(values, values)))
+
+
 def _rms(values: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(values))))
 
@@ -410,8 +426,8 @@ def _theta_change_last_period(
     if end_s - inputs.record_first_time_s < period_s:
         return None
     start_row = int(np.searchsorted(times_s, end_s - period_s - 1e-12))
-    norm = float(np.linalg.norm(theta[-1]))
-    change = float(np.linalg.norm(theta[-1] - theta[start_row]))
+    norm = _norm(theta[-1])
+    change = _norm(theta[-1] - theta[start_row])
     return change / norm if norm > 0.0 else None
 
 

@@ -47,6 +47,7 @@ from ..interface.topics import CLOCK, CLOCK_QOS_DEPTH, DATA_QOS_DEPTH
 from ..recording.metadata import RecordingError
 from ..recording.reader import (
     iter_messages,
+    locate_recording,
     recording_topics,
     scan_recording,
     scanned_log_time_offset_ns,
@@ -59,7 +60,12 @@ SLICE_S = 0.05  # longest uninterrupted wait: shutdown is noticed within this
 
 PARAMETERS = (
     common.NodeParameter(
-        'bag', '', 'The recording: a bag directory or an .mcap file', 'an existing path', bool
+        'bag',
+        '',
+        'The recording: a bag directory, an .mcap file, or the run directory of '
+        'run_experiment.sh (its recording/ bag)',
+        'an existing path',
+        bool,
     ),
     common.positive_parameter('rate', 1.0, 'Replay speed: 2.0 is twice as fast as recorded'),
     common.NodeParameter(
@@ -123,8 +129,11 @@ class ReplayNode(Node):
         self._topic_publishers = {}
         self._clock_pub = None
         self.published = {}
+        bag, note = locate_recording(params['bag'])
+        if note:
+            self.get_logger().info(note)
         try:
-            self._scans = scan_recording(params['bag'])
+            self._scans = scan_recording(bag)
         except RecordingError as error:  # run() says why and returns USAGE
             self._bag_error = f'{NODE_NAME}: bag: {error}'
             return
@@ -134,7 +143,7 @@ class ReplayNode(Node):
             if not scan.readable_as_is:
                 self.get_logger().warning(
                     f'{scan.path}: {scan.state} recording ({scan.problem}): replaying what is '
-                    f'intact; rcac-recover {params["bag"]} writes a complete bag'
+                    f'intact; rcac-recover {bag} writes a complete bag'
                 )
         catalog = recording_topics(self._scans)
         selected = self._declare_topics(catalog)
@@ -161,7 +170,7 @@ class ReplayNode(Node):
         self.published = dict.fromkeys(self._topic_publishers, 0)
         self.get_logger().info(
             f'replaying {self._message_count} messages on {len(selected)} topics from '
-            f'{params["bag"]} ('
+            f'{bag} ('
             + (
                 'as fast as possible'
                 if params['as_fast_as_possible']

@@ -27,7 +27,7 @@ if TYPE_CHECKING:  # what the lazy names are, for type checkers and editors
     from .integrity import SampleTracker, TopicIntegrity
     from .metadata import RecordingError
     from .offline import write_result_to_mcap
-    from .reader import mcap_files, read_raw
+    from .reader import locate_recording, mcap_files, read_raw
     from .reconstruct import LoadedRun, load_run, read_run
     from .recover import RecoveryReport, recover
     from .writer import BagSummary, RunWriter
@@ -40,6 +40,7 @@ _MODULE_OF = {
     'TopicIntegrity': '.integrity',
     'RecordingError': '.metadata',
     'write_result_to_mcap': '.offline',
+    'locate_recording': '.reader',
     'mcap_files': '.reader',
     'read_raw': '.reader',
     'LoadedRun': '.reconstruct',
@@ -63,6 +64,7 @@ __all__ = [
     'TopicIntegrity',
     'TopicSpec',
     'load_run',
+    'locate_recording',
     'mcap_files',
     'read_raw',
     'read_run',

@@ -97,6 +97,26 @@ def _listed_files(metadata_path: Path) -> list[str]:
     return names
 
 
+RUN_DIRECTORY_BAG = 'recording'
+"""Where ``scripts/run_experiment.sh`` puts the bag inside the run directory it writes."""
+
+
+def locate_recording(path: str | os.PathLike) -> tuple[Path, str]:
+    """(the recording to read, a one-line note or '') for ``path``: a bag directory or an
+    .mcap file as it is; a run directory of ``scripts/run_experiment.sh`` (no metadata.yaml or
+    .mcap file of its own, a ``recording/`` bag inside) gives that bag, and the note says so."""
+    path = Path(path)
+    inner = path / RUN_DIRECTORY_BAG
+    if (
+        path.is_dir()
+        and inner.is_dir()
+        and not (path / METADATA_FILE).exists()
+        and not any(file.is_file() for file in path.glob('*.mcap'))
+    ):
+        return inner, f'{path}: a run directory: reading its bag {inner}'
+    return path, ''
+
+
 def mcap_files(path: str | os.PathLike) -> list[Path]:
     """The MCAP file(s) of a recording: a bag directory (its metadata.yaml lists them, else
     its ``*.mcap``) or one MCAP file.
@@ -123,7 +143,10 @@ def mcap_files(path: str | os.PathLike) -> list[Path]:
         else:
             files = sorted(file for file in path.glob('*.mcap') if file.is_file())
         if not files:
-            raise RecordingError(f'{path}: a directory without metadata.yaml or .mcap files')
+            raise RecordingError(
+                f'{path}: a directory without metadata.yaml or .mcap files (allowed a bag '
+                f'directory, an .mcap file, or a run directory with a {RUN_DIRECTORY_BAG}/ bag)'
+            )
     else:
         files = [path]
     for file in files:
@@ -258,7 +281,9 @@ __all__ = [
     'RawRecording',
     'RawTopic',
     'TopicInfo',
+    'RUN_DIRECTORY_BAG',
     'iter_messages',
+    'locate_recording',
     'mcap_files',
     'read_raw',
     'recording_topics',

@@ -22,6 +22,7 @@ from pathlib import Path
 import yaml
 
 from .. import __version__
+from ..output_files import write_output
 from . import mcap_file
 from .mcap_file import ChannelInfo, McapScan
 from .metadata import (
@@ -180,12 +181,28 @@ def _write(source: Path, survey: McapScan, target: Path, file_name: str | None) 
     return copier
 
 
-def _replace_in_place(source: Path, bag: Path | None) -> tuple[Path, Path | None, str | None]:
-    """(temporary target, bag directory or None, file name) for an in-place recovery."""
+def _replace_in_place(source: Path, bag: Path | None) -> tuple[Path, str | None]:
+    """(temporary target, file name) for an in-place recovery: beside the file ``source``
+    resolves to (a symlink is written through, never replaced), so the rename stays on one
+    file system."""
     tag = f'{os.getpid()}_{time.monotonic_ns()}'
+    resolved = Path(os.path.realpath(source))
     if bag is not None:
-        return bag / f'.rcac-recover-{tag}', bag, source.name
-    return source.with_name(f'.{source.stem}.recovering-{tag}.mcap'), None, None
+        return resolved.parent / f'.rcac-recover-{tag}', source.name
+    return resolved.with_name(f'.{resolved.stem}.recovering-{tag}.mcap'), None
+
+
+def _publish_in_place(target: Path, source: Path, bag: Path | None) -> None:
+    """Rename the recovered file over the file ``source`` resolves to; a bag's new
+    metadata.yaml is written by the rules of :mod:`..output_files` (through a symlink)."""
+    resolved = Path(os.path.realpath(source))
+    if bag is None:
+        os.replace(target, resolved)
+        return
+    os.replace(target / source.name, resolved)
+    write_output(bag / METADATA_FILE, (target / METADATA_FILE).read_bytes())
+    (target / METADATA_FILE).unlink()
+    os.rmdir(target)
 
 
 def recover(
@@ -215,20 +232,15 @@ def recover(
         return RecoveryReport(source, None, survey.state, survey.problem, survey.messages)
     bag = path if path.is_dir() else None
     if in_place:
-        target, bag, file_name = _replace_in_place(source, bag)
+        target, file_name = _replace_in_place(source, bag)
     else:
         target, file_name = Path(out) if out is not None else default_output(path), None
-        if target.exists():
+        if os.path.lexists(target):  # a dangling symlink too: never replaced
             raise RecordingError(f'{target} exists already: give another --out')
     try:
         copier = _write(source, survey, target, file_name)
         if in_place:
-            if bag is not None:
-                os.replace(target / source.name, source)
-                os.replace(target / METADATA_FILE, bag / METADATA_FILE)
-                os.rmdir(target)
-            else:
-                os.replace(target, source)
+            _publish_in_place(target, source, bag)
             target = path
     except BaseException:
         if in_place and target.is_dir():

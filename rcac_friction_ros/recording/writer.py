@@ -240,7 +240,7 @@ class RunWriter:
         if self._writer is not None or self._finished is not None:
             raise RecordingError(f'{self.mcap_path}: writer already opened')
         directory = self.directory
-        if directory is not None and directory.exists():
+        if directory is not None and os.path.lexists(directory):  # never replaced
             if not directory.is_dir() or any(directory.iterdir()):
                 raise RecordingError(f'{directory} exists already: allowed a new directory')
         try:

@@ -49,6 +49,7 @@ from ..core.controllers.registry import build_controller
 from ..core.friction import CONFIG_CLASSES as FRICTION_CLASSES
 from ..core.plant import PlantConfig
 from ..core.spec import ConfigError, construct, field_specs, setting_value
+from ..output_files import write_output
 from .errors import PACKAGE, ScenarioError
 from .schema import DEFAULT_CONTROLLER, ParameterSpec, parameter_schema, top_sections
 
@@ -570,5 +571,6 @@ def dump_scenario(scenario: Scenario, path: str | os.PathLike) -> None:
     """Write ``scenario`` as a ROS 2 parameter file that :func:`load_scenario` reads back equal.
 
     Floats are written the way PyYAML reads them back exactly (``1.0e-10``, never ``1e-10``).
+    The file is written by the rules of :mod:`~rcac_friction_ros.output_files`.
     """
-    Path(path).write_text(scenario_yaml(scenario), encoding='utf-8')
+    write_output(path, scenario_yaml(scenario))

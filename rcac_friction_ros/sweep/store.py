@@ -23,10 +23,10 @@ import importlib.util
 import io
 import json
 import os
-import tempfile
 import time
 from pathlib import Path
 
+from ..output_files import write_output
 from .forms import SweepError
 from .worker import RUN_COLUMNS
 
@@ -101,7 +101,7 @@ class SweepDirectory:
         try:
             check_directory(self.directory, self._manifest['spec_hash'])  # again, locked
             if _read_manifest(self.directory) is None:
-                _write_atomically(
+                write_output(
                     self.directory / MANIFEST, json.dumps(self._manifest, indent=1) + '\n'
                 )
             log_path = self.directory / LOG
@@ -148,14 +148,6 @@ def read_log(path: Path) -> tuple[dict[int, dict], int]:
     return finished, end
 
 
-def _write_atomically(path: Path, data: str | bytes) -> None:
-    handle, temporary = tempfile.mkstemp(prefix=f'.{path.name}.', dir=path.parent)
-    with os.fdopen(handle, 'wb') as stream:
-        stream.write(data.encode() if isinstance(data, str) else data)
-    os.chmod(temporary, 0o644)
-    os.replace(temporary, path)
-
-
 def table_columns(rows: list[dict], settings_columns: list[str]) -> list[str]:
     """Head, settings, then every metric in first-seen order, then the run columns."""
     columns = [*HEAD_COLUMNS, *settings_columns]
@@ -191,7 +183,7 @@ def _write_parquet(path: Path, columns: list[str], rows: list[dict]) -> str:
         parquet.write_table(table, sink)
     except (ValueError, TypeError) as error:  # pyarrow's ArrowInvalid is a ValueError
         return f'pyarrow: {error}'
-    _write_atomically(path, sink.getvalue())
+    write_output(path, sink.getvalue())
     return ''
 
 
@@ -207,8 +199,8 @@ def write_tables(
     writer.writerow(columns)
     writer.writerows([[_csv_cell(row.get(column)) for column in columns] for row in rows])
     written = [directory / f'{TABLE}.csv', directory / f'{TABLE}.jsonl']
-    _write_atomically(written[0], text.getvalue())
-    _write_atomically(written[1], ''.join(_json_line(row) for row in rows))
+    write_output(written[0], text.getvalue())
+    write_output(written[1], ''.join(_json_line(row) for row in rows))
     parquet_path = directory / f'{TABLE}.parquet'
     no_parquet = _write_parquet(parquet_path, columns, rows)
     if not no_parquet:
