@@ -9,6 +9,8 @@ The ``ros`` fixture gives a test node subprocesses and an in-test graph on such 
 import collections
 import fcntl
 import os
+import stat
+import threading
 
 import pytest
 
@@ -75,3 +77,50 @@ def ros(tmp_path):
             launcher.stop_all()
         finally:
             graph.close()
+
+
+@pytest.fixture
+def char_device(tmp_path_factory):
+    """A private null device (``mknod c 1 3``) in a directory of its own: no test writes to
+    or through the machine's /dev/null (test/null_device_check.py watches it)."""
+    path = tmp_path_factory.mktemp('devices') / 'null'
+    try:
+        os.mknod(path, 0o666 | stat.S_IFCHR, os.makedev(1, 3))
+    except PermissionError:
+        pytest.skip('mknod needs CAP_MKNOD (root): no private device')
+    return path
+
+
+class FifoReader:
+    """A named pipe with a reader thread: what was written into it, once the writer closed."""
+
+    def __init__(self, path):
+        self.path = path
+        os.mkfifo(path)
+        self._chunks: list[bytes] = []
+        self._thread = threading.Thread(target=self._read, daemon=True)
+        self._thread.start()
+
+    def _read(self):
+        with open(self.path, 'rb') as stream:  # blocks until a writer opens the pipe
+            self._chunks.append(stream.read())
+
+    def received(self, timeout_s: float = 60.0) -> bytes:
+        self._thread.join(timeout_s)
+        assert not self._thread.is_alive(), f'nothing closed {self.path}'
+        return b''.join(self._chunks)
+
+    def release(self):
+        """Unblock a reader nobody wrote to (a writer refused the path)."""
+        if self._thread.is_alive():
+            with open(self.path, 'wb'):
+                pass
+            self._thread.join(5.0)
+
+
+@pytest.fixture
+def fifo(tmp_path_factory):
+    """A named pipe in a directory of its own, read by a thread (:class:`FifoReader`)."""
+    reader = FifoReader(tmp_path_factory.mktemp('fifos') / 'pipe')
+    yield reader
+    reader.release()

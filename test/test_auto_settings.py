@@ -12,7 +12,9 @@ import pytest
 import rclpy
 import rclpy.context
 import rclpy.node
+import yaml
 
+from rcac_friction_ros.cli.settings import main as settings_main
 from rcac_friction_ros.core.analysis import analyse
 from rcac_friction_ros.core.commands import CommandConfig
 from rcac_friction_ros.core.controllers.auto_settings import derived_settings, feedforward_force
@@ -23,6 +25,7 @@ from rcac_friction_ros.core.plant import PlantConfig
 from rcac_friction_ros.nodes import common
 from rcac_friction_ros.scenarios import (
     ScenarioError,
+    list_examples,
     load_scenario,
     resolve_scenario,
     scenario_from_parameters,
@@ -316,3 +319,24 @@ def test_where_the_rule_settles_late_the_force_still_stays_bounded():
         assert metrics['peak_abs_u_n'] <= 10.0 * metrics['rms_u_last_period_n'], metrics
         assert metrics['rms_z_over_amplitude_last_period'] <= 3e-4, metrics
         assert metrics['t_1pct_s'] is not None and metrics['t_1pct_s'] < 10.0, metrics
+
+
+@pytest.mark.parametrize('name', sorted(list_examples()))
+def test_rcac_settings_runs_on_every_bundled_scenario(name, capsys):
+    """RCAC scenarios, 1-DOF and chains: exit 0, and the printed block, pasted into the
+    scenario, loads to the rule's values. PID scenarios: exit 2 with one line."""
+    scenario = _example(name)
+    code = settings_main([name])
+    out, err = capsys.readouterr()
+    if scenario.controller.controller_type != 'rcac':
+        assert code == 2 and out == '', out
+        assert err.startswith('rcac-settings: error: ') and err.count('\n') == 1, err
+        return
+    assert code == 0 and err == '', err
+    block = yaml.safe_load(out)['controller']
+    values = derived_settings(scenario.plant, scenario.command, scenario.controller).values
+    assert set(block) == {'auto_settings', *values}
+    params = scenario_to_parameters(scenario)
+    params.update({f'controller.{key}': value for key, value in block.items()})
+    pasted = scenario_from_parameters(params).controller
+    assert {key: getattr(pasted, key) for key in values} == values

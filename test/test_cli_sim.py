@@ -1,6 +1,8 @@
 """rcac-sim: table, JSON keys, figure, progress, and clear errors on bad input."""
 
 import json
+import os
+import stat
 
 import pytest
 
@@ -82,14 +84,17 @@ def test_list_names_every_bundled_example(capsys):
             '--duration: duration_s = 1e+308 is invalid, inf samples: allowed at most',
         ),
         (['.'], '.: a directory: allowed a scenario file or an example name'),
-        (['/dev/null'], '/dev/null: not a regular file: allowed a scenario file'),
+        (['DEVICE'], 'DEVICE: not a regular file: allowed a scenario file'),
         (['example_5_1', '--bogus'], 'unrecognized arguments: --bogus'),
         ([], 'a scenario name or file is required'),
     ],
 )
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(
-    argv, message, capsys, tmp_path, monkeypatch
+    argv, message, capsys, tmp_path, monkeypatch, request
 ):
+    if 'DEVICE' in argv:  # a private null device, never the machine's
+        device = str(request.getfixturevalue('char_device'))
+        argv, message = [device], message.replace('DEVICE', device)
     monkeypatch.chdir(tmp_path)
     assert main(argv) == 2
     out, err = capsys.readouterr()
@@ -148,3 +153,21 @@ def test_a_diverging_plant_stops_the_run_with_a_clear_message(tmp_path, capsys):
     ) in err
     metrics = json.loads(json_path.read_text())  # allow_nan=False: every value finite
     assert metrics['stopped_early'].startswith('non-finite plant state')
+
+
+def test_json_and_plot_to_a_device_fifo_or_symlink_write_through_and_replace_nothing(
+    tmp_path, char_device, fifo, capsys
+):
+    """--json DEVICE drops the output and leaves the device; --json FIFO sends the JSON into
+    the pipe; a symlinked --plot writes the figure to the link's target, the link stays."""
+    figure = tmp_path / 'figure.png'
+    link = tmp_path / 'link.png'
+    link.symlink_to(figure)
+    argv = ['example_5_3_pid', '--duration', '1', '--plot', str(link)]
+    assert main([*argv, '--json', str(char_device)]) == 0
+    assert stat.S_ISCHR(os.lstat(char_device).st_mode)
+    assert link.is_symlink() and figure.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    assert main(['example_5_3_pid', '--duration', '1', '--json', str(fifo.path)]) == 0
+    assert json.loads(fifo.received())['duration_s'] == 1.0
+    assert stat.S_ISFIFO(os.lstat(fifo.path).st_mode)
+    assert f'wrote {fifo.path}' in capsys.readouterr().out

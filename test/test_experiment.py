@@ -91,8 +91,9 @@ def test_lockstep_experiment_records_the_offline_run_to_the_last_bit(lockstep_ru
 def test_replaying_the_recording_into_a_fresh_controller_reproduces_its_forces(
     lockstep_run, tmp_path
 ):
-    """mcap_replay of the recorded measurement and reference (recorded timing) into a new
-    lockstep controller: its forces equal the recorded ones to the last bit."""
+    """mcap_replay of the recorded measurement and reference (recorded timing, from the run
+    directory the script wrote) into a new lockstep controller: its forces equal the recorded
+    ones to the last bit."""
     run, offline = lockstep_run
     launcher = Launcher(tmp_path, allocate_domain_id())
     graph = Graph(int(launcher.env['ROS_DOMAIN_ID']))
@@ -109,7 +110,7 @@ def test_replaying_the_recording_into_a_fresh_controller_reproduces_its_forces(
         replay = launcher.start(
             'replay_node',
             params,
-            f'bag:={run.recording}',
+            f'bag:={run.out}',  # the run directory: its recording/ bag
             'topics:=[/plant/measurement,/command/reference]',
             'rate:=1.0',
             'wait_for_subscribers:=1',
@@ -118,6 +119,8 @@ def test_replaying_the_recording_into_a_fresh_controller_reproduces_its_forces(
         graph.spin_until(lambda: len(forces) >= n, START_TIMEOUT_S + 2 * n / 1000.0, f'{n} forces')
         graph.spin_until(lambda: replay.poll() is not None, 30.0, 'the replay to end')
         assert replay.returncode == 0, launcher.output(replay)
+        note = f'{run.out}: a run directory: reading its bag {run.recording}'
+        assert note in launcher.output(replay)
     finally:
         launcher.report()
         launcher.stop_all()

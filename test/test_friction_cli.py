@@ -8,6 +8,7 @@ import csv
 import io
 import math
 import os
+import stat
 import subprocess
 import sys
 import tempfile
@@ -250,10 +251,10 @@ def test_a_byte_order_mark_is_read_as_utf8(tmp_path, capsys):
 
 
 @pytest.mark.parametrize(
-    ('name', 'fragment'), [('.', 'a directory: allowed a CSV'), ('/dev/null', 'not a regular')]
+    ('name', 'fragment'), [('.', 'a directory: allowed a CSV'), ('device', 'not a regular')]
 )
-def test_a_motion_path_that_is_not_a_file_fails_cleanly(tmp_path, capsys, name, fragment):
-    source = tmp_path if name == '.' else Path(name)
+def test_a_motion_path_that_is_not_a_file_fails_cleanly(tmp_path, capsys, name, fragment, request):
+    source = tmp_path if name == '.' else request.getfixturevalue('char_device')
     status, out, err = run_tool(
         capsys, 'dahl', '--input', str(source), '--output', str(tmp_path / 'force.csv')
     )
@@ -564,3 +565,36 @@ def test_a_huge_field_in_a_real_process_is_one_line_without_a_traceback(tmp_path
         '(131072)\n'
     )
     assert sorted(path.name for path in tmp_path.iterdir()) == ['motion.csv']
+
+
+def test_outputs_to_a_device_fifo_or_symlink_replace_nothing(tmp_path, capsys, char_device, fifo):
+    """--output DEVICE drops the CSV and leaves the device; --output FIFO sends it into the
+    pipe; a symlinked --plot writes the figure through the link."""
+    ramp_csv(tmp_path / 'motion.csv')
+    figure, link = tmp_path / 'loop.png', tmp_path / 'link.png'
+    link.symlink_to(figure)
+    motion = ['dahl', '--input', str(tmp_path / 'motion.csv')]
+    status, _, err = run_tool(capsys, *motion, '--output', str(char_device), '--plot', str(link))
+    assert (status, err) == (0, '')
+    assert stat.S_ISCHR(os.lstat(char_device).st_mode)
+    assert link.is_symlink() and figure.read_bytes()[:8] == PNG_SIGNATURE
+    status, _, err = run_tool(capsys, *motion, '--output', str(fifo.path))
+    assert (status, err) == (0, '')
+    assert fifo.received().decode().splitlines()[0] == 't,q,F'
+    assert stat.S_ISFIFO(os.lstat(fifo.path).st_mode)
+
+
+def test_an_output_that_is_a_directory_is_refused_before_any_work(tmp_path, capsys):
+    ramp_csv(tmp_path / 'motion.csv')
+    (tmp_path / 'taken').mkdir()
+    status, out, err = run_tool(
+        capsys,
+        'dahl',
+        '--input',
+        str(tmp_path / 'motion.csv'),
+        '--output',
+        str(tmp_path / 'taken'),
+    )
+    assert status == 2 and out == ''
+    taken = tmp_path / 'taken'
+    assert err == f'rcac-friction: error: --output {taken}: a directory: allowed a file name\n'

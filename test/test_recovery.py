@@ -321,3 +321,64 @@ def test_rcac_recover_refuses_what_is_not_a_recording_with_one_line_and_exit_2(
     assert (cut / 'cut_0.mcap').read_bytes() == data[:5000]
     assert recover_main([str(cut), '--out', str(tmp_path / 'elsewhere')]) == 0
     assert (tmp_path / 'elsewhere' / 'metadata.yaml').is_file()
+
+
+def _run_directory(tmp_path: Path, data: bytes) -> Path:
+    """What scripts/run_experiment.sh leaves: RUN/recording/ (here an unfinished bag), logs."""
+    run = tmp_path / 'example_5_1_lockstep_20261222_000000'
+    (run / 'logs').mkdir(parents=True)
+    (run / 'recording').mkdir()
+    (run / 'recording' / 'recording_0.mcap').write_bytes(data)
+    return run
+
+
+def test_the_tools_take_a_run_directory_for_its_recording_and_say_so(
+    tmp_path, short_run, capsys, fifo
+):
+    data = _write_recording(tmp_path / 'whole.mcap', short_run).read_bytes()
+    run = _run_directory(tmp_path, data[: len(data) // 2])
+    note = f'{run}: a run directory: reading its bag {run / "recording"}'
+    assert analyze_main([str(run), '--json', str(fifo.path)]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert err[0] == f'rcac-analyze: {note}'
+    assert json.loads(fifo.received())['recording']['files'][0]['state'] == 'unfinished'
+    assert recover_main([str(run), '--in-place']) == 0
+    captured = capsys.readouterr()
+    assert captured.err == f'rcac-recover: {note}\n'
+    assert captured.out.startswith(f'rcac-recover: {run}/recording/recording_0.mcap: unfinished')
+    assert mcap_file.scan(run / 'recording' / 'recording_0.mcap').state == mcap_file.COMPLETE
+    assert sorted(path.name for path in run.iterdir()) == ['logs', 'recording']
+
+
+def test_rcac_recover_in_place_writes_through_a_symlinked_file_and_keeps_the_link(
+    tmp_path, short_run, capsys
+):
+    data = _write_recording(tmp_path / 'whole.mcap', short_run).read_bytes()
+    store = tmp_path / 'store'
+    store.mkdir()
+    real = store / 'real.mcap'
+    real.write_bytes(data[: len(data) // 2])
+    bag = tmp_path / 'run'
+    bag.mkdir()
+    (bag / 'run_0.mcap').symlink_to(real)
+    bare = tmp_path / 'bare.mcap'
+    bare.symlink_to(real)
+    assert recover_main([str(bag), '--in-place']) == 0, capsys.readouterr().err
+    assert (bag / 'run_0.mcap').is_symlink() and (bag / 'metadata.yaml').is_file()
+    assert mcap_file.scan(real).state == mcap_file.COMPLETE
+    real.write_bytes(data[: len(data) // 3])
+    assert recover_main([str(bare), '--in-place']) == 0, capsys.readouterr().err
+    assert bare.is_symlink() and mcap_file.scan(real).state == mcap_file.COMPLETE
+    assert sorted(path.name for path in store.iterdir()) == ['real.mcap']  # no temporary
+
+
+def test_rcac_recover_never_replaces_a_dangling_symlink_given_as_out(tmp_path, short_run, capsys):
+    data = _write_recording(tmp_path / 'whole.mcap', short_run).read_bytes()
+    (tmp_path / 'cut.mcap').write_bytes(data[: len(data) // 2])
+    out = tmp_path / 'out'
+    out.symlink_to(tmp_path / 'nowhere')
+    assert recover_main([str(tmp_path / 'cut.mcap'), '--out', str(out)]) == 2
+    assert capsys.readouterr().err == (
+        f'rcac-recover: error: {out} exists already: give another --out\n'
+    )
+    assert out.is_symlink() and not (tmp_path / 'nowhere').exists()

@@ -11,7 +11,9 @@ from __future__ import annotations
 import json
 import os
 import random
+import shutil
 import signal
+import stat
 import subprocess
 import sys
 import time
@@ -501,3 +503,35 @@ def test_progress_prints_at_most_once_a_second_with_an_eta(tmp_path):
         progress.point_finished(failed=True)
     assert len(lines) == 2  # the last point is always reported
     assert lines[-1] == 'rcac-sweep: 10/10 points (4 failed), 2 s elapsed'
+
+
+def test_tables_and_plots_write_through_links_and_devices_and_refuse_a_directory(
+    local_sweep, tmp_path, capsys, char_device
+):
+    """A finished sweep copied elsewhere and run again rewrites its tables and plots: a
+    symlinked table is written through (the link stays), a plot path linked to a device
+    writes into the device, and a table path that is a directory is refused in one line
+    before the point left runs."""
+    spec_path, finished = local_sweep
+    out = tmp_path / 'copy'
+    shutil.copytree(finished, out)
+    elsewhere = tmp_path / 'elsewhere.csv'
+    (out / 'table.csv').rename(elsewhere)
+    (out / 'table.csv').symlink_to(elsewhere)
+    heat_map = out / 'heat_map_rms_z_over_amplitude_last_period.png'
+    heat_map.unlink()
+    heat_map.symlink_to(char_device)
+    assert main([str(spec_path), '--out', str(out)]) == 0
+    assert (out / 'table.csv').is_symlink()
+    assert elsewhere.read_text() == (finished / 'table.csv').read_text()
+    assert heat_map.is_symlink() and stat.S_ISCHR(os.lstat(char_device).st_mode)
+    lines = (out / 'points.jsonl').read_bytes().splitlines(keepends=True)
+    log = b''.join(lines[:-1])  # one point left to run
+    (out / 'points.jsonl').write_bytes(log)
+    (out / 'table.jsonl').unlink()
+    (out / 'table.jsonl').mkdir()
+    capsys.readouterr()
+    assert main([str(spec_path), '--out', str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1] == f'rcac-sweep: error: {out / "table.jsonl"}: a directory: allowed a file name'
+    assert (out / 'points.jsonl').read_bytes() == log

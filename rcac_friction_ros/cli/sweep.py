@@ -34,7 +34,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..output_files import OutputPathError, staged_output
+from ..output_files import OutputPathError, check_output_path, staged_output
 from ..sweep import (
     DaskRunner,
     Job,
@@ -127,6 +127,15 @@ def _raise_stop(signal_number: int, _frame) -> None:
     raise _Stop(signal_number)
 
 
+def _plot_paths(args) -> tuple[Path, Path]:
+    """(heat map, Pareto plot) in the sweep directory."""
+    x_metric, y_metric = args.pareto
+    return (
+        args.out / f'heat_map_{args.heat_map}.png',
+        args.out / f'pareto_{y_metric}_vs_{x_metric}.png',
+    )
+
+
 def _plots(spec, points, rows: list[dict], args, settings_columns: list[str]) -> int:
     """Write the heat map and the Pareto plot; EXIT_USAGE when a metric is no column."""
     columns = set().union(*(row.keys() for row in rows))
@@ -140,7 +149,7 @@ def _plots(spec, points, rows: list[dict], args, settings_columns: list[str]) ->
         )
     if heat_map_possible(spec):
         if args.heat_map in numeric:
-            path = args.out / f'heat_map_{args.heat_map}.png'
+            path = _plot_paths(args)[0]
             rows_by_id = {row['point_id']: row for row in rows}
             with staged_output(path) as staged:
                 plot_heat_map(staged, spec, points, rows_by_id, args.heat_map)
@@ -148,7 +157,7 @@ def _plots(spec, points, rows: list[dict], args, settings_columns: list[str]) ->
         else:
             _note(f'no heat map: {args.heat_map} has no finite value')
     x_metric, y_metric = args.pareto
-    path = args.out / f'pareto_{y_metric}_vs_{x_metric}.png'
+    path = _plot_paths(args)[1]
     with staged_output(path) as staged:
         front = plot_pareto(staged, rows, x_metric, y_metric, settings_columns)
     print(f'wrote {path} ({front} non-dominated points)')
@@ -254,6 +263,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             if args.dry_run:
                 return _dry_run(points)
             check_directory(args.out, spec_hash)
+            for path in _plot_paths(args) if args.out.is_dir() else ():  # before any run
+                check_output_path(path)
             return _run(spec, points, spec_hash, args)
         except (SweepError, OutputPathError) as error:  # a table or plot path that is taken:
             return _error(str(error))  # the finished points stay in the log, for a resume

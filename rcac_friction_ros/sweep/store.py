@@ -26,7 +26,7 @@ import os
 import time
 from pathlib import Path
 
-from ..output_files import write_output
+from ..output_files import OutputPathError, check_output_path, write_output
 from .forms import SweepError
 from .worker import RUN_COLUMNS
 
@@ -70,6 +70,16 @@ def check_directory(directory: Path, spec_hash: str) -> None:
             f'hash {str(manifest.get("spec_hash"))[:12]}, this one {spec_hash[:12]}): use '
             'another directory, or delete it to start again'
         )
+    for path in table_paths(directory):  # before any point runs, not after the last
+        try:
+            check_output_path(path)
+        except OutputPathError as error:
+            raise SweepError(str(error)) from None
+
+
+def table_paths(directory: Path) -> list[Path]:
+    """The table files of a sweep directory: CSV, JSON lines, Parquet."""
+    return [directory / f'{TABLE}.{suffix}' for suffix in ('csv', 'jsonl', 'parquet')]
 
 
 def _json_line(row: dict) -> str:
@@ -198,10 +208,10 @@ def write_tables(
     writer = csv.writer(text, lineterminator='\n')
     writer.writerow(columns)
     writer.writerows([[_csv_cell(row.get(column)) for column in columns] for row in rows])
-    written = [directory / f'{TABLE}.csv', directory / f'{TABLE}.jsonl']
-    write_output(written[0], text.getvalue())
-    write_output(written[1], ''.join(_json_line(row) for row in rows))
-    parquet_path = directory / f'{TABLE}.parquet'
+    csv_path, jsonl_path, parquet_path = table_paths(directory)
+    written = [csv_path, jsonl_path]
+    write_output(csv_path, text.getvalue())
+    write_output(jsonl_path, ''.join(_json_line(row) for row in rows))
     no_parquet = _write_parquet(parquet_path, columns, rows)
     if not no_parquet:
         written.append(parquet_path)
