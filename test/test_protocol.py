@@ -9,6 +9,7 @@ import pytest
 
 from rcac_friction_ros.interface import events, exit_codes
 from rcac_friction_ros.interface.protocol import (
+    REPORT_POLL_S,
     WAIT,
     ClockFollower,
     ControllerAnswers,
@@ -76,11 +77,37 @@ def test_a_silent_controller_stops_the_lockstep_run_with_peer_lost():
     for _ in range(5):
         assert plant.on_force(0, math.inf) is None
     assert plant.on_tick(now_s=0.5) == pytest.approx(0.5)
-    plant.on_tick(now_s=1.0)
+    plant.on_tick(now_s=1.0)  # the timeout: as long again for a report of why
+    assert not plant.finished and plant.notices == []
+    assert plant.on_tick(now_s=1.5) == pytest.approx(REPORT_POLL_S)
+    plant.on_tick(now_s=2.0)
     assert plant.finished and plant.fault.exit_code == exit_codes.PEER_LOST
     assert plant.fault.fault == events.PEER_SILENT and plant.fault.sample == 0
+    assert plant.fault.detail.endswith('within 1 s (and 1 s more for a report of why)')
     assert (plant.counts.rejected, plant.counts.timeouts) == (5, 1)
     assert [notice.fault for notice in plant.notices] == [events.PEER_SILENT]
+
+
+def test_a_lockstep_plant_stops_at_once_on_a_report_and_goes_on_with_a_late_force():
+    """A peer's report (the controller: its command is silent) ends the wait for one at the
+    next tick, or stops at the timeout itself when it came first; a force in that wait is
+    taken as usual (a slow controller on a loaded machine is not a dead one)."""
+    plant = _lockstep(n=10, timeout_s=1.0, first_s=1.0)
+    plant.publish(0, now_s=0.0)
+    plant.on_tick(now_s=1.0)
+    assert plant.on_force(0, 1.0) == 1.0 and not plant.finished  # late, in the wait
+    plant.publish(1, now_s=1.5)
+    plant.on_tick(now_s=2.5)
+    assert not plant.finished
+    plant.peer_reported = True
+    plant.on_tick(now_s=2.6)
+    assert plant.finished and plant.fault.detail == 'no valid force for sample 1 within 1 s'
+    assert plant.counts.timeouts == 1
+    reported_first = _lockstep(n=10, timeout_s=1.0, first_s=1.0)
+    reported_first.peer_reported = True
+    reported_first.publish(0, now_s=0.0)
+    reported_first.on_tick(now_s=1.0)
+    assert reported_first.finished and reported_first.fault.sample == 0
 
 
 def test_a_lockstep_plant_told_to_wait_resumes_when_the_force_comes():

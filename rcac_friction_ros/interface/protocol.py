@@ -16,7 +16,8 @@ Plant, lockstep (:class:`LockstepPlant`): the plant is the clock. After publishi
 waits for the force stamped k h; any other stamp is dropped. With no valid force within
 ``force_timeout_s`` (sample 0: ``first_force_timeout_s``, which also covers the rest of the
 graph starting) the controller is silent: ``on_silence`` 'stop' ends the run (fault
-PEER_LOST), 'wait' keeps the simulated time still until the force comes.
+PEER_LOST) once a peer has reported why, or after as long again without a report, 'wait'
+keeps the simulated time still until the force comes.
 
 Plant, realtime (:class:`RealtimePlant`): sample k is due at start + k h on the wall clock;
 every due sample is stepped with the latest valid force (zero-order hold), counting deadline
@@ -57,6 +58,7 @@ from . import events, exit_codes
 
 STOP = 'stop'
 WAIT = 'wait'
+REPORT_POLL_S = 0.02  # how often a stopping lockstep plant looks for a peer's report
 ON_SILENCE = (STOP, WAIT)
 
 
@@ -212,12 +214,15 @@ class LockstepPlant(_PlantChecks):
     silent_since_s: float | None = None  # 'wait': the controller is silent since then
     counts: PlantCounts = field(default_factory=PlantCounts)
     notices: list[Notice] = field(default_factory=list)
+    peer_reported: bool = False  # a peer has said why it is silent (set by the node)
     _wait_until_s: float = math.inf
+    _report_grace: bool = False  # past the timeout, waiting for a peer's report
 
     def publish(self, k: int, now_s: float) -> None:
         """Sample k was published at ``now_s`` (monotonic s): wait for its force."""
         self.k = k
         self._wait_until_s = now_s + self.wait_s()
+        self._report_grace = False
 
     def on_force(self, stamp_ns: int, force_n: float) -> float | None:
         """A force stamped ``stamp_ns``: the force to apply now, or None."""
@@ -234,18 +239,33 @@ class LockstepPlant(_PlantChecks):
             self.silent_since_s = None
             self.notices.append(Notice(events.PEER_RESUMED, k, 'a valid force arrived'))
         self._wait_until_s = -math.inf  # nothing to wait for until the next publish
+        self._report_grace = False
         if self.k + 1 >= self.n_samples:
             self.finished = True
         return force_n
 
     def on_tick(self, now_s: float) -> float:
-        """Check the force timeout; the seconds until the next tick is needed."""
+        """Check the force timeout; the seconds until the next tick is needed.
+
+        'stop' with no peer report yet waits as long again (``wait_s``) for one: a controller
+        that is alive says why it does not answer (its command is silent), and on a loaded
+        machine that report may come after the timeout. A report (:attr:`peer_reported`)
+        ends that wait at the next tick; a force in it goes on as usual.
+        """
         if self.finished or self.k < 0 or self.silent_since_s is not None:
             return 0.1
-        if now_s < self._wait_until_s:
+        if self._report_grace and not self.peer_reported and now_s < self._wait_until_s:
+            return min(self._wait_until_s - now_s, REPORT_POLL_S)
+        if not self._report_grace and now_s < self._wait_until_s:
             return self._wait_until_s - now_s
+        if self.limits.on_silence == STOP and not self._report_grace and not self.peer_reported:
+            self._report_grace = True
+            self._wait_until_s = now_s + self.wait_s()
+            return REPORT_POLL_S
         self.counts.timeouts += 1
         detail = f'no valid force for sample {self.k} within {self.wait_s():g} s'
+        if self._report_grace and not self.peer_reported:
+            detail += f' (and {self.wait_s():g} s more for a report of why)'
         if self.limits.on_silence == STOP:
             self._end(events.PEER_SILENT, exit_codes.PEER_LOST, detail)
         else:

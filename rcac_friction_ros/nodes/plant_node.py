@@ -17,7 +17,8 @@ infinite value, a stamp off the k h grid, beyond the run, ahead of the plant or 
 another sample is dropped, counted per reason, logged with a rate limit and published as a
 fault event on ``/rcac/events``. No valid force within ``force_timeout_s`` (lockstep, sample 0:
 ``discovery_timeout_s``) or ``realtime_force_timeout_s`` is a silent controller:
-``on_silence: stop`` ends the run with exit status 3 naming it, ``wait`` keeps the simulated
+``on_silence: stop`` ends the run with exit status 3 naming it (lockstep: once a peer has said
+why, or after as long again without a report), ``wait`` keeps the simulated
 time still (lockstep) or applies ``fault_force_n`` (realtime) until forces come back; a
 restarted controller or command rejoins (the plant re-sends the current sample when a new
 subscriber appears). Realtime overload beyond ``overload_budget`` ends the run (status 4); a
@@ -558,6 +559,8 @@ class PlantNode(common.InboxOwner, Node):
                     reports.append(event.detail)
             elif event.fault == events.PEER_RESUMED:
                 self._peer_reports.pop(event.node, None)
+            if self._mode == common.LOCKSTEP:  # a stop waits for a report (LockstepPlant)
+                self._protocol.peer_reported = bool(self._peer_reports)
 
     def _report_notices(self) -> None:
         """Log and publish what the protocol noticed; a silent controller is named, with what
