@@ -45,7 +45,18 @@ def _run(index: int, tests: list[str], extra: list[str]) -> tuple[int, dict[str,
         check=False,
     )
     outcomes = {test: outcome for outcome, test in RESULT.findall(done.stdout)}
-    return index, outcomes, time.monotonic() - started, done.stdout[-3000:]
+    return index, outcomes, time.monotonic() - started, _failure_text(done.stdout)
+
+
+def _failure_text(stdout: str) -> str:
+    """The FAILURES section's assertion lines (``E ...``) and their test headers, else the
+    output's end."""
+    lines = [
+        line
+        for line in stdout.splitlines()
+        if line.startswith(('E ', '____', 'FAILED', 'ERROR')) or 'Error' in line[:40]
+    ]
+    return '\n'.join(lines[:80]) if lines else stdout[-3000:]
 
 
 def main() -> int:
