@@ -44,6 +44,10 @@ RUN_START_S = RUN_TIMEOUT_S
 # realtime tests of something else than timing: a loaded test machine misses deadlines, and its
 # realtime loop can diverge (issue 9); the budget and the bounds have tests of their own
 NOT_ABOUT_TIMING = ('overload_budget:=1.0', 'max_force_n:=1e300', 'max_position_m:=1e300')
+# realtime runs whose subject is not the controller's silence: on a loaded 2-core machine a
+# controller (or this test's answering graph) starved for the default 50 ms is realtime
+# overload, not what those tests check; the silence test itself keeps 50 ms
+PATIENT_REALTIME = 'realtime_force_timeout_s:=5.0'
 
 
 def _stamp(k: int):
@@ -194,6 +198,7 @@ def test_a_realtime_run_whose_command_comes_up_last_starts_when_it_is_there(ros)
         'expected_clock_subscribers:=1',
         'expected_timing_subscribers:=0',
         *NOT_ABOUT_TIMING,
+        PATIENT_REALTIME,
     )
     graph.spin_until(
         lambda: 'a force for sample 0' in launcher.output(plant),
@@ -380,6 +385,7 @@ def test_realtime_far_future_force_is_dropped_and_a_huge_force_stops_the_run(ros
         'mode:=realtime',
         'duration_s:=20.0',
         'overload_budget:=1.0',
+        PATIENT_REALTIME,
         'expected_measurement_subscribers:=1',
         'expected_ground_truth_subscribers:=0',
         'expected_timing_subscribers:=0',

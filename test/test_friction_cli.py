@@ -415,17 +415,28 @@ def test_usage_errors_return_two(tmp_path, capsys):
     )
 
 
-def test_missing_output_directory_fails_cleanly(tmp_path, capsys):
+@pytest.mark.parametrize(
+    ('output', 'fragment'),
+    [
+        ('missing/force.csv', 'does not exist'),
+        ('taken', 'taken: a directory: allowed a file name'),
+    ],
+)
+def test_an_output_that_cannot_be_written_fails_cleanly_before_any_work(
+    tmp_path, capsys, output, fragment
+):
     ramp_csv(tmp_path / 'motion.csv')
+    (tmp_path / 'taken').mkdir()
     status, out, err = run_tool(
         capsys,
         'dahl',
         '--input',
         str(tmp_path / 'motion.csv'),
         '--output',
-        str(tmp_path / 'missing' / 'force.csv'),
+        str(tmp_path / output),
     )
-    assert_failed_cleanly(tmp_path, status, out, err, 'does not exist', ['motion.csv'])
+    assert err.startswith(f'rcac-friction: error: --output {tmp_path / output}: '), err
+    assert_failed_cleanly(tmp_path, status, out, err, fragment, ['motion.csv', 'taken'])
 
 
 # --------------------------------------------------------------------------------------------
@@ -582,19 +593,3 @@ def test_outputs_to_a_device_fifo_or_symlink_replace_nothing(tmp_path, capsys, c
     assert (status, err) == (0, '')
     assert fifo.received().decode().splitlines()[0] == 't,q,F'
     assert stat.S_ISFIFO(os.lstat(fifo.path).st_mode)
-
-
-def test_an_output_that_is_a_directory_is_refused_before_any_work(tmp_path, capsys):
-    ramp_csv(tmp_path / 'motion.csv')
-    (tmp_path / 'taken').mkdir()
-    status, out, err = run_tool(
-        capsys,
-        'dahl',
-        '--input',
-        str(tmp_path / 'motion.csv'),
-        '--output',
-        str(tmp_path / 'taken'),
-    )
-    assert status == 2 and out == ''
-    taken = tmp_path / 'taken'
-    assert err == f'rcac-friction: error: --output {taken}: a directory: allowed a file name\n'
