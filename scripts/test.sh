@@ -5,6 +5,7 @@
 #   NUMBA_CPU_NAME=generic            numba's kernels for a generic x86-64, not this CPU
 #   NPY_DISABLE_CPU_FEATURES=...      numpy without its AVX2 (X86_V3) and AVX-512 loops
 #   OPENBLAS_CORETYPE=Prescott        OpenBLAS's SSE kernels instead of this CPU's
+#   GLIBC_TUNABLES=...hwcaps=-AVX2,-FMA  glibc's libm (exp, sin, ...) without its FMA variants
 # Arguments go to both pytest runs (the dispatch pass adds -m numerical; a selection with no
 # numerical test skips it). RCAC_DISPATCH_PASS=0 leaves the pass out.
 set -euo pipefail
@@ -21,6 +22,7 @@ trap 'rm -rf "$cache"' EXIT
 export NUMBA_CPU_NAME=generic
 export NPY_DISABLE_CPU_FEATURES='X86_V3 X86_V4 AVX512_ICL AVX512_SPR'
 export OPENBLAS_CORETYPE=Prescott
+export GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA
 export NUMBA_CACHE_DIR="$cache" RCAC_DISPATCH_PASS=1
 echo "[dispatch pass] the numerical tests as on another CPU (fresh numba cache $cache)" >&2
 .venv/bin/python -m rcac_friction_ros.cli.warm_up

@@ -3,13 +3,16 @@ stops at once unless the other CPU's dispatch it asks for is in effect, and its 
 what is.
 
 Checked: numba compiles for ``NUMBA_CPU_NAME`` (``generic``), numpy's dispatch groups named in
-``NPY_DISABLE_CPU_FEATURES`` are off, and both OpenBLAS builds (numpy's and scipy's) report a
-core other than the one they pick on this machine without ``OPENBLAS_CORETYPE``. A pass that
-silently ran this CPU's code would prove nothing.
+``NPY_DISABLE_CPU_FEATURES`` are off, both OpenBLAS builds (numpy's and scipy's) report a core
+other than the one they pick on this machine without ``OPENBLAS_CORETYPE``, and glibc's
+active CPU features (``ld.so --list-diagnostics``, which libm's variants are chosen by) differ
+from those without ``GLIBC_TUNABLES``. A pass that silently ran this CPU's code would prove
+nothing; on a CPU that has none of the features masked, it stops and says which.
 """
 
 from __future__ import annotations
 
+import glob
 import json
 import os
 import subprocess
@@ -44,6 +47,18 @@ def openblas_cores(environ: dict[str, str]) -> dict[str, str]:
     return json.loads(done.stdout)
 
 
+def glibc_active_features(environ: dict[str, str]) -> list[str] | None:
+    """The ``active`` CPU feature words glibc's loader reports in ``environ``; None where
+    there is no glibc loader to ask."""
+    loaders = sorted(glob.glob('/lib64/ld-linux-*.so*') + glob.glob('/lib/*/ld-linux-*.so*'))
+    if not loaders:
+        return None
+    done = subprocess.run(
+        [loaders[0], '--list-diagnostics'], env=environ, capture_output=True, text=True
+    )
+    return [line for line in done.stdout.splitlines() if '.active[' in line] or None
+
+
 def dispatch_in_effect() -> tuple[list[str], list[str]]:
     """(what is in effect, what was asked for and is not), in words."""
     import numba.core.config
@@ -71,6 +86,13 @@ def dispatch_in_effect() -> tuple[list[str], list[str]]:
         )
     else:
         missing.append(f"an OpenBLAS core other than this machine's: {asked} against {native}")
+    tunables = os.environ.get('GLIBC_TUNABLES', '')
+    plain_environ = {k: v for k, v in os.environ.items() if k != 'GLIBC_TUNABLES'}
+    masked, plain = glibc_active_features(dict(os.environ)), glibc_active_features(plain_environ)
+    if tunables and masked is not None and masked != plain:
+        effect.append(f'glibc with {tunables}')
+    else:
+        missing.append(f'glibc features masked by GLIBC_TUNABLES={tunables!r} (no change seen)')
     return effect, missing
 
 
