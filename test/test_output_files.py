@@ -1,8 +1,11 @@
 """output_files: what writing a path does to what is there (docstring of the module)."""
 
 import os
+import shutil
 import socket
 import stat
+import tempfile
+from pathlib import Path
 
 import pytest
 
@@ -96,7 +99,7 @@ def test_a_symlink_to_a_device_writes_into_the_device(char_device, tmp_path):
 
 
 @pytest.mark.parametrize('kind', ['directory', 'block device', 'socket'])
-def test_what_is_not_a_file_is_refused_before_any_work(kind, tmp_path):
+def test_what_is_not_a_file_is_refused_before_any_work(kind, tmp_path, request):
     target = tmp_path / 'target'
     if kind == 'directory':
         target.mkdir()
@@ -105,9 +108,11 @@ def test_what_is_not_a_file_is_refused_before_any_work(kind, tmp_path):
             os.mknod(target, 0o600 | stat.S_IFBLK, os.makedev(7, 0))
         except PermissionError:
             pytest.skip('mknod needs CAP_MKNOD (root)')
-    else:
+    else:  # a short path: AF_UNIX names are limited to 107 bytes
+        target = Path(tempfile.mkdtemp(prefix='rcac_sock_')) / 's'
         listener = socket.socket(socket.AF_UNIX)
         listener.bind(str(target))
+        request.addfinalizer(lambda: (listener.close(), shutil.rmtree(target.parent)))
     with pytest.raises(OutputPathError, match=f'--json {target}: a {kind}'):
         check_output_path(target, '--json')
     with pytest.raises(OutputPathError):
