@@ -8,9 +8,12 @@ path is *now*:
 - **a new path or a regular file**: the content is written to a temporary file in the same
   directory and renamed over the path, so a reader sees the old file or the new one, never a
   part of either. A replaced file keeps its permission bits; a new one gets ``0666 & ~umask``.
-- **a character device or a FIFO** (``/dev/null``, ``/dev/stdout``, a terminal, a named pipe):
-  opened and written directly, as the shell's ``>`` does. The device stays a device; a FIFO
-  blocks until a reader opens it.
+- **a character device or a FIFO** (``/dev/null``, a terminal, a named pipe), and anything
+  named under ``/dev/`` or ``/proc/``: written in place, never renamed over or truncated.
+  ``/dev/stdout``, ``/dev/stderr`` and ``/dev/fd/N`` are this process's own descriptors and
+  are written through them (``--json /dev/stdout > run.txt`` puts the JSON after the table);
+  anything else is opened for appending. The device stays a device; a FIFO blocks until a
+  reader opens it.
 - **a symlink**: written through, never replaced: the link stays, and what it points to is
   treated by these rules (a link to a regular file replaces that file atomically, a dangling
   link creates its target, a link to ``/dev/null`` writes into the device).
@@ -24,8 +27,10 @@ Standard library only: the CLIs check their outputs before they import numpy.
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import stat
+import sys
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -35,6 +40,8 @@ from pathlib import Path
 REGULAR = 'regular file'
 NEW = 'new file'
 STREAM = 'stream'  # a character device or a FIFO: written in place
+_OPEN_FILE_ROOTS = ('/dev/', '/proc/')  # /dev/stdout, /proc/self/fd/1: whatever is open there
+_STANDARD_STREAMS = {'/dev/stdout': 1, '/dev/stderr': 2}
 _COPY_CHUNK_BYTES = 1 << 20
 
 
@@ -80,9 +87,8 @@ def check_output_path(path: str | os.PathLike, option: str = '') -> OutputTarget
     """
     path = Path(path)
     where = f'{option} {path}' if option else str(path)
-    resolved = Path(os.path.realpath(path))
     try:
-        mode = os.stat(resolved).st_mode
+        mode = os.stat(path).st_mode  # through symlinks, /proc's links to open files too
     except FileNotFoundError:
         mode = None
     except OSError as error:
@@ -92,8 +98,9 @@ def check_output_path(path: str | os.PathLike, option: str = '') -> OutputTarget
         if kind is None:
             reason = _REFUSED.get(stat.S_IFMT(mode), 'not a file: not written')
             raise OutputPathError(f'{where}: {reason}')
-        if kind == STREAM:
-            return OutputTarget(path, resolved, STREAM)
+        if kind == STREAM or os.path.abspath(path).startswith(_OPEN_FILE_ROOTS):
+            return OutputTarget(path, path, STREAM)  # opened by the name given
+    resolved = Path(os.path.realpath(path))
     directory = resolved.parent
     if not directory.is_dir():
         raise OutputPathError(f'{where}: directory {directory} does not exist')
@@ -135,8 +142,8 @@ def staged_output(path: str | os.PathLike, option: str = '') -> Iterator[Path]:
     try:
         yield temporary
         if stream:
-            with open(temporary, 'rb') as source, open(target.resolved, 'wb') as sink:
-                shutil.copyfileobj(source, sink, _COPY_CHUNK_BYTES)
+            with open(temporary, 'rb') as source:
+                _write_stream(target.path, source)
         else:
             try:
                 mode = stat.S_IMODE(os.stat(target.resolved).st_mode)
@@ -146,6 +153,34 @@ def staged_output(path: str | os.PathLike, option: str = '') -> Iterator[Path]:
             os.replace(temporary, target.resolved)
     finally:
         temporary.unlink(missing_ok=True)
+
+
+def _descriptor_named(path: Path) -> int | None:
+    """The file descriptor of this process that ``/dev/stdout``, ``/dev/stderr``,
+    ``/dev/fd/N`` or ``/proc/self/fd/N`` names; None for any other path."""
+    absolute = os.path.abspath(path)
+    if absolute in _STANDARD_STREAMS:
+        return _STANDARD_STREAMS[absolute]
+    match = re.fullmatch(r'/(?:dev/fd|proc/self/fd)/(\d+)', absolute)
+    return int(match[1]) if match else None
+
+
+def _write_stream(path: Path, source) -> None:
+    """Copy ``source`` into a stream target: this process's own descriptor when the path names
+    one (after flushing Python's buffers, so the output keeps its order and a redirected file
+    is neither truncated nor overwritten), else the path opened for appending (a device or FIFO
+    takes it as written; nothing is ever truncated)."""
+    descriptor = _descriptor_named(path)
+    if descriptor is None:
+        with open(path, 'ab') as sink:
+            shutil.copyfileobj(source, sink, _COPY_CHUNK_BYTES)
+        return
+    sys.stdout.flush()
+    sys.stderr.flush()
+    while chunk := source.read(_COPY_CHUNK_BYTES):
+        view = memoryview(chunk)
+        while view:
+            view = view[os.write(descriptor, view) :]
 
 
 def write_output(path: str | os.PathLike, data: str | bytes, option: str = '') -> None:

@@ -3,6 +3,8 @@
 import json
 import os
 import stat
+import subprocess
+import sys
 
 import pytest
 
@@ -171,3 +173,25 @@ def test_json_and_plot_to_a_device_fifo_or_symlink_write_through_and_replace_not
     assert json.loads(fifo.received())['duration_s'] == 1.0
     assert stat.S_ISFIFO(os.lstat(fifo.path).st_mode)
     assert f'wrote {fifo.path}' in capsys.readouterr().out
+
+
+def test_json_to_dev_stdout_lands_after_the_table_in_a_redirected_file(tmp_path):
+    """/dev/stdout is the process's own descriptor: written through it, in order, so a file
+    the shell redirected to is neither replaced nor truncated."""
+    out = tmp_path / 'run.txt'
+    argv = ['example_5_3_pid', '--duration', '0.5', '--json', '/dev/stdout']
+    with open(out, 'w') as stream:
+        done = subprocess.run(
+            [sys.executable, '-m', 'rcac_friction_ros.cli.sim', *argv],
+            stdout=stream,
+            stderr=subprocess.PIPE,
+            text=True,
+            timeout=300,
+            check=False,
+        )
+    assert done.returncode == 0, done.stderr
+    table, _, rest = out.read_text().partition('\n{')
+    assert table.startswith('scenario') and 'RMS z / amplitude' in table
+    document, _, tail = ('{' + rest).rpartition('}')
+    assert json.loads(document + '}')['duration_s'] == 0.5
+    assert tail.strip() == 'wrote /dev/stdout'

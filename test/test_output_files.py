@@ -143,3 +143,18 @@ def test_the_recorders_writer_never_replaces_a_device_fifo_or_link(tmp_path, cha
         RunWriter(bare).open()
     assert _is_char_device(char_device) and stat.S_ISFIFO(os.lstat(fifo.path).st_mode)
     assert dangling.is_symlink() and bare.is_symlink() and not (tmp_path / 'nowhere').exists()
+
+
+def test_a_descriptor_path_is_written_through_the_descriptor_without_truncating(tmp_path):
+    """/dev/fd/N (like /dev/stdout) is this process's own open file: written at its offset,
+    never truncated or renamed over."""
+    log = tmp_path / 'log.txt'
+    with open(log, 'w') as stream:
+        stream.write('before\n')
+        stream.flush()
+        inode = os.fstat(stream.fileno()).st_ino
+        target = f'/dev/fd/{stream.fileno()}'
+        assert check_output_path(target).kind == STREAM
+        write_output(target, 'json\n')
+        stream.write('after\n')
+    assert log.read_text() == 'before\njson\nafter\n' and log.stat().st_ino == inode
