@@ -37,6 +37,7 @@ def _spin(deadline_s: float) -> None:
 
 def _run(index: int, tests: list[str], extra: list[str]) -> tuple[int, dict[str, str], float, str]:
     started = time.monotonic()
+    extra = [arg.replace('{run}', str(index + 1)) for arg in extra]
     done = subprocess.run(
         [sys.executable, '-m', 'pytest', '-p', 'no:cacheprovider', '-rA', '-q', *extra, *tests],
         cwd=REPO,
@@ -67,7 +68,10 @@ def main() -> int:
     parser.add_argument('--jobs', type=int, default=1, help='pytest processes at once')
     parser.add_argument('--max-minutes', type=float, default=120.0)
     parser.add_argument(
-        '--pytest-args', default='', help="more pytest arguments, e.g. '-n 2 --dist loadgroup'"
+        '--pytest-args',
+        default='',
+        help="more pytest arguments, e.g. '-n 2 --dist loadgroup'; {run} becomes the run's "
+        "number (keep each run's logs: '--basetemp /tmp/load/run_{run}')",
     )
     args = parser.parse_args()
     deadline_s = time.monotonic() + 60.0 * args.max_minutes
