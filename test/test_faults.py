@@ -48,6 +48,11 @@ NOT_ABOUT_TIMING = ('overload_budget:=1.0', 'max_force_n:=1e300', 'max_position_
 # controller (or this test's answering graph) starved for the default 50 ms is realtime
 # overload, not what those tests check; the silence test itself keeps 50 ms
 PATIENT_REALTIME = 'realtime_force_timeout_s:=5.0'
+# the controller of a realtime silence test at SCHED_FIFO (where permitted, else a warning):
+# a controller that falls behind on a loaded machine leaves its Fast DDS shared-memory port
+# full when it is killed, and the plant's next publish then waits out the port's health check
+# (about 1 s, measured 1.003-1.009 s in 2 of 15 loaded runs) before it can see the silence
+REALTIME_PRIORITY = 'realtime_priority:=20'
 
 
 def _stamp(k: int):
@@ -63,7 +68,9 @@ def _shared(mode: str, duration_s: float) -> tuple[str, ...]:
     return (f'mode:={mode}', f'duration_s:={duration_s}', f'use_sim_time:={sim_time}')
 
 
-def _controller(launcher: Launcher, mode: str, duration_s: float, force_subscribers: int = 1):
+def _controller(
+    launcher: Launcher, mode: str, duration_s: float, *extra: str, force_subscribers: int = 1
+):
     """A controller of example_5_1 answering the plant (no recorder); it answers once its
     force publisher has ``force_subscribers`` (the plant, and a collecting test)."""
     return launcher.start(
@@ -72,15 +79,16 @@ def _controller(launcher: Launcher, mode: str, duration_s: float, force_subscrib
         *_shared(mode, duration_s),
         f'expected_force_subscribers:={force_subscribers}',
         'expected_adaptation_subscribers:=0',
+        *extra,
     )
 
 
-def _loop(launcher: Launcher, mode: str, duration_s: float, *plant: str):
+def _loop(launcher: Launcher, mode: str, duration_s: float, *plant: str, controller=()):
     """Command, controller and plant of example_5_1; the in-test graph is no recorder, but
     collects the measurements (the plant waits for it too)."""
     shared = _shared(mode, duration_s)
     command = launcher.start('command_node', PATH, *shared, 'expected_reference_subscribers:=1')
-    control = _controller(launcher, mode, duration_s)
+    control = _controller(launcher, mode, duration_s, *controller)
     plant = launcher.start(
         'plant_node',
         PATH,
@@ -131,7 +139,12 @@ def test_a_killed_controller_stops_the_realtime_run_within_its_timeout(ros):
     launcher, graph = ros
     measurements = graph.collect(common.MEASUREMENT_TOPIC)
     _, controller, plant = _loop(
-        launcher, 'realtime', 30.0, 'realtime_force_timeout_s:=0.05', *NOT_ABOUT_TIMING
+        launcher,
+        'realtime',
+        30.0,
+        'realtime_force_timeout_s:=0.05',
+        *NOT_ABOUT_TIMING,
+        controller=(REALTIME_PRIORITY,),
     )
     graph.spin_until(lambda: len(measurements) >= 1000, RUN_START_S, 'the run')
     killed_wall_s = time.time()
