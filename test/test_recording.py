@@ -892,8 +892,12 @@ def test_replay_at_rate_one_keeps_the_recorded_timing_and_publishes_clock(
         replay.stop()
         ros.close()
     assert [m.point.x for _, m in references] == result.command_m.tolist()
-    recorded_s = (result.times_s.size - 1) * SAMPLE_NS / 1e9
-    replayed_s = references[-1][0] - references[0][0]
+    # the pace between the 10th and 90th percentile messages: the first messages of a replay
+    # can reach this test's node late and in a burst (its spin on a loaded machine), which
+    # shortened a first-to-last span by 22 % in a CI run although the player kept its schedule
+    first, last = (round(q * (result.times_s.size - 1)) for q in (0.1, 0.9))
+    recorded_s = (last - first) * SAMPLE_NS / 1e9
+    replayed_s = references[last][0] - references[first][0]
     assert abs(replayed_s - recorded_s) <= 0.2 * recorded_s, replayed_s
     clock_ns = [m.clock.sec * 10**9 + m.clock.nanosec for _, m in clocks]
     assert clock_ns == sorted(clock_ns) and clock_ns[-1] == (result.times_s.size - 1) * SAMPLE_NS
