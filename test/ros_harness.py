@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import fcntl
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -170,14 +171,22 @@ class Experiment:
             self.process.kill()
             raise AssertionError(f'run_experiment.sh still running:\n{self.output()}') from None
 
-    def wait_for_progress(self) -> None:
-        """Until the plant logs its first progress line (5 s into the run: well under way)."""
+    def wait_for_progress(self, at_least_samples: int = 0) -> None:
+        """Until the plant logs a progress line (every 5 s of the run) at sample
+        ``at_least_samples`` or later: on a loaded machine the first may come early in it."""
         plant_log = self.out / 'logs' / 'plant.out'
         deadline = common.Deadline(RUN_TIMEOUT_S)
-        while not (plant_log.exists() and 'progress: ' in plant_log.read_text(errors='replace')):
+        while not self._progress_at(plant_log, at_least_samples):
             assert self.process.poll() is None, self.output()
             assert not deadline.expired(), self.output()
             time.sleep(0.05)  # polling a condition with a deadline
+
+    @staticmethod
+    def _progress_at(plant_log: Path, samples: int) -> bool:
+        if not plant_log.exists():
+            return False
+        reached = re.findall(r'progress: sample (\d+) of', plant_log.read_text(errors='replace'))
+        return bool(reached) and int(reached[-1]) >= samples
 
     @property
     def recording(self) -> Path:

@@ -51,7 +51,10 @@ PATIENT_REALTIME = 'realtime_force_timeout_s:=5.0'
 # the controller of a realtime silence test at SCHED_FIFO (where permitted, else a warning):
 # a controller that falls behind on a loaded machine leaves its Fast DDS shared-memory port
 # full when it is killed, and the plant's next publish then waits out the port's health check
-# (about 1 s, measured 1.003-1.009 s in 2 of 15 loaded runs) before it can see the silence
+# (about 1 s, measured 1.003-1.009 s in 2 of 15 loaded runs) before it can see the silence;
+# in the restart test such stalls (up to 2 s) left the plant so far behind the command that
+# the restarted controller, which has only references ahead of the plant's sample, never
+# answered (2 of 29 loaded runs)
 REALTIME_PRIORITY = 'realtime_priority:=20'
 
 
@@ -232,7 +235,9 @@ def test_a_restarted_controller_resumes_a_realtime_run_after_the_fault_force(ros
     measurements = graph.collect(common.MEASUREMENT_TOPIC)
     fault_events = graph.collect(common.EVENTS_TOPIC)
     plant_settings = ('on_silence:=wait', 'fault_force_n:=0.0', *NOT_ABOUT_TIMING)
-    _, controller, plant = _loop(launcher, 'realtime', 40.0, *plant_settings)
+    _, controller, plant = _loop(
+        launcher, 'realtime', 40.0, *plant_settings, controller=(REALTIME_PRIORITY,)
+    )
     graph.spin_until(lambda: len(measurements) >= 1000, RUN_START_S, 'the run')
     controller.kill()
     controller.wait()
@@ -243,7 +248,7 @@ def test_a_restarted_controller_resumes_a_realtime_run_after_the_fault_force(ros
         return any(e['node'] == 'plant_simulator' and e['fault'] == fault for e in plant_events)
 
     graph.spin_until(lambda: reported('fault_force'), 5.0, 'the fault force')
-    _controller(launcher, 'realtime', 40.0)  # restarted
+    _controller(launcher, 'realtime', 40.0, REALTIME_PRIORITY)  # restarted
     graph.spin_until(lambda: reported('peer_resumed'), RUN_START_S, 'the forces to resume')
     resumed_at = len(measurements)
     plant.send_signal(signal.SIGINT)  # enough seen: stop the run early
@@ -522,7 +527,7 @@ def test_run_experiment_ends_when_a_node_dies_naming_it(tmp_path, node, executab
     # the overload budget off: a loaded test machine may exceed it (tested above)
     budget = ('--node-param', 'plant', 'overload_budget:=1.0')
     run = Experiment(tmp_path, '--mode', mode, '--duration', '60', *budget)
-    run.wait_for_progress()
+    run.wait_for_progress(at_least_samples=1001)  # what the recording is checked to hold
     os.kill(_pid_of(run, executable), signal.SIGKILL)
     killed = time.monotonic()
     code = run.wait(30.0)
