@@ -39,7 +39,7 @@ from pathlib import Path
 
 REGULAR = 'regular file'
 NEW = 'new file'
-STREAM = 'stream'  # a character device or a FIFO: written in place
+STREAM = 'stream'  # a character device, a FIFO, or a path under /dev or /proc: in place
 _OPEN_FILE_ROOTS = ('/dev/', '/proc/')  # /dev/stdout, /proc/self/fd/1: whatever is open there
 _STANDARD_STREAMS = {'/dev/stdout': 1, '/dev/stderr': 2}
 _COPY_CHUNK_BYTES = 1 << 20
@@ -51,7 +51,8 @@ class OutputPathError(ValueError):
 
 @dataclass(frozen=True)
 class OutputTarget:
-    """Where an output goes: ``path`` as given, ``resolved`` with every symlink followed,
+    """Where an output goes: ``path`` as given, ``resolved`` the file to rename over (every
+    symlink followed; a ``STREAM`` is opened by ``path`` itself, so there it is ``path``),
     ``kind`` one of ``NEW``, ``REGULAR``, ``STREAM``."""
 
     path: Path
