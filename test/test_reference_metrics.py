@@ -36,6 +36,11 @@ tolerances, each with its reason (the constants below):
   sample.
 - **booleans** (internal_model): equal, and the reference's |1 - M| must be farther from the
   threshold than its tolerance, so that the flag cannot flip on rounding.
+- **the misuse checks** (``misuse``, core/misuse.py; none trips for a bundled scenario) and the
+  samples at the force limit (``saturated_samples_last_period``, None: no bundled scenario
+  saturates): equal, and the reference's peak |u| / RMS u (at most 93.4, example_5_3_pid)
+  must be farther from the check's 100 than its tolerance, so that no warning appears or
+  disappears on rounding.
 - **the first second of the run**: ``RTOL`` of the window's peak |u| and peak |q|.
 - **a chaotic scenario** (``CHAOTIC``): the first second as above (the difference is still
   1e-12 of the peak there), the settings equal, and every other metric to ``CHAOTIC_RTOL``
@@ -65,6 +70,7 @@ import pytest
 
 from rcac_friction_ros.core.analysis import analyse
 from rcac_friction_ros.core.engine import simulate
+from rcac_friction_ros.core.misuse import SPIKE_RATIO
 from rcac_friction_ros.scenarios import list_examples, load_scenario, resolve_scenario
 
 pytestmark = pytest.mark.numerical
@@ -88,8 +94,10 @@ EXACT = {
     'held_samples',
     'internal_model_threshold',
     'metric_window_s',
+    'misuse',
     'period_s',
     'sample_period_s',
+    'saturated_samples_last_period',
     'scenario',
     'settling_hold_s',
     'stopped_early',
@@ -100,6 +108,7 @@ MAGNITUDES = {
     'peak_abs_u_after_1s_n',
     'peak_abs_u_n',
     'rms_u_last_period_n',
+    'rms_u_n',
     'theta_relative_change_last_period',
     'tones.controller_denominator_abs',
     'tones.controller_gain_uw',
@@ -244,6 +253,14 @@ def test_no_reference_flag_is_within_rounding_of_its_threshold(name):
         margin = abs(tone['controller_denominator_abs'] - threshold)
         rtol = CHAOTIC_RTOL if name in CHAOTIC else RTOL
         assert margin > rtol * tone['controller_denominator_abs'], (name, tone)
+
+
+@pytest.mark.parametrize('name', sorted(list_examples()))
+def test_no_reference_ratio_is_within_rounding_of_the_spike_check(name):
+    metrics = _reference()[name]['metrics']
+    ratio = metrics['peak_abs_u_n'] / metrics['rms_u_n']
+    rtol = CHAOTIC_RTOL if name in CHAOTIC else RTOL
+    assert abs(ratio - SPIKE_RATIO) > 2.0 * rtol * SPIKE_RATIO, (name, ratio)  # two magnitudes
 
 
 def test_every_metric_has_a_tolerance():

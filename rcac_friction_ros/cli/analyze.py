@@ -13,7 +13,9 @@ exactly like an offline run: same table, same JSON keys, same figure, and in the
 events). On stderr: an unfinished recording (a killed recorder: read as far as it is intact,
 ``rcac-recover`` makes it complete), missing samples, one line for the bad messages dropped
 (truncated, NaN, wrong length, stamps off the grid or outside the run, duplicates) and the
-fault events of /rcac/events (counts per fault and node, the first few). Bad input (no such
+fault events of /rcac/events (counts per fault and node, the first few), and the misuse
+checks of ``rcac-sim`` on the recorded run, the force limit from the recorded scenario (one
+``warning:`` line each; the exit status is unchanged). Bad input (no such
 file, not an MCAP file, a damaged one, bad metadata.yaml, no scenario metadata, missing topics)
 prints one line on stderr and returns 2; a run the controller stopped returns 1.
 

@@ -39,9 +39,13 @@ def report(
     extra: dict | None = None,
 ) -> int:
     """Analyse, print the table, write JSON and figure; exit code (1 if the run was stopped:
-    a non-finite controller value under policy 'error', or a diverged plant)."""
+    a non-finite controller value under policy 'error', or a diverged plant). Each misuse
+    check the run trips (``analysis['misuse']``, core/misuse.py) is one line on stderr,
+    ``<program>: warning: <message>``; it does not change the exit code."""
     analysis = analyse(result)
     print(format_table(analysis))
+    for warning in analysis['misuse']:
+        print(f'{program}: warning: {warning["message"]}', file=sys.stderr)
     target = json_path
     try:
         if json_path is not None:

@@ -11,6 +11,9 @@ beyond the work limit (``core.config.MAX_WORK_S``); a run that stops early (a no
 controller value under policy 'error', or a plant that diverged to non-finite values) still
 writes its outputs and returns 1. ``--metrics-only`` keeps only what the metrics need
 (memory independent of the duration; the same table and JSON), so it cannot draw ``--plot``.
+A run that shows misuse (core/misuse.py: peak |u| above 100 times the run's RMS u, or |u| at
+the force limit for more than half of the last period) prints one ``warning:`` line per check
+on stderr naming the setting to look at; the exit status is unchanged.
 """
 
 from __future__ import annotations

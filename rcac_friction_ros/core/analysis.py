@@ -33,8 +33,10 @@ from .metric_fold import (
     BandExit,
     MetricInputs,
     metric_window,
+    metric_window_label,
     whole_periods_window,
 )
+from .misuse import at_limit_n, misuse_warnings
 
 INTERNAL_MODEL_THRESHOLD = 1.0e-2
 """|1 - M(e^{jW})| below this counts as a controller pole at exp(+-j W) (dimensionless).
@@ -407,6 +409,14 @@ def _rms(values: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(values))))
 
 
+def _saturated_samples(controller, control_n: np.ndarray) -> int | None:
+    """Samples of ``control_n`` at the force limit (:func:`~.misuse.at_limit_n`); None
+    without saturation."""
+    if not controller.saturation_enabled:
+        return None
+    return int(np.count_nonzero(np.abs(control_n) >= at_limit_n(controller.force_limit_n)))
+
+
 def _relative(value: float | None, scale: float) -> float | None:
     return None if value is None or scale == 0.0 else value / scale
 
@@ -469,10 +479,16 @@ def analyse(result: SimulationResult | MetricsResult) -> dict:
         ``max_abs_z_over_amplitude_last_period``, ``t_5pct_s``, ``t_1pct_s`` (s; None if
         |z| does not then stay within 5 % / 1 % of the amplitude for ``settling_hold_s``
         until the end), ``settling_hold_s``, ``peak_abs_u_n``, ``peak_abs_u_after_1s_n``,
-        ``rms_u_last_period_n``,
+        ``rms_u_last_period_n``, ``rms_u_n`` (RMS u over the whole run, N),
+        ``saturated_samples_last_period`` (samples of the steady window with |u| at the force
+        limit; None without ``controller.saturation_enabled``),
         ``dominant_frequency_rad_s`` (of y over the last period),
         ``theta_relative_change_last_period``, ``stopped_early``, ``held_samples``,
-        ``internal_model_threshold``. ``tones``: one dict per command tone with
+        ``internal_model_threshold``. ``misuse``: the misuse checks that tripped
+        (:mod:`~.misuse`: a start-up spike, peak |u| > 100 x ``rms_u_n``; more than half the
+        window's samples at the force limit), each a dict ``code``, ``message`` (one line
+        naming the keys to look at), ``settings`` and the numbers compared; empty for a run
+        that shows none. ``tones``: one dict per command tone with
         ``omega_rad_s``, ``omega_per_control_sample_rad`` (W), the keys of
         :func:`measured_tone`, ``controller_residual`` and those of
         :func:`controller_response`.
@@ -483,6 +499,8 @@ def analyse(result: SimulationResult | MetricsResult) -> dict:
     inputs = result.metric_inputs()
     window, period_s = metric_window(inputs.n_samples, scenario)
     rows = None if window is None else inputs.local(window)
+    n_samples = inputs.n_samples
+    rms_u_n = math.sqrt(inputs.sum_squares_u_n2 / n_samples) if n_samples else None
     analysis = {
         'scenario': scenario.name,
         'controller': scenario.controller.controller_type,
@@ -500,6 +518,8 @@ def analyse(result: SimulationResult | MetricsResult) -> dict:
         'peak_abs_u_n': inputs.peak_abs_u_n,
         'peak_abs_u_after_1s_n': inputs.peak_abs_u_after_1s_n,
         'rms_u_last_period_n': None,
+        'rms_u_n': rms_u_n,
+        'saturated_samples_last_period': None,
         'dominant_frequency_rad_s': None,
         'theta_relative_change_last_period': _theta_change_last_period(result, inputs, period_s),
         'stopped_early': result.stopped_early,
@@ -518,12 +538,22 @@ def analyse(result: SimulationResult | MetricsResult) -> dict:
             float(np.max(np.abs(z))), amplitude_m
         )
         analysis['rms_u_last_period_n'] = _rms(u)
+        analysis['saturated_samples_last_period'] = _saturated_samples(scenario.controller, u)
         if period_s is not None and window.stop - window.start >= 3:
             analysis['dominant_frequency_rad_s'] = dominant_frequency_rad_s(
                 _output(result, inputs)[rows], h_s
             )
     tones = scenario.command.frequencies_rad_s if period_s is not None else ()
     analysis['tones'] = [_tone_entry(result, inputs, window, omega) for omega in tones]
+    warnings = misuse_warnings(
+        inputs.peak_abs_u_n,
+        rms_u_n,
+        analysis['saturated_samples_last_period'],
+        None if window is None else window.stop - window.start,
+        scenario.controller,
+        metric_window_label(scenario),
+    )
+    analysis['misuse'] = [warning.to_dict() for warning in warnings]
     return _json_safe(analysis)
 
 
@@ -541,6 +571,7 @@ _SCALAR_ROWS = (
     ('peak_abs_u_n', 'peak |u|', 'N', '{:.4g}'),
     ('peak_abs_u_after_1s_n', 'peak |u| after 1 s', 'N', '{:.4g}'),
     ('rms_u_last_period_n', 'RMS u (last period)', 'N', '{:.4g}'),
+    ('rms_u_n', 'RMS u (whole run)', 'N', '{:.4g}'),
     ('dominant_frequency_rad_s', 'dominant frequency of y', 'rad/s', '{:.4f}'),
     ('theta_relative_change_last_period', 'theta change over last period', '', '{:.2e}'),
     ('held_samples', 'held samples', '', '{}'),

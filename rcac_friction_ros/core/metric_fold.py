@@ -5,11 +5,12 @@ analyse() reads a run through a :class:`MetricInputs`:
 - the last samples of the run (times, r, positions, u, z), as many as the steady-metric window
   of :func:`metric_window` can span, with the index of their first sample;
 - per settling band (:data:`SETTLING_BANDS`), where |z| last left the band (:class:`BandExit`);
-- peak |u| and peak |u| after t = 1 s;
+- peak |u| and peak |u| after t = 1 s, and the sum of u^2 over the run (its RMS u);
 - the controller records of the last command period, the first record's time and the count.
 
 A :class:`MetricFold` builds it from consecutive chunks of the histories. Every reduction is
-exact under any split (a maximum, the last sample outside a band, a tail of samples), so the
+exact under any split (a maximum, the last sample outside a band, a tail of samples) or made
+in one fixed order whatever the split (the sum of u^2, added sample after sample), so the
 inputs, and the metrics, are the same to the bit however the run is cut: a full
 :class:`~.engine.SimulationResult` is folded as one chunk, and a metrics-only run
 (:func:`~.engine.simulate_metrics`) folds each chunk as it is computed, holding
@@ -61,6 +62,13 @@ def whole_periods_window(
     if period_samples < 1 or fitting < 1 or count > fitting:
         return None
     return slice(n_samples - count * period_samples, n_samples)
+
+
+def metric_window_label(scenario: Scenario) -> str:
+    """What :func:`metric_window` is for this scenario's command, for a message."""
+    if scenario.command.kind == 'step':
+        return f'the last {100.0 * STEP_WINDOW_FRACTION:g} % of the run'
+    return 'the last command period'
 
 
 def metric_window(n_samples: int, scenario: Scenario) -> tuple[slice | None, float | None]:
@@ -130,6 +138,8 @@ class MetricInputs:
         whole z history (bands as fractions of the command amplitude).
     peak_abs_u_n, peak_abs_u_after_1s_n : max |u| over the run and over t >= 1 s (N); None
         when there is no such sample (NaN if u was NaN).
+    sum_squares_u_n2 : sum of u(k)^2 over the run (N^2), added in sample order (0.0 for no
+        sample; NaN if u was NaN): RMS u over the run is sqrt(sum_squares_u_n2 / n_samples).
     record_count : controller records in the run; ``record_first_time_s`` the first's time
         (None without records).
     record_times_s, record : (n_kept_records,) and (n_kept_records, n_labels): the records at
@@ -146,6 +156,7 @@ class MetricInputs:
     band_exits: dict[str, BandExit]
     peak_abs_u_n: float | None
     peak_abs_u_after_1s_n: float | None
+    sum_squares_u_n2: float
     record_count: int
     record_first_time_s: float | None
     record_times_s: np.ndarray
@@ -187,6 +198,7 @@ class MetricFold:
         self._positions = np.zeros((0, n_masses))
         self._control, self._performance = np.zeros(0), np.zeros(0)
         self._peak_u = self._peak_u_after_start = None
+        self._sum_squares_u = 0.0
         self._record_count, self._record_first_s = 0, None
         self._record_times, self._record = np.zeros(0), None
 
@@ -212,6 +224,7 @@ class MetricFold:
         abs_u = np.abs(control_n)
         self._peak_u = _peak(self._peak_u, abs_u)
         self._peak_u_after_start = _peak(self._peak_u_after_start, abs_u[times_s >= AFTER_START_S])
+        self._sum_squares_u = _sum_in_order(self._sum_squares_u, np.square(control_n))
         self._times = _last_rows(self._times, times_s, self._tail)
         self._command = _last_rows(self._command, command_m, self._tail)
         self._positions = _last_rows(self._positions, positions_m, self._tail)
@@ -249,6 +262,7 @@ class MetricFold:
             band_exits=self._exits,
             peak_abs_u_n=_float_or_none(self._peak_u),
             peak_abs_u_after_1s_n=_float_or_none(self._peak_u_after_start),
+            sum_squares_u_n2=self._sum_squares_u,
             record_count=self._record_count,
             record_first_time_s=self._record_first_s,
             record_times_s=self._record_times,
@@ -264,6 +278,19 @@ def _peak(peak, values: np.ndarray):
     return chunk_peak if peak is None else np.maximum(peak, chunk_peak)
 
 
+def _sum_in_order(total: float, values: np.ndarray) -> float:
+    """total + values[0] + values[1] + ..., one addition at a time, in order.
+
+    The same bits however the run is cut into chunks (np.sum adds pairwise in blocks that
+    depend on the array's length, so a chunked sum would differ from a whole one), and the
+    same additions as a running sum kept sample by sample (``misuse.MisuseMonitor``).
+    np.add.accumulate is that loop, out[i] = out[i - 1] + in[i].
+    """
+    if values.size == 0:
+        return total
+    return float(np.add.accumulate(np.concatenate(([total], values)))[-1])
+
+
 def _float_or_none(value) -> float | None:
     return None if value is None else float(value)
 
@@ -275,5 +302,6 @@ __all__ = [
     'MetricFold',
     'MetricInputs',
     'metric_window',
+    'metric_window_label',
     'whole_periods_window',
 ]

@@ -38,7 +38,12 @@ PEER_RESUMED = 'peer_resumed'  # it is back
 OVERLOAD = 'overload'  # realtime budget of deadline misses / late forces exceeded
 DIVERGED = 'diverged'  # |u| or |q| beyond its bound
 FAULT_FORCE = 'fault_force'  # the plant applies fault_force_n
-FAULTS = (*DROP_REASONS, PEER_SILENT, PEER_RESUMED, OVERLOAD, DIVERGED, FAULT_FORCE)
+# misuse of the settings, seen in the controller's force (core/misuse.py, whose codes these
+# are: the interface stays free of the core's imports, test_misuse.py checks they agree)
+STARTUP_SPIKE = 'startup_spike'  # peak |u| > 100 x RMS u of the run so far
+SATURATED = 'saturated'  # |u| at the force limit in more than half of the last window
+MISUSE = (STARTUP_SPIKE, SATURATED)
+FAULTS = (*DROP_REASONS, PEER_SILENT, PEER_RESUMED, OVERLOAD, DIVERGED, FAULT_FORCE, *MISUSE)
 
 
 @dataclass(frozen=True)

@@ -35,6 +35,15 @@ limits and Markov parameters are the scenario's ``controller.*`` keys. The contr
 ``~/set_adaptation`` (std_srvs/SetBool; a PID does not adapt, and the answer says so). A
 non-finite controller value is logged and the last finite force is held: the node never
 publishes a non-finite force.
+
+Misuse (core/misuse.py, issue 17): every force published goes through a
+:class:`~rcac_friction_ros.core.misuse.MisuseMonitor` (O(1) per sample: running RMS and peak of
+u, a ring buffer of at-limit flags). A start-up spike (peak |u| > 100 x RMS u of the run so
+far) and, with ``controller.saturation_enabled``, saturation (|u| at ``force_limit_n`` in more
+than half of the last steady-metric window: one command period, the last 10 % of the run for a
+step) are each published once as a fault event (``startup_spike``, ``saturated``) the sample
+they first trip, with the one-line message naming the setting to look at; a check re-arms
+once its quantity has fallen to half its threshold. ``~/reset`` starts the monitor afresh.
 """
 
 from __future__ import annotations
@@ -52,6 +61,8 @@ from ..core import kernels, loop
 from ..core.controllers.base import ControllerNumericalError
 from ..core.engine import build_controller
 from ..core.loop import SampleSemantics
+from ..core.metric_fold import metric_window, metric_window_label
+from ..core.misuse import MisuseMonitor
 from ..interface import cdr, events
 from ..interface.layouts import adaptation_dimensions
 from ..interface.protocol import ControllerAnswers
@@ -182,6 +193,14 @@ class ControllerNode(common.InboxOwner, Node):
             measurement_timeout_s=params['measurement_timeout_s'],
         )
         self._faults = common.FaultReporter(self, params['events_topic'])
+        # the misuse checks on the forces published (core/misuse.py); the saturation window is
+        # the steady-metric window of the whole run, as rcac-analyze takes it
+        window, _ = metric_window(self._n, scenario)
+        self._misuse = MisuseMonitor(
+            scenario.controller,
+            None if window is None else window.stop - window.start,
+            metric_window_label(scenario),
+        )
         self._force_n = 0.0  # the last finite force (unsigned), held between updates
         self._ready = False  # both modes: no answer before the subscribers are there
         self._waiting = common.Deadline(WAITING_NOTICE_S)
@@ -339,11 +358,14 @@ class ControllerNode(common.InboxOwner, Node):
         if k % self._adaptation_every == 0 or k == self._n - 1:
             self._adaptation.data = [float(k), *self._controller.record().tolist()]
             self._adaptation_pub.publish(self._adaptation)
+        for warning in self._misuse.update(self._force_n):  # after the force: off its path
+            self._faults.report(warning.code, k, warning.message)
 
     # ------------------------------------------------------------------------- services
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response):
         response.message = self._controller.reset()
+        self._misuse.reset()
         response.success = True
         self.get_logger().info(f'reset: {response.message}')
         return response

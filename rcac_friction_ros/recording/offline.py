@@ -89,7 +89,7 @@ def result_messages(result: SimulationResult) -> dict[str, tuple[np.ndarray, lis
         ),
         MEASUREMENT: encode_columns(
             templates[MEASUREMENT],
-            {**stamps, 'position': result.positions_m},
+            {**stamps, 'position': result.measured_positions_m},
         ),
         GROUND_TRUTH: encode_columns(
             templates[GROUND_TRUTH],

@@ -9,10 +9,13 @@ are dropped and counted per topic and reason (:mod:`.screen`). The run has the s
 0 .. the last valid k of /plant/measurement. Per sample k:
 
 - command r(k): /command/reference ``point.x``
-- positions q(k): /plant/measurement ``position``
+- positions q(k): /plant/measurement ``position``; for a scenario whose sensor is not ideal
+  (``plant.measurement_noise_m`` or ``plant.quantization_m``, core/sensor.py) the true ones of
+  /plant/ground_truth ``position`` (the measurement is then what the controller saw:
+  ``SimulationResult.measured_positions_m`` gives it again)
 - velocities, friction Ff(k): /plant/ground_truth ``velocity``, ``effort``
 - control u(k): /controller/force ``wrench.force.x``
-- z(k) = r(k) - q_last(k), as the engine computes it
+- z(k) = r(k) - q_performance(k) of the true positions, as the engine computes it
 
 controller record: /controller/adaptation, data = [k, record] (RCAC: trace P, theta_1 ..
 theta_3nc; interface/layouts.py ``adaptation_fields``), read by position whatever its
@@ -35,6 +38,7 @@ import numpy as np
 from ..core.config import Scenario
 from ..core.engine import SimulationResult
 from ..core.loop import record_every, sample_period_ns
+from ..core.sensor import is_ideal
 from ..interface.cdr import (
     CLOCK_MSGTYPE,
     FLOAT64_MULTI_ARRAY_MSGTYPE,
@@ -287,7 +291,10 @@ def reconstruct(raw: RawRecording) -> LoadedRun:
         for topic, item in (*screened.items(), (ADAPTATION, adaptation))
     }
     command = _column(screened[REFERENCE], 'point', n)[:, 0]
-    positions = _column(measurement, 'position', n)
+    # the true positions: the measurement's for an ideal sensor (the same numbers, and the
+    # topic is never batched), else the ground truth's
+    truth = measurement if is_ideal(scenario.plant.sensor) else screened[GROUND_TRUTH]
+    positions = _column(truth, 'position', n)
     result_record = raw.metadata.get(RESULT_RECORD, {})
     held = _json_or_text(result_record.get('held_samples', '0'))
     result = SimulationResult(

@@ -1,0 +1,100 @@
+"""The controller node reports misuse (core/misuse.py) as one fault event on /rcac/events.
+
+The node runs as a subprocess on a domain of its own (conftest.allocate_domain_id), driven by
+the in-test node: r(k) and measurement(k) in, the forces and the events out. Synchronisation
+by waiting on conditions with deadlines, never by sleeping: that no second event follows is
+shown by a later drop event from the same publisher (reliable, in order), not by waiting.
+"""
+
+from __future__ import annotations
+
+import json
+
+import yaml
+from geometry_msgs.msg import PointStamped, WrenchStamped
+from rclpy.serialization import deserialize_message
+from ros_harness import START_TIMEOUT_S
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+
+from rcac_friction_ros.core.misuse import SATURATED
+from rcac_friction_ros.nodes import common
+from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
+
+LIMIT_N = 0.01
+DURATION_S = 0.1  # 100 samples: a step command's window is the last 10 of them
+
+
+def _saturating_pid(tmp_path):
+    """example_5_1_pid with a step command and a 0.01 N limit: r = 1 m, y = 0 asks for kN."""
+    document = yaml.safe_load(resolve_scenario('example_5_1_pid').read_text(encoding='utf-8'))
+    parameters = document['/**']['ros__parameters']
+    parameters['command'] = {'kind': 'step', 'step_height_m': 1.0}
+    parameters['controller'].update(saturation_enabled=True, force_limit_n=LIMIT_N)
+    path = tmp_path / 'saturating_pid.yaml'
+    path.write_text(yaml.safe_dump(document, sort_keys=False), encoding='utf-8')
+    return path
+
+
+def test_the_controller_publishes_one_saturated_event_when_the_check_first_trips(ros, tmp_path):
+    launcher, graph = ros
+    path = _saturating_pid(tmp_path)
+    scenario = load_scenario(path)
+    period_ns = common.sample_period_ns(scenario.plant.sample_period_s)
+    node = graph.node
+    reference_pub = node.create_publisher(PointStamped, common.REFERENCE_TOPIC, common.DATA_QOS)
+    measurement_pub = node.create_publisher(JointState, common.MEASUREMENT_TOPIC, common.DATA_QOS)
+    forces = graph.collect(common.FORCE_TOPIC)
+    fault_events = graph.collect(common.EVENTS_TOPIC)
+    controller = launcher.start(
+        'controller_node',
+        path,
+        f'duration_s:={DURATION_S}',
+        'expected_force_subscribers:=1',
+        'expected_adaptation_subscribers:=0',
+    )
+    graph.spin_until(
+        lambda: (
+            reference_pub.get_subscription_count() == 1
+            and measurement_pub.get_subscription_count() == 1
+        ),
+        START_TIMEOUT_S,
+        'the controller',
+    )
+
+    def publish(k: int, positions: list) -> None:
+        reference = PointStamped()
+        reference.header.stamp = common.stamp_at(k, period_ns)
+        reference.point.x = 1.0
+        reference_pub.publish(reference)
+        measurement = JointState(name=['mass_1'] * len(positions), position=positions)
+        measurement.header.stamp = reference.header.stamp
+        measurement_pub.publish(measurement)
+
+    for k in range(20):
+        publish(k, [0.0])
+        graph.spin_until(lambda n=k + 1: len(forces) >= n, 10.0, f'the force of sample {k}')
+    values = [deserialize_message(data, WrenchStamped).wrench.force.x for data in forces]
+    assert values == [LIMIT_N] * 20  # at the limit from the first sample
+    publish(20, [])  # dropped (wrong_length): an event after any the samples above caused
+
+    def reported() -> list[dict]:
+        return [json.loads(deserialize_message(data, String).data) for data in fault_events]
+
+    graph.spin_until(
+        lambda: any(event['fault'] == 'wrong_length' for event in reported()),
+        10.0,
+        'the drop event',
+    )
+    saturated = [event for event in reported() if event['fault'] == SATURATED]
+    # the window (10 samples) is full and all at the limit at sample 9: one event, latched
+    assert [(e['node'], e['sample'], e['count']) for e in saturated] == [('rcac_controller', 9, 1)]
+    detail = saturated[0]['detail']
+    assert detail.startswith(f'saturated: |u| at the force limit {LIMIT_N:g} N in 100.0 % ')
+    assert 'the last 10 % of the run' in detail and 'controller.force_limit_n' in detail
+    graph.spin_until(
+        lambda: 'saturated at sample 9: saturated: ' in launcher.output(controller),
+        5.0,
+        'the logged event',
+    )
+    assert controller.poll() is None
