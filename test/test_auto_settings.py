@@ -17,8 +17,16 @@ import yaml
 from rcac_friction_ros.cli.settings import main as settings_main
 from rcac_friction_ros.core.analysis import analyse
 from rcac_friction_ros.core.commands import CommandConfig
-from rcac_friction_ros.core.controllers.auto_settings import derived_settings, feedforward_force
-from rcac_friction_ros.core.controllers.rcac import nominal_filter
+from rcac_friction_ros.core.controllers.auto_settings import (
+    DERIVED_KEYS,
+    RULE_ALPHA,
+    RULE_CEILING_FACTOR,
+    RULE_GROWTH,
+    RULE_GROWTH_WINDOW_S,
+    derived_settings,
+    feedforward_force,
+)
+from rcac_friction_ros.core.controllers.rcac import nominal_filter, paper_to_standard
 from rcac_friction_ros.core.engine import simulate
 from rcac_friction_ros.core.friction import friction_config
 from rcac_friction_ros.core.plant import PlantConfig
@@ -90,11 +98,15 @@ def test_the_rule_follows_its_formulas():
     peak_n, rms_n = feedforward_force(scenario.plant, scenario.command)
     leading = abs(nominal_filter(scenario.plant, config)[0])
     gain = (rms_n + 1.0) / (2e-4 * 5.0)
+    limit_n = 4.0 * (peak_n + 1.0)
     assert derived.values == {
         'saturation_enabled': True,
-        'force_limit_n': 4.0 * (peak_n + 1.0),
+        'force_limit_n': limit_n,
+        'force_limit_growth': RULE_GROWTH,
+        'force_limit_window_s': RULE_GROWTH_WINDOW_S,
+        'force_limit_ceiling_n': RULE_CEILING_FACTOR * limit_n,
         'control_weight': 1.0 / (leading * gain) - 1.0,
-        'alpha': 1.0,
+        'alpha': RULE_ALPHA,
     }
     assert 300.0 < derived.values['control_weight'] < 500.0  # near the bundled 400
 
@@ -106,6 +118,11 @@ def test_the_standard_form_gets_the_same_controller():
     runs = []
     for config in (paper, standard):
         values = derived_settings(scenario.plant, scenario.command, config).values
+        # alpha (paper form) 1: the conversion is what is tested, and it holds for any alpha;
+        # at the rule's 1e8 the first updates are near projections and the forms' one-rounding
+        # differences grow to 6e-8 of peak |u| (measured)
+        alpha, _ = paper_to_standard(1.0, 0.0, nominal_filter(scenario.plant, config)[0])
+        values['alpha'] = 1.0 if config.form == 'paper' else alpha
         runs.append(
             simulate(
                 dataclasses.replace(scenario, controller=dataclasses.replace(config, **values))
@@ -118,7 +135,7 @@ def test_the_standard_form_gets_the_same_controller():
 
 def _auto_parameters(name: str, **extra) -> dict:
     params = scenario_to_parameters(_example(name))
-    for key in ('alpha', 'control_weight', 'saturation_enabled', 'force_limit_n'):
+    for key in DERIVED_KEYS:
         params.pop(f'controller.{key}', None)
     params['controller.auto_settings'] = True
     params.update(extra)
@@ -164,7 +181,7 @@ def test_the_nodes_apply_the_rule_as_offline(tmp_path):
     text = text.replace('control_weight: 400.0', 'auto_settings: true')
     path.write_text(text.replace('      alpha: 0.1\n', ''), encoding='utf-8')
     offline = load_scenario(path)
-    assert offline.controller.saturation_enabled and offline.controller.alpha == 1.0
+    assert offline.controller.saturation_enabled and offline.controller.alpha == RULE_ALPHA
     context = rclpy.context.Context()
     rclpy.init(args=['--ros-args', '--params-file', str(path)], context=context)
     try:
@@ -204,7 +221,7 @@ def test_rcac_settings_prints_the_rule_and_marks_given_keys(tmp_path):
     path.write_text(text.replace('      alpha: 0.01\n', ''), encoding='utf-8')
     done = run(str(path))
     assert done.returncode == 0, done.stderr
-    assert 'alpha: 1.0  # the scenario gives 0.5, which wins' in done.stdout
+    assert f'alpha: {RULE_ALPHA!r}  # the scenario gives 0.5, which wins' in done.stdout
     for bad, message in [('example_5_1_pid', "controller.type = 'pid'"), ('no_such', 'no_such')]:
         done = run(bad)
         assert done.returncode == 2 and message in done.stderr and done.stdout == ''

@@ -26,22 +26,39 @@ def _stepwise(scenario, duration_s):
     controls, positions = np.zeros(n), np.zeros((n, scenario.plant.n_masses))
     for k in range(n):
         command = command_sample(coefficients, k, h)
+        measured = plant.measured_positions_m(k)  # what the plant node publishes
         exogenous = command
         if scenario.controller.exogenous_signal == 'first_position':
-            exogenous = plant.state[0]
+            exogenous = measured[0]
         if k % scenario.controller.decimation == 0:
-            control = controller.step(command - plant.state[last], exogenous)
+            control = controller.step(command - measured[last // 2], exogenous)
         controls[k] = control
         positions[k] = plant.positions_m
         plant.step(control)
     return controls, positions, controller.theta
 
 
-@pytest.mark.parametrize('name', ['example_5_2', 'example_5_3', 'example_6_2'])
-def test_engine_equals_stepwise_objects_to_the_last_bit(name):
+NOISY_SENSOR = {'measurement_noise_m': 1e-3, 'measurement_noise_seed': 5, 'quantization_m': 1e-4}
+
+
+@pytest.mark.parametrize(
+    ('name', 'sensor'),
+    [
+        ('example_5_2', {}),
+        ('example_5_3', {}),
+        ('example_6_2', {}),
+        ('example_5_2', NOISY_SENSOR),
+        ('example_6_2', NOISY_SENSOR),  # w = q1 measured too
+    ],
+    ids=['example_5_2', 'example_5_3', 'example_6_2', 'example_5_2_noisy', 'example_6_2_noisy'],
+)
+def test_engine_equals_stepwise_objects_to_the_last_bit(name, sensor):
     # Same kernels, same arithmetic order: the node path and the offline path must agree
-    # exactly, not merely closely (the lockstep ROS run relies on it).
+    # exactly, not merely closely (the lockstep ROS run relies on it). With a sensor that is
+    # not ideal the controller of both sees the measured positions (core/sensor.py).
     scenario = load_scenario(resolve_scenario(name))
+    plant = dataclasses.replace(scenario.plant, **sensor)
+    scenario = dataclasses.replace(scenario, plant=plant)
     result = simulate(scenario, duration_s=2.0)
     controls, positions, theta = _stepwise(scenario, 2.0)
     assert np.array_equal(result.control_n, controls)

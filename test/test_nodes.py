@@ -30,6 +30,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from rcac_friction_ros.core.engine import build_controller, simulate
 from rcac_friction_ros.core.plant import Plant
+from rcac_friction_ros.core.sensor import measure_positions
 from rcac_friction_ros.interface import exit_codes
 from rcac_friction_ros.nodes import common
 from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
@@ -60,10 +61,11 @@ def _write_params(tmp_path: Path, name: str, edit: Callable[[dict], None]) -> Pa
 # ----------------------------------------------------------------------- lockstep = offline
 
 
-def _lockstep_run(ros, name: str, duration_s: float):
-    """Plant, command and controller in lockstep; the in-test node plays the recorder."""
+def _lockstep_run(ros, name: str, duration_s: float, path: Path | None = None):
+    """Plant, command and controller in lockstep; the in-test node plays the recorder.
+    ``path``: a scenario file to run instead of the bundled ``name``."""
     launcher, graph = ros
-    path = resolve_scenario(name)
+    path = path or resolve_scenario(name)
     scenario = load_scenario(path)
     n = int(round(duration_s / scenario.plant.sample_period_s))
     period_ns = common.sample_period_ns(scenario.plant.sample_period_s)
@@ -188,6 +190,86 @@ def test_lockstep_chain_of_three_gms_masses_equals_the_offline_engine_to_the_las
     assert np.array_equal([list(truth[k].effort) for k in range(1000)], offline.friction_n)
 
 
+SENSOR = {'measurement_noise_m': 2e-3, 'measurement_noise_seed': 17, 'quantization_m': 1e-3}
+"""A sensor that is not ideal (core/sensor.py): noise of 2 mm, then a 1 mm encoder."""
+
+
+def _with_sensor(parameters: dict) -> None:
+    parameters['plant'].update(SENSOR)
+
+
+def _by_sample_positions(raw: list[bytes], period_ns: int) -> np.ndarray:
+    messages = _by_sample(_messages(raw, JointState), period_ns)
+    return np.array([list(messages[k].position) for k in sorted(messages)])
+
+
+@pytest.mark.numerical  # the same-machine twin, also under the dispatch pass
+@pytest.mark.parametrize('name', ['example_5_1', 'example_6_2'])  # w = r; w = measured q1
+def test_lockstep_run_with_a_noisy_quantised_sensor_equals_the_offline_engine_to_the_last_bit(
+    ros, tmp_path, name
+):
+    path = _write_params(tmp_path, name, _with_sensor)
+    scenario, control, measured, raw = _lockstep_run(ros, name, 1.0, path)
+    offline = simulate(scenario, duration_s=1.0)
+    resolution_m = SENSOR['quantization_m']
+    assert tuple(scenario.plant.sensor) == (2e-3, 17, resolution_m)
+    assert np.array_equal(control, offline.control_n)  # the controller saw what offline saw
+    assert np.array_equal(measured, offline.measured_positions_m)
+    period_ns = common.sample_period_ns(scenario.plant.sample_period_s)
+    truth = _by_sample_positions(raw[common.GROUND_TRUTH_TOPIC], period_ns)
+    assert np.array_equal(truth, offline.positions_m)  # the ground truth is clean
+    assert np.array_equal(measured, resolution_m * np.rint(measured / resolution_m))
+    assert not np.array_equal(truth, resolution_m * np.rint(truth / resolution_m))
+    assert np.std(measured - truth) > 1e-3  # sqrt(2^2 + 1^2 / 12) mm
+
+
+def test_realtime_plant_measures_through_the_sensor_and_keeps_the_ground_truth_clean(
+    ros, tmp_path
+):
+    launcher, graph = ros
+    path = _write_params(tmp_path, 'example_5_1', _with_sensor)
+    scenario = load_scenario(path)
+    period_ns = common.sample_period_ns(scenario.plant.sample_period_s)
+    measurements = graph.collect(common.MEASUREMENT_TOPIC)
+    truths = graph.collect(common.GROUND_TRUTH_TOPIC)
+    force_pub = graph.node.create_publisher(WrenchStamped, common.FORCE_TOPIC, common.DATA_QOS)
+    plant = launcher.start(
+        'plant_node',
+        path,
+        'mode:=realtime',
+        'duration_s:=0.5',
+        'overload_budget:=1.0',  # a loaded test machine may miss deadlines: not the point here
+        'realtime_force_timeout_s:=100.0',  # only sample 0 is answered: its force is held
+        'expected_measurement_subscribers:=1',
+        'expected_timing_subscribers:=0',
+    )
+    graph.spin_until(
+        lambda: measurements and force_pub.get_subscription_count() >= 1,
+        START_TIMEOUT_S,
+        'sample 0 and the plant subscribing to our force',
+    )
+    first = WrenchStamped()
+    first.header.stamp = deserialize_message(measurements[0], JointState).header.stamp
+    first.wrench.force.x = 1.0  # held over the run (zero-order hold of the latest force)
+    force_pub.publish(first)
+    graph.spin_until(lambda: plant.poll() is not None, 30.0, 'the plant to finish')
+    assert plant.returncode == 0, launcher.output(plant)
+    graph.spin_until(lambda: len(measurements) >= 500 and len(truths) >= 500, 5.0, 'every sample')
+    measured = _by_sample_positions(measurements, period_ns)
+    truth = _by_sample_positions(truths, period_ns)
+    offline = Plant(scenario.plant)
+    expected = []
+    for _ in range(500):
+        expected.append(offline.positions_m)
+        offline.step(1.0)
+    assert np.array_equal(truth, expected)  # clean
+    sensor = scenario.plant.sensor
+    assert np.array_equal(measured, measure_positions(sensor, truth))
+    resolution_m = SENSOR['quantization_m']
+    assert np.array_equal(measured, resolution_m * np.rint(measured / resolution_m))
+    assert not np.array_equal(measured, truth)
+
+
 # --------------------------------------------------------------------------- bad parameters
 
 
@@ -214,6 +296,12 @@ BAD_PARAMETERS = [
         _set('friction.mass_1', 'model', 'coulomb'),
         (),
         "friction.mass_1.model = 'coulomb' is invalid: allowed none, dahl, lugre, maxwell_slip",
+    ),
+    (
+        'plant_node',
+        _set('plant', 'quantization_m', -1e-6),
+        (),
+        'plant.quantization_m = -1e-06 is invalid: allowed a number, [0, 1e+50] (finite)',
     ),
     (
         'controller_node',

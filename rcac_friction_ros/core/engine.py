@@ -1,9 +1,10 @@
 """Offline closed loop: plant + friction + controller + command in one compiled loop.
 
-Each sample follows :mod:`.loop` (z = r - y, w, update instants, hold); x(k+1) = plant(x(k),
-u(k)) (Eq. (16)/(31)). The loop calls the same kernels (``plant_step``, the controller's step
-through ``controller_step``, ``command_sample``) that :class:`~.plant.Plant`, the controller
-classes and the ROS nodes call per sample.
+Each sample follows :mod:`.loop` (z = r - y, w, update instants, hold; the controller sees
+the measured positions of :mod:`.sensor`, the histories keep the true ones); x(k+1) =
+plant(x(k), u(k)) (Eq. (16)/(31)). The loop calls the same kernels (``plant_step``, the
+controller's step through ``controller_step``, ``command_sample``, ``measured_position``) that
+:class:`~.plant.Plant`, the controller classes and the ROS nodes call per sample.
 
 Two ways to run, one compiled loop (``_run_chunk``, chunk by chunk):
 
@@ -31,6 +32,7 @@ from .controllers.registry import controller_record, controller_step
 from .loop import LoopSettings, loop_settings, sample_signals
 from .metric_fold import MetricFold, MetricInputs
 from .plant import Plant, plant_step
+from .sensor import measure_positions
 
 __all__ = [
     'STATUS_NONFINITE_PLANT',
@@ -78,8 +80,10 @@ class SimulationResult(_ControllerFacts):
     """Time histories of one run; time on axis 0, SI units.
 
     positions_m, velocities_mps, friction_n : (n, n_masses) at each sample k (friction Ff(k)
-    acting over [k, k+1)). record : (n_records, len(record_labels)) controller records at
-    ``record_times_s`` (RCAC: trace P, theta); ``final_record`` after the last sample.
+    acting over [k, k+1)); the true positions, as ``performance_m`` is z = r - the true y
+    (:attr:`measured_positions_m`: what the controller saw). record : (n_records,
+    len(record_labels)) controller records at ``record_times_s`` (RCAC: trace P, theta);
+    ``final_record`` after the last sample.
     """
 
     scenario: Scenario
@@ -101,6 +105,13 @@ class SimulationResult(_ControllerFacts):
     def output_m(self) -> np.ndarray:
         """The performance position y (of the performance mass)."""
         return self.positions_m[:, self.scenario.plant.performance_index]
+
+    @property
+    def measured_positions_m(self) -> np.ndarray:
+        """(n, n_masses) the positions as the sensor reported them to the controller (and on
+        /plant/measurement): a pure function of the true positions, the sample index and the
+        scenario's ``plant`` sensor keys (:mod:`.sensor`), recomputed, not stored."""
+        return measure_positions(self.scenario.plant.sensor, self.positions_m)
 
     def metric_inputs(self) -> MetricInputs:
         """What :func:`~.analysis.analyse` reads: the histories folded as one chunk."""
@@ -224,9 +235,11 @@ def _run_chunk(k_start, n_steps, settings, command_coeffs, plant, controller, ou
     update_phase, record_phase = k_start % decimation, k_start % record_every  # k mod each
     for s in range(n_steps):
         k = k_start + s
-        command, performance, exogenous = sample_signals(settings, command_coeffs, state, k)
-        if update_phase == 0:
-            control, status = controller_step(controller, performance, exogenous, command)
+        command, performance, measured, exogenous = sample_signals(
+            settings, command_coeffs, state, k
+        )
+        if update_phase == 0:  # the controller sees the measured z and w, the histories the true
+            control, status = controller_step(controller, measured, exogenous, command)
             if status != STATUS_OK:
                 if settings.stop_on_nonfinite:
                     return s, status

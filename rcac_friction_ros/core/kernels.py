@@ -23,8 +23,11 @@ ENGINE_WARM_UP_SAMPLES = 10  # the engine's loop is compiled by a run this long
 
 
 def plant_kernels(plant: PlantConfig) -> None:
-    """``Plant.step`` (plant_step and every friction model's update, dispatched at run time)."""
-    Plant(plant).step(0.0)
+    """``Plant.step`` (plant_step and every friction model's update, dispatched at run time)
+    and, for a sensor that is not ideal, ``Plant.measured_positions_m`` (core/sensor.py)."""
+    sampled = Plant(plant)
+    sampled.step(0.0)
+    sampled.measured_positions_m(0)
 
 
 def controller_kernels(scenario: Scenario) -> None:

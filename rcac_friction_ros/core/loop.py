@@ -7,6 +7,8 @@ k round(h 1e9)):
 - y(k) = position of the performance mass, z(k) = r(k) - y(k) (Eq. (18)/(33)),
 - w(k) = r(k) (exogenous_signal 'command', Eq. (19)) or the position of mass 1
   ('first_position', Eq. (34)) or of the actuated mass ('actuated_position'),
+- the controller sees the measured positions (:mod:`.sensor`: noise, then quantisation; the
+  true ones for the default ideal sensor) in z and w; the recorded z(k) is r(k) - the true y(k),
 - at update instants, k % decimation == 0, u(k) = controller(z(k), w(k), r(k)); held in
   between (zero-order hold over the control period decimation h),
 - a non-finite controller value stops the run (on_nonfinite 'error') or holds u ('hold').
@@ -23,6 +25,7 @@ from typing import NamedTuple
 from numba import njit
 
 from .commands import command_sample
+from .sensor import SensorSettings, measured_position
 
 NS_PER_S = 1_000_000_000
 COMMAND_EXOGENOUS = -1  # exogenous state index meaning w = r
@@ -57,6 +60,7 @@ class LoopSettings(NamedTuple):
     exogenous_index: int  # state index of w, or COMMAND_EXOGENOUS for w = r
     stop_on_nonfinite: bool  # on_nonfinite 'error'
     record_every: int  # the controller's record is taken at k % record_every == 0
+    sensor: SensorSettings  # how the controller's positions are measured
 
 
 def exogenous_mass_index(scenario) -> int | None:
@@ -85,19 +89,28 @@ def loop_settings(scenario) -> LoopSettings:
         exogenous_index=COMMAND_EXOGENOUS if exogenous is None else 2 * exogenous,
         stop_on_nonfinite=scenario.controller.on_nonfinite == 'error',
         record_every=record_every(scenario),
+        sensor=scenario.plant.sensor,
     )
 
 
 @njit(cache=True, inline='always')
 def sample_signals(settings, command_coeffs, state, k):
-    """(r(k), z(k), w(k)) from the command and the plant state at sample k."""
+    """(r(k), z(k), z_meas(k), w(k)) from the command and the plant state at sample k.
+
+    z = r - y of the true y (recorded, the metrics'); z_meas = r - y_meas and w (a position:
+    the measured one) are what the controller sees. An ideal sensor gives z_meas = z.
+    """
     command = command_sample(command_coeffs, k, settings.sample_period_s)
-    performance = command - state[settings.performance_index]
+    sensor, output_index = settings.sensor, settings.performance_index
+    output = state[output_index]
+    performance = command - output
+    measured = command - measured_position(sensor, output, k, output_index // 2)
     if settings.exogenous_index == COMMAND_EXOGENOUS:
         exogenous = command
     else:
-        exogenous = state[settings.exogenous_index]
-    return command, performance, exogenous
+        channel = settings.exogenous_index // 2
+        exogenous = measured_position(sensor, state[settings.exogenous_index], k, channel)
+    return command, performance, measured, exogenous
 
 
 @dataclass(frozen=True)
@@ -123,7 +136,8 @@ class SampleSemantics:
         return k % self.decimation == 0
 
     def signals(self, reference_m: float, positions_m) -> tuple[float, float]:
-        """(z(k), w(k)) from r(k) and the measured positions (same arithmetic as offline)."""
+        """(z(k), w(k)) from r(k) and the measured positions (same arithmetic as offline: the
+        z_meas and w of :func:`sample_signals`)."""
         performance = reference_m - positions_m[self.performance_mass_index]
         if self.exogenous_mass_index is None:
             return performance, reference_m

@@ -1,7 +1,8 @@
 """Mass-spring plants: the 1-DOF oscillator, Eqs. (1)-(5), and a chain of N masses.
 
 The chain is wall-(K, C)-M1-(K, C)-M2-...-(K, C)-MN: the control force acts on the actuated
-mass (default M1), friction Ff_i on every mass M_i, every position is measured, and the
+mass (default M1), friction Ff_i on every mass M_i, every position is measured (by the
+sensor of :mod:`.sensor`: ideal by default, else with seeded noise and quantisation), and the
 performance position y is that of the performance mass (default MN). N = 1 is the plant of
 Section V, N = 2 the chain of Section VI (whose printed A matrix is garbled; see README,
 "Deviations"). The state is [q1, v1, q2, v2, ...] (m, m/s).
@@ -24,9 +25,11 @@ from numba import njit
 
 from ._zoh_memo import matrix_exponential
 from .friction import FrictionConfigBase, friction_config, friction_update, kind_of
-from .spec import ConfigError, setting, validate
+from .sensor import SensorSettings, measure_positions, sensor_settings
+from .spec import MAGNITUDE_LIMIT, ConfigError, setting, validate
 
 DISCRETISATIONS = ('euler', 'zoh')
+MAX_SEED = 2**32 - 1  # plant.measurement_noise_seed: 0 .. this
 
 # Work estimates (ns on the reference machine of core.config.MAX_WORK_S), rounded up from
 # measurements: one sub-step of plant_step costs 32 ns for one frictionless mass and 122 us for
@@ -89,6 +92,32 @@ class PlantConfig:
         high=1000,
         note='0: the last mass',
     )
+    measurement_noise_m: float = setting(
+        0.0,
+        'Standard deviation of the Gaussian noise on every measured position, a function of '
+        'seed, sample k and mass (core/sensor.py); the controller sees it, the metrics do not',
+        unit='m',
+        symbol='sigma_y',
+        low=0.0,
+        high=MAGNITUDE_LIMIT,
+        note='0: none',
+    )
+    measurement_noise_seed: int = setting(
+        0,
+        'Seed of the measurement noise: the same seed gives the same noise at every sample k',
+        low=0,
+        high=MAX_SEED,
+    )
+    quantization_m: float = setting(
+        0.0,
+        'Encoder resolution delta: measured position = delta rint(value / delta), round half '
+        'to even, after the noise',
+        unit='m',
+        symbol='delta',
+        low=0.0,
+        high=MAGNITUDE_LIMIT,
+        note='0: not quantised',
+    )
     friction: tuple[FrictionConfigBase, ...] = (friction_config('none'),)
 
     def __post_init__(self):
@@ -126,6 +155,11 @@ class PlantConfig:
     def performance_index(self) -> int:
         """0-based index of the performance mass."""
         return (self.performance_mass or self.n_masses) - 1
+
+    @property
+    def sensor(self) -> SensorSettings:
+        """The position sensor (noise, seed, quantisation; :mod:`.sensor`)."""
+        return sensor_settings(self)
 
     def substep_work_ns(self) -> float:
         """Estimated time of one sub-step of :func:`plant_step` (ns): the linear update and
@@ -354,6 +388,11 @@ class Plant:
     @property
     def velocities_mps(self) -> np.ndarray:
         return self.state[1::2].copy()
+
+    def measured_positions_m(self, k: int) -> np.ndarray:
+        """The positions as the sensor reports them at sample k (:mod:`.sensor`): what the
+        controller sees; the true :attr:`positions_m` for an ideal sensor."""
+        return measure_positions(self.config.sensor, self.state[0::2], k)
 
     def step(self, control_force_n: float) -> np.ndarray:
         """Apply ``control_force_n`` (N) on the actuated mass for one sample; return positions."""

@@ -1,9 +1,10 @@
 """``plant_simulator``: the mass-spring plant with friction as a ROS 2 node.
 
 Steps :class:`~rcac_friction_ros.core.plant.Plant` once per sample h and publishes the measured
-positions (``/plant/measurement``), the ground truth (``/plant/ground_truth``) and, in
-lockstep, the simulated time (``/clock``); applies the force of ``/controller/force``
-(docs/ros_interface.md).
+positions (``/plant/measurement``: through the scenario's sensor, ``plant.measurement_noise_m``
+and ``plant.quantization_m``, core/sensor.py, as the offline engine's controller sees them), the
+ground truth (``/plant/ground_truth``: the true positions) and, in lockstep, the simulated time
+(``/clock``); applies the force of ``/controller/force`` (docs/ros_interface.md).
 
 - ``lockstep`` (default): the plant is the clock. For each k it publishes /clock, measurement(k)
   and ground truth(k), waits for the force stamped k h, then steps. A run is deterministic and
@@ -44,6 +45,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
 from ..core import kernels, loop
 from ..core.plant import Plant
+from ..core.sensor import is_ideal
 from ..interface import cdr, events, summary
 from ..interface.layouts import FIELD_DIMENSION, TIMING_FIELDS, mass_names
 from ..interface.protocol import ON_SILENCE, LockstepPlant, PlantLimits, RealtimePlant
@@ -199,6 +201,7 @@ class PlantNode(common.InboxOwner, Node):
         self._scenario = common.declare_scenario(self, params['duration_s'])
         self._mode = params['mode']
         self._plant = Plant(self._scenario.plant)
+        self._ideal_sensor = is_ideal(self._scenario.plant.sensor)
         # compiled (or loaded from numba's cache) before the node shows itself to its peers
         kernels_s = common.compile_kernels(self, lambda: kernels.plant_kernels(self._plant.config))
         self._h = self._scenario.plant.sample_period_s
@@ -462,7 +465,8 @@ class PlantNode(common.InboxOwner, Node):
         if self._protocol.fault is not None:  # diverged: nothing more goes out
             self._report_notices()
             return
-        self._measurement_pub.publish(self._measurement_wire.encode(sec, nanosec, positions))
+        measured = self._measured(k, positions)
+        self._measurement_pub.publish(self._measurement_wire.encode(sec, nanosec, measured))
         if self._clock_pub is not None:
             self._clock_pub.publish(self._clock_wire.encode(sec, nanosec))
         truth = self._ground_truth_wire.encode(
@@ -477,6 +481,13 @@ class PlantNode(common.InboxOwner, Node):
             self._flush_ground_truth()
         if self._set_sim_time is not None:  # the plant's own clock: k h from now on
             self._set_sim_time(sec, nanosec)
+
+    def _measured(self, k: int, positions: list[float]) -> list[float]:
+        """The positions of sample k as the sensor reports them (the true ones, as given,
+        when it is ideal)."""
+        if self._ideal_sensor:
+            return positions
+        return self._plant.measured_positions_m(k).tolist()
 
     def _flush_ground_truth(self) -> None:
         """Publish the ground truth messages held for the next burst."""
@@ -613,8 +624,8 @@ class PlantNode(common.InboxOwner, Node):
         k = self._protocol.k
         sec, nanosec = loop.split_ns(loop.stamp_ns(k, self._period_ns))
         self._clock_pub.publish(self._clock_wire.encode(sec, nanosec))
-        positions = self._plant.positions_m.tolist()
-        self._measurement_pub.publish(self._measurement_wire.encode(sec, nanosec, positions))
+        measured = self._measured(k, self._plant.positions_m.tolist())
+        self._measurement_pub.publish(self._measurement_wire.encode(sec, nanosec, measured))
         why = 'the silence began' if first else 'a new subscriber'
         self.get_logger().info(f'sample {k} sent again (resume: {why})')
 

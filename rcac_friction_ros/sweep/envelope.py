@@ -193,9 +193,7 @@ def _one_mass_plant(rng: np.random.Generator, family: str, index: int) -> Envelo
             'command.step_height_m': amplitude,
             'command.step_time_s': STEP_TIME_S,
         }
-        return EnvelopePlant(
-            family, index, parameters, spring * amplitude + breakaway, breakaway
-        )
+        return EnvelopePlant(family, index, parameters, spring * amplitude + breakaway, breakaway)
     while True:  # the tone at 0.1-3 omega_n, inside 0.2-30 rad/s
         omega = natural * _log_uniform(rng, FREQUENCY_RATIO)
         if FREQUENCY_RAD_S[0] <= omega <= FREQUENCY_RAD_S[1]:
@@ -286,8 +284,8 @@ def draw_plants(family: str, count: int, seed: int, duration_s: float | None = N
     plants = []
     for index in range(count):
         rng = np.random.default_rng([seed, FAMILIES.index(family), index])
-        plant = _chain_plant(rng, index) if family == 'chain' else _one_mass_plant(
-            rng, family, index
+        plant = (
+            _chain_plant(rng, index) if family == 'chain' else _one_mass_plant(rng, family, index)
         )
         if duration_s is not None:
             plant.parameters['scenario.duration_s'] = float(duration_s)
@@ -304,12 +302,112 @@ def works(metrics: dict, need_force_n: float) -> bool:
     return rms <= WORKS_RMS_Z and peak <= WORKS_PEAK_FACTOR * need_force_n
 
 
+MODEL_ERROR = (0.7, 1.3)
+"""The nominal mass and stiffness of the model-error variants: each times U(0.7, 1.3)."""
+SENSOR = {'plant.quantization_m': 1e-6, 'plant.measurement_noise_m': 5e-7}
+"""The sensor of the noise variants: a 1 um encoder and 0.5 um of Gaussian noise."""
+VARIANTS = {
+    'rule': {},  # no controller keys: the rule by default
+    'rule_known_friction': {'controller.nominal_model.friction_force_n': 'breakaway'},
+    'rule_model_error': {'model_error': True},
+    'rule_sensor': {'sensor': True},
+    'pid_rule': {'controller.type': 'pid'},
+    'pid_rule_model_error': {'controller.type': 'pid', 'model_error': True},
+    'pid_rule_sensor': {'controller.type': 'pid', 'sensor': True},
+    'unbounded': {'controller.auto_settings': False},  # the RCAC defaults, no rule
+}
+"""Controller variants: keys added to every plant's parameters ('breakaway': the plant's
+break-away force; 'model_error': the nominal mass and stiffness off by MODEL_ERROR; 'sensor':
+the SENSOR keys)."""
+
+
+def variant_parameters(plant: EnvelopePlant, variant: str, seed: int) -> dict:
+    """The flat scenario parameters of ``plant`` under ``variant`` (VARIANTS); the model error
+    is drawn from ``seed`` and the plant's index, the same for every controller."""
+    overlay = dict(VARIANTS[variant])
+    parameters = dict(plant.parameters)
+    if overlay.pop('model_error', False):
+        rng = np.random.default_rng(
+            [seed, len(FAMILIES), FAMILIES.index(plant.family), plant.index]
+        )
+        parameters['controller.nominal_model.mass_scale'] = float(rng.uniform(*MODEL_ERROR))
+        parameters['controller.nominal_model.stiffness_scale'] = float(rng.uniform(*MODEL_ERROR))
+    if overlay.pop('sensor', False):
+        parameters |= SENSOR
+    for key, value in overlay.items():
+        parameters[key] = plant.breakaway_n if value == 'breakaway' else value
+    if (
+        parameters.get('controller.type') == 'pid'
+        and 'controller.nominal_model.mass_scale' in parameters
+    ):
+        pass  # the PID rule reads the same nominal model
+    return parameters
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """One run of the benchmark: the plant, the variant and what the metrics say."""
+
+    plant: str
+    variant: str
+    need_force_n: float
+    status: str
+    rms_z_over_amplitude: float | None
+    peak_over_need: float | None
+    t_1pct_s: float | None
+    rms_u_n: float | None
+    works: bool
+    error: str = ''
+
+
+def outcome(plant: EnvelopePlant, variant: str, row: dict) -> Outcome:
+    """The Outcome of one sweep-worker row (:func:`~.worker.run_point`)."""
+    peak = row.get('peak_abs_u_n')
+    return Outcome(
+        plant=plant.name,
+        variant=variant,
+        need_force_n=plant.need_force_n,
+        status=row.get('status', 'error'),
+        rms_z_over_amplitude=row.get('rms_z_over_amplitude_last_period'),
+        peak_over_need=None if peak is None else peak / plant.need_force_n,
+        t_1pct_s=row.get('t_1pct_s'),
+        rms_u_n=row.get('rms_u_last_period_n'),
+        works=row.get('status') == 'ok' and works(row, plant.need_force_n),
+        error=row.get('error') or '',
+    )
+
+
+def summary(outcomes: list[Outcome]) -> dict:
+    """Counts and medians of a group of outcomes: works, RMS z / A <= FINE_RMS_Z, peak within
+    WORKS_PEAK_FACTOR F_need, RMS z / A <= WORKS_RMS_Z, 1 % band within SETTLE_WITHIN_S."""
+    rms = [
+        o.rms_z_over_amplitude if o.rms_z_over_amplitude is not None else math.inf
+        for o in outcomes
+    ]
+    peak = [o.peak_over_need if o.peak_over_need is not None else math.inf for o in outcomes]
+    return {
+        'runs': len(outcomes),
+        'works': sum(o.works for o in outcomes),
+        'fine': sum(r <= FINE_RMS_Z for r in rms),
+        'tracks': sum(r <= WORKS_RMS_Z for r in rms),
+        'within_peak': sum(p <= WORKS_PEAK_FACTOR for p in peak),
+        'settled': sum(o.t_1pct_s is not None and o.t_1pct_s <= SETTLE_WITHIN_S for o in outcomes),
+        'median_rms_z_over_amplitude': float(np.median(rms)) if rms else None,
+        'median_peak_over_need': float(np.median(peak)) if peak else None,
+    }
+
+
 __all__ = [
     'FAMILIES',
+    'VARIANTS',
     'EnvelopePlant',
+    'Outcome',
     'chain_modes_rad_s',
     'chain_response',
     'draw_plants',
     'friction_parameters',
+    'outcome',
+    'summary',
+    'variant_parameters',
     'works',
 ]

@@ -52,12 +52,29 @@ from ..plant import PlantConfig, continuous_model
 from ..spec import ConfigError
 from .nominal import nominal_plant
 
-RULE_ALPHA = 1.0
-"""alpha (paper form) of the rule."""
+RULE_ALPHA = 1e8
+"""alpha (paper form) of the rule: a fast first learning (1 gave 17 of 40 random plants,
+1e8 31 of 40, 1e10-1e12 no more; README, "Control out of the box")."""
+RULE_GROWTH = 2.0
+"""force_limit_growth of the rule: the limit doubles after each stuck window."""
+RULE_GROWTH_WINDOW_S = 0.5
+"""force_limit_window_s of the rule."""
+RULE_CEILING_FACTOR = 1000.0
+"""force_limit_ceiling_n = this times force_limit_n: growth for friction up to 1000 times
+the linear force (the envelope's worst is about 1e4 / 5); a dead sensor reads as a stuck
+mass, so hardware gives its actuator's rating instead."""
 SAMPLES_PER_FASTEST_PERIOD = 64
 """Resolution of max |F_ff| over the command's period."""
 MAX_PEAK_SAMPLES = 200_000
-DERIVED_KEYS = ('saturation_enabled', 'force_limit_n', 'control_weight', 'alpha')
+BOUND_KEYS = (
+    'saturation_enabled',
+    'force_limit_n',
+    'force_limit_growth',
+    'force_limit_window_s',
+    'force_limit_ceiling_n',
+)
+"""The force bound's settings (both rules)."""
+DERIVED_KEYS = (*BOUND_KEYS, 'control_weight', 'alpha')
 """The RcacConfig settings the one-mass rule sets."""
 CHAIN_STRUCTURE = {
     'order': 20,
@@ -72,6 +89,7 @@ CHAIN_FILTER_POLE_PER_MODE = 1.85  # omega_f / omega_top
 CHAIN_ALPHA_SCALE = 6.7e7  # alpha |G_f|^2 (5 m)^2
 CHAIN_CONTROL_WEIGHT_SCALE = 3.4305534127736383e-4  # rho: R_u = 3e-6 for Example 6.1
 CHAIN_AMPLITUDE_EXPONENT = 0.5  # R_u grows as (A / 5 m)^0.5: friction weighs more at small A
+CHAIN_CEILING_FACTOR = 2.0  # a chain's limit at most doubles: growth there trips on the lag of q2 (README)
 REFERENCE_AMPLITUDE_M = 5.0  # the command amplitude of Examples 6.x
 
 
@@ -142,7 +160,14 @@ def is_chain(plant: PlantConfig) -> bool:
 def rule_keys(plant: PlantConfig) -> tuple[str, ...]:
     """The RcacConfig settings the rule derives for ``plant``."""
     if is_chain(plant):
-        return ('decimation', 'filter_pole_rad_s', *CHAIN_STRUCTURE, 'alpha', 'control_weight')
+        return (
+            'decimation',
+            'filter_pole_rad_s',
+            *CHAIN_STRUCTURE,
+            *BOUND_KEYS,
+            'alpha',
+            'control_weight',
+        )
     return DERIVED_KEYS
 
 
@@ -178,8 +203,7 @@ def _one_mass_settings(plant: PlantConfig, command: CommandConfig, config) -> De
             reason=f'force_limit_n would be {limit_n:g} N',
         )
     values = {
-        'saturation_enabled': True,
-        'force_limit_n': limit_n,
+        **_bound_settings(limit_n),
         'control_weight': control_weight,
         'alpha': alpha,
     }
@@ -189,6 +213,18 @@ def _one_mass_settings(plant: PlantConfig, command: CommandConfig, config) -> De
         f'|H_d| = {leading:.6g} m/N, K_g = {gain:.6g} N/m',
     )
     return DerivedSettings(values, derivation)
+
+
+def _bound_settings(limit_n: float, ceiling_factor: float = RULE_CEILING_FACTOR) -> dict:
+    """The force bound of both rules: it starts at ``limit_n`` and grows while the output is
+    stuck (README, "A force bound that grows")."""
+    return {
+        'saturation_enabled': True,
+        'force_limit_n': limit_n,
+        'force_limit_growth': RULE_GROWTH,
+        'force_limit_window_s': RULE_GROWTH_WINDOW_S,
+        'force_limit_ceiling_n': ceiling_factor * limit_n,
+    }
 
 
 def filter_gain(plant: PlantConfig, command: CommandConfig, config) -> float:
@@ -248,7 +284,13 @@ def _chain_settings(plant: PlantConfig, command: CommandConfig, config, given) -
         / impedance
         * (amplitude_m / REFERENCE_AMPLITUDE_M) ** CHAIN_AMPLITUDE_EXPONENT
     )
-    if not all(math.isfinite(values[k]) and values[k] > 0.0 for k in ('alpha', 'control_weight')):
+    peak_n, _ = feedforward_force(model, command)
+    limit_n = config.auto_force_factor * (peak_n + config.nominal_model.friction_force_n)
+    values |= _bound_settings(limit_n, CHAIN_CEILING_FACTOR)
+    if not all(
+        math.isfinite(values[k]) and values[k] > 0.0
+        for k in ('alpha', 'control_weight', 'force_limit_n')
+    ):
         raise ConfigError(
             'auto_settings', True, 'a nominal model and command with a finite, nonzero |G_f|'
         )

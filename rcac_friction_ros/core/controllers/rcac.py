@@ -61,6 +61,26 @@ EXOGENOUS_SIGNALS = ('command', 'first_position', 'actuated_position')
 FILTER_MODES = ('markov', 'numerator')
 RECORD_LABELS_HEAD = ('covariance_trace',)
 """The record is [trace P, theta_1 .. theta_3nc]."""
+# the force bound (``bound`` of RcacArrays): the limit now, and its growth window
+BOUND_LIMIT = 0  # the force limit now (N); inf without saturation
+BOUND_CEILING = 1  # the most it grows to (N)
+BOUND_GROWTH = 2  # factor per window that trips (1: a fixed limit)
+BOUND_WINDOW = 3  # control samples per window
+BOUND_COUNT = 4  # control samples of this window so far
+BOUND_SATURATED = 5  # of them, samples whose unclipped force exceeded the limit
+BOUND_SUM_Z2 = 6  # sum of z^2 over this window (m^2)
+BOUND_SUM_R2 = 7  # sum of r^2 over this window (m^2)
+BOUND_GREW = 8  # 1 after a window grew the limit, until the output follows again
+BOUND_STUCK_RUN = 9  # consecutive windows that saturated with the output barely moving
+BOUND_SIZE = 10
+BOUND_STUCK_WINDOWS = 4
+"""The limit grows after this many such windows in a row (and after each one more)."""
+BOUND_HEADROOM = 3.0
+"""Once the output follows again after the limit grew, the limit is multiplied by this."""
+BOUND_SATURATED_FRACTION = 0.5
+"""A window trips when more than this fraction of its samples saturated..."""
+BOUND_STUCK_ERROR = 0.5
+"""...and its sum of z^2 is above this fraction of its sum of r^2 (RMS z > 0.71 RMS r: the output barely moves)."""
 
 
 class RcacSettings(NamedTuple):
@@ -96,6 +116,7 @@ class RcacArrays(NamedTuple):
     row1: np.ndarray  # (n,) scratch: retrospective row a1 = s Phi_f
     row2: np.ndarray  # (n,) scratch: control-weight row a2 = sqrt(R_u) Phi
     theta_backup: np.ndarray  # (n,) theta before the update (restored on a non-finite step)
+    bound: np.ndarray  # (BOUND_SIZE,) the force bound and its growth window (BOUND_* indices)
 
 
 class RcacNumericalError(ControllerNumericalError):
@@ -307,7 +328,41 @@ def _push(regressor, block, order, value):
 
 
 @njit(cache=True, inline='always')
-def rcac_step(arrays, performance, exogenous):
+def _bounded_limit(bound, control, performance, reference):
+    """The force limit for this sample, after counting it into the growth window. A window
+    in which the force saturated more than BOUND_SATURATED_FRACTION of the time while
+    sum z^2 stayed above BOUND_STUCK_ERROR sum r^2 (the output does not follow the command:
+    the limit is below what the motion takes, e.g. the break-away force) grows the limit by
+    BOUND_GROWTH, up to BOUND_CEILING (README, "A force bound that grows")."""
+    limit = bound[BOUND_LIMIT]
+    if bound[BOUND_GROWTH] == 1.0:
+        return limit
+    if abs(control) > limit:
+        bound[BOUND_SATURATED] += 1.0
+    bound[BOUND_SUM_Z2] += performance * performance
+    bound[BOUND_SUM_R2] += reference * reference
+    bound[BOUND_COUNT] += 1.0
+    if bound[BOUND_COUNT] >= bound[BOUND_WINDOW]:
+        stuck = bound[BOUND_SUM_Z2] > BOUND_STUCK_ERROR * bound[BOUND_SUM_R2]
+        if stuck and bound[BOUND_SATURATED] > BOUND_SATURATED_FRACTION * bound[BOUND_COUNT]:
+            bound[BOUND_STUCK_RUN] += 1.0
+        else:
+            bound[BOUND_STUCK_RUN] = 0.0
+        if bound[BOUND_STUCK_RUN] >= BOUND_STUCK_WINDOWS:
+            bound[BOUND_LIMIT] = min(limit * bound[BOUND_GROWTH], bound[BOUND_CEILING])
+            bound[BOUND_GREW] = 1.0
+        elif not stuck and bound[BOUND_GREW] != 0.0:  # it follows now: leave it headroom
+            bound[BOUND_LIMIT] = min(limit * BOUND_HEADROOM, bound[BOUND_CEILING])
+            bound[BOUND_GREW] = 0.0
+        bound[BOUND_SUM_Z2] = 0.0
+        bound[BOUND_SUM_R2] = 0.0
+        bound[BOUND_COUNT] = 0.0
+        bound[BOUND_SATURATED] = 0.0
+    return limit
+
+
+@njit(cache=True, inline='always')
+def rcac_step(arrays, performance, exogenous, reference):
     """One RCAC sample: update theta with z(k) (Eqs. (20)-(22)), return (u(k), status).
 
     ``arrays`` is :attr:`RcacController.kernel_arrays` (:class:`RcacArrays`).
@@ -328,7 +383,6 @@ def rcac_step(arrays, performance, exogenous):
     n = theta.shape[0]
     n_filter = settings.n_numerator  # numerator taps; the rest of filter_coeffs: denominator
     n_den = filter_coeffs.shape[0] - n_filter
-    limit = settings.force_limit_n
     last_u = u_history[0]
     if not (math.isfinite(performance) and math.isfinite(exogenous)):
         return last_u, STATUS_NONFINITE_INPUT
@@ -380,6 +434,7 @@ def rcac_step(arrays, performance, exogenous):
         control = last_u
         if adapt:
             _copy(arrays.theta_backup, theta)
+    limit = _bounded_limit(arrays.bound, control, performance, reference)
     if control > limit:
         control = limit
     elif control < -limit:
@@ -493,6 +548,23 @@ class RcacConfig(ControllerConfigBase):
     )
     saturation_enabled: bool = saturation_setting()
     force_limit_n: float = force_limit_setting()
+    force_limit_growth: float = setting(
+        1.0,
+        'Factor the force limit grows by after a window in which u saturated more than half '
+        'the time and sum z^2 did not fall by half (1: a fixed limit; README, "A force bound '
+        'that grows")',
+        low=1.0,
+    )
+    force_limit_window_s: float = setting(
+        0.5, 'Window of the force limit growth', unit='s', low=0.0, low_open=True
+    )
+    force_limit_ceiling_n: float = setting(
+        0.0,
+        'The most the force limit grows to (at least force_limit_n)',
+        unit='N',
+        low=0.0,
+        note='0: force_limit_n (no growth)',
+    )
     on_nonfinite: str = on_nonfinite_setting()
     decimation: int = decimation_setting()
     use_current_sample: bool = setting(
@@ -501,8 +573,9 @@ class RcacConfig(ControllerConfigBase):
     )
     auto_settings: bool = setting(
         False,
-        'Derive saturation_enabled, force_limit_n, control_weight and alpha from the nominal '
-        'model and the command (README, "Settings from the model"); given keys win',
+        'Derive the force bound, control_weight and alpha (a chain: the structure too) from '
+        'the nominal model and the command (README, "Settings from the model"); given keys win',
+        default_note='true when the scenario gives none of the settings the rule derives',
     )
     auto_force_factor: float = setting(
         5.0,
@@ -511,7 +584,7 @@ class RcacConfig(ControllerConfigBase):
         low_open=True,
     )
     auto_accuracy: float = setting(
-        1.5e-4,
+        5e-5,
         'epsilon of the rule: the RMS z / A the control weight aims at',
         low=0.0,
         low_open=True,
@@ -663,6 +736,7 @@ def _field_shapes(n: int, n_taps: int) -> dict[str, tuple[int, ...]]:
         'phi_history': (n_taps, n),
         'u_history': (n_taps,),
         **{name: (n,) for name in _SCRATCH_FIELDS},
+        'bound': (BOUND_SIZE,),
     }
 
 
@@ -683,7 +757,7 @@ def _matrix(buffer, offset, rows, columns):
 
 
 @njit(cache=True)
-def _rcac_step_from_python(layout, buffer, performance, exogenous):
+def _rcac_step_from_python(layout, buffer, performance, exogenous, reference):
     """:func:`rcac_step` for a call from Python on the controller's one buffer.
 
     A numba call from Python costs about 0.3 us per array and more per tuple to type its
@@ -723,8 +797,9 @@ def _rcac_step_from_python(layout, buffer, performance, exogenous):
         _vector(buffer, offsets[14], n),
         _vector(buffer, offsets[15], n),
         _vector(buffer, offsets[16], n),
+        _vector(buffer, offsets[17], BOUND_SIZE),  # bound
     )
-    return rcac_step(arrays, performance, exogenous)
+    return rcac_step(arrays, performance, exogenous, reference)
 
 
 @dataclass
@@ -740,6 +815,7 @@ class RcacController:
     config: RcacConfig
     filter_numerator: np.ndarray
     filter_denominator: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    control_period_s: float = 1e-3  # h_c: the force bound's window counts control samples
     kernel_arrays: RcacArrays = field(init=False, repr=False)
     held_samples: int = field(init=False, default=0)
 
@@ -772,6 +848,22 @@ class RcacController:
         self._filter_coeffs = np.concatenate([numerator, denominator])
         self.reset()
 
+    def _initial_bound(self) -> np.ndarray:
+        """The ``bound`` array at reset (BOUND_* indices)."""
+        cfg = self.config
+        bound = np.zeros(BOUND_SIZE)
+        bound[BOUND_LIMIT] = self._settings.force_limit_n
+        bound[BOUND_CEILING] = max(cfg.force_limit_ceiling_n, cfg.force_limit_n)
+        growing = cfg.saturation_enabled and cfg.force_limit_growth > 1.0
+        bound[BOUND_GROWTH] = cfg.force_limit_growth if growing else 1.0
+        bound[BOUND_WINDOW] = max(1, round(cfg.force_limit_window_s / self.control_period_s))
+        return bound
+
+    @property
+    def force_limit_now_n(self) -> float:
+        """The force limit now (N): force_limit_n, grown (inf without saturation)."""
+        return float(self.kernel_arrays.bound[BOUND_LIMIT])
+
     def describe(self) -> str:
         """One line for a log: the controller and its size."""
         model = self.config.nominal_model.describe()
@@ -795,6 +887,7 @@ class RcacController:
         views['theta'][:] = self.config.theta0
         for name in _MATRIX_FIELDS:
             np.fill_diagonal(views[name], math.sqrt(self.config.alpha))
+        views['bound'][:] = self._initial_bound()
         self._buffer[offsets[-1] :] = [getattr(self._settings, name) for name in _FLOAT_SETTINGS]
         self.kernel_arrays = RcacArrays(settings=self._settings, **views)
         cfg = self._settings
@@ -847,11 +940,11 @@ class RcacController:
     def step(self, performance_m: float, exogenous: float, reference_m: float = 0.0) -> float:
         """Take z(k) (m) and w(k); return u(k) (N). Raises RcacNumericalError per policy.
 
-        ``reference_m`` (r(k)) is not used by RCAC: r enters through z and, for
-        exogenous_signal 'command', w.
+        ``reference_m`` (r(k)) enters the control law only through z and, for
+        exogenous_signal 'command', w; the growing force bound compares z with it.
         """
         control, status = _rcac_step_from_python(
-            self._layout, self._buffer, float(performance_m), float(exogenous)
+            self._layout, self._buffer, float(performance_m), float(exogenous), float(reference_m)
         )
         if status == STATUS_OK:
             return control
@@ -916,7 +1009,7 @@ def build(config: RcacConfig, plant: PlantConfig) -> RcacController:
             "0 (FIR G_f), or filter_mode 'markov' (a shorter numerator)",
             reason=f'(q - p)^{denominator.size} rounds to an unstable denominator',
         )
-    return RcacController(config, numerator, denominator)
+    return RcacController(config, numerator, denominator, control_period_s)
 
 
 CONFIG = RcacConfig

@@ -46,7 +46,7 @@ def _step_for(arrays, performance, exogenous, reference):
     kind = _arrays_class(arrays)
     if kind is rcac.RcacArrays:
         return lambda arrays, performance, exogenous, reference: rcac.rcac_step(
-            arrays, performance, exogenous
+            arrays, performance, exogenous, reference
         )
     if kind is pid.PidArrays:
         return lambda arrays, performance, exogenous, reference: pid.pid_step(
