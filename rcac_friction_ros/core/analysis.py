@@ -411,10 +411,15 @@ def _rms(values: np.ndarray) -> float:
 
 def _saturated_samples(controller, control_n: np.ndarray) -> int | None:
     """Samples of ``control_n`` at the force limit (:func:`~.misuse.at_limit_n`); None
-    without saturation."""
+    without saturation. A limit that grows (RCAC's force_limit_growth) is taken as the
+    largest |u| of the window when that is above force_limit_n (a clipped u equals it)."""
     if not controller.saturation_enabled:
         return None
-    return int(np.count_nonzero(np.abs(control_n) >= at_limit_n(controller.force_limit_n)))
+    magnitude = np.abs(control_n)
+    limit_n = controller.force_limit_n
+    if getattr(controller, 'force_limit_growth', 1.0) > 1.0 and magnitude.size:
+        limit_n = max(limit_n, float(np.max(magnitude)))
+    return int(np.count_nonzero(magnitude >= at_limit_n(limit_n)))
 
 
 def _relative(value: float | None, scale: float) -> float | None:

@@ -309,8 +309,9 @@ class MisuseMonitor:
             return None
         return self._saturated
 
-    def update(self, control_n: float) -> tuple[MisuseWarning, ...]:
-        """Fold in u(k) (N); the checks that trip at this sample (a tuple, usually empty)."""
+    def update(self, control_n: float, limit_n: float | None = None) -> tuple[MisuseWarning, ...]:
+        """Fold in u(k) (N); the checks that trip at this sample (a tuple, usually empty).
+        ``limit_n``: the force limit now, when it grows (RCAC's force_limit_growth)."""
         if not math.isfinite(control_n):
             return ()
         self._samples += 1
@@ -326,7 +327,8 @@ class MisuseMonitor:
             self._spike_latched = True
             tripped = (spike_warning(self._peak, rms_n, self._controller),)
         if self._window:
-            flag = 1 if magnitude >= self._at_limit_n else 0
+            at_limit = self._at_limit_n if limit_n is None else at_limit_n(limit_n)
+            flag = 1 if magnitude >= at_limit else 0
             slot = self._next
             self._saturated += flag - self._flags[slot]
             self._flags[slot] = flag

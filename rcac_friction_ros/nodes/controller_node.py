@@ -358,7 +358,10 @@ class ControllerNode(common.InboxOwner, Node):
         if k % self._adaptation_every == 0 or k == self._n - 1:
             self._adaptation.data = [float(k), *self._controller.record().tolist()]
             self._adaptation_pub.publish(self._adaptation)
-        for warning in self._misuse.update(self._force_n):  # after the force: off its path
+        limit_n = getattr(self._controller, 'force_limit_now_n', None)
+        for warning in self._misuse.update(
+            self._force_n, limit_n
+        ):  # after the force: off its path
             self._faults.report(warning.code, k, warning.message)
 
     # ------------------------------------------------------------------------- services

@@ -36,15 +36,16 @@ import numbers
 import os
 import re
 import stat
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import yaml
 
 from ..core.commands import CommandConfig
 from ..core.config import CONTROLLER_CLASSES, Scenario
-from ..core.controllers.auto_settings import derived_settings
+from ..core.controllers import auto_settings, pid_rule
 from ..core.controllers.registry import build_controller
 from ..core.friction import CONFIG_CLASSES as FRICTION_CLASSES
 from ..core.plant import PlantConfig
@@ -304,15 +305,47 @@ def _controller_config(source: str, typed: dict):
     return _variant(source, typed, 'controller', 'type', kind, CONTROLLER_CLASSES)
 
 
+class _SettingsRule(NamedTuple):
+    """A controller type's settings rule: the keys it derives, its values, and whether a
+    scenario that gives none of the keys gets it."""
+
+    keys: Callable  # (plant) -> tuple of config fields
+    derive: Callable  # (plant, command, config, given) -> DerivedSettings
+    by_default: Callable  # (plant) -> bool
+
+
+SETTINGS_RULES = {
+    'rcac': _SettingsRule(
+        auto_settings.rule_keys, auto_settings.derived_settings, lambda plant: True
+    ),
+    'pid': _SettingsRule(
+        pid_rule.rule_keys, pid_rule.derived_settings, pid_rule.applies_by_default
+    ),
+}
+"""controller.type -> its settings rule (auto_settings.py for RCAC, pid_rule.py for PID)."""
+
+
+def rule_by_default(controller, plant, explicit) -> bool:
+    """Whether the settings rule applies to a scenario that does not set
+    ``controller.auto_settings``: it gives none of the settings the rule derives (a scenario
+    that tunes the controller by hand gets what it says; README, "Control out of the box")."""
+    rule = SETTINGS_RULES.get(controller.controller_type)
+    if rule is None or 'controller.auto_settings' in explicit or not rule.by_default(plant):
+        return False
+    return not any(f'controller.{key}' in explicit for key in rule.keys(plant))
+
+
 def _with_derived_settings(source: str, controller, plant, command, explicit) -> object:
     """``controller`` with the settings rule's values (controller.auto_settings) for every
-    derived key not in ``explicit`` (the keys the scenario gives itself)."""
+    derived key not in ``explicit`` (the keys the scenario gives itself); a scenario that gives
+    neither auto_settings nor any derived key gets the rule too (:func:`rule_by_default`)."""
+    if rule_by_default(controller, plant, explicit):
+        controller = dataclasses.replace(controller, auto_settings=True)
     if not getattr(controller, 'auto_settings', False):
         return controller
+    rule = SETTINGS_RULES[controller.controller_type]
     given = frozenset(k.removeprefix('controller.') for k in explicit)
-    derived = _build(
-        source, 'controller', lambda: derived_settings(plant, command, controller, given)
-    )
+    derived = _build(source, 'controller', lambda: rule.derive(plant, command, controller, given))
     fields = {k: v for k, v in derived.values.items() if k not in given}
     return _build(
         source,

@@ -89,7 +89,7 @@ CHAIN_FILTER_POLE_PER_MODE = 1.85  # omega_f / omega_top
 CHAIN_ALPHA_SCALE = 6.7e7  # alpha |G_f|^2 (5 m)^2
 CHAIN_CONTROL_WEIGHT_SCALE = 3.4305534127736383e-4  # rho: R_u = 3e-6 for Example 6.1
 CHAIN_AMPLITUDE_EXPONENT = 0.5  # R_u grows as (A / 5 m)^0.5: friction weighs more at small A
-CHAIN_CEILING_FACTOR = 2.0  # a chain's limit at most doubles: growth there trips on the lag of q2 (README)
+CHAIN_CEILING_FACTOR = 2.0  # a chain's limit at most doubles (more: peaks up to 1e3 F_need)
 REFERENCE_AMPLITUDE_M = 5.0  # the command amplitude of Examples 6.x
 
 

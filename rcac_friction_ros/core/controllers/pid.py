@@ -52,7 +52,7 @@ import numpy as np
 from numba import njit
 
 from ..plant import PlantConfig
-from ..spec import ConfigError, setting, validate
+from ..spec import ConfigError, section, setting, validate
 from .base import (
     STATUS_NONFINITE_INPUT,
     STATUS_NONFINITE_OUTPUT,
@@ -65,6 +65,7 @@ from .base import (
     on_nonfinite_setting,
     saturation_setting,
 )
+from .nominal import NominalModelConfig
 
 TYPE = 'pid'
 ANTIWINDUP_STRATEGIES = ('conditional_integration', 'none')
@@ -202,8 +203,9 @@ class PidConfig(ControllerConfigBase):
     Gains are >= 0: with z = r - y and a positive force-to-position path, positive gains
     oppose the error. Every gain defaults to 0, as in control_toolbox: a PID given no gains
     applies no force rather than an untuned one that could destabilise an unknown plant (a
-    scenario always gives the gains). ``on_nonfinite`` 'error' raises PidNumericalError,
-    'hold' goes on with u(k) = u(k-1); either way the state is unchanged.
+    scenario gives the gains, or gets them from the settings rule of :mod:`.pid_rule`).
+    ``on_nonfinite`` 'error' raises PidNumericalError, 'hold' goes on with u(k) = u(k-1);
+    either way the state is unchanged.
     """
 
     controller_type = TYPE
@@ -256,6 +258,25 @@ class PidConfig(ControllerConfigBase):
     force_limit_n: float = force_limit_setting()
     on_nonfinite: str = on_nonfinite_setting()
     decimation: int = decimation_setting()
+    auto_settings: bool = setting(
+        False,
+        'Derive the gains (a triple closed-loop pole), the rate filter and the force bound from '
+        'the nominal model and the command (one mass only; core/controllers/pid_rule.py); '
+        'given keys win',
+        default_note='true when the scenario gives none of the settings the rule derives',
+    )
+    auto_force_factor: float = setting(
+        5.0,
+        'c of the rule: force_limit_n = c (max |F_ff| + F_f)',
+        low=0.0,
+        low_open=True,
+    )
+    nominal_model: NominalModelConfig = section(
+        NominalModelConfig, "The linear model the settings rule reads; default: the plant's own"
+    )
+    derived: tuple[str, ...] = ()
+    """The settings the rule filled (auto_settings; set by the scenario loader, not a
+    setting): a dumped scenario leaves them out, so they follow its model and command."""
 
     def __post_init__(self):
         validate(self)

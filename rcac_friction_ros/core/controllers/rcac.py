@@ -80,7 +80,8 @@ BOUND_HEADROOM = 3.0
 BOUND_SATURATED_FRACTION = 0.5
 """A window trips when more than this fraction of its samples saturated..."""
 BOUND_STUCK_ERROR = 0.5
-"""...and its sum of z^2 is above this fraction of its sum of r^2 (RMS z > 0.71 RMS r: the output barely moves)."""
+"""...and its sum of z^2 is above this fraction of its sum of r^2 (RMS z > 0.71 RMS r: the
+output barely moves)."""
 
 
 class RcacSettings(NamedTuple):
