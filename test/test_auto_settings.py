@@ -39,6 +39,7 @@ from rcac_friction_ros.scenarios import (
     scenario_from_parameters,
     scenario_to_parameters,
 )
+from rcac_friction_ros.scenarios.loader import SETTINGS_RULES
 
 pytestmark = pytest.mark.numerical
 
@@ -222,9 +223,11 @@ def test_rcac_settings_prints_the_rule_and_marks_given_keys(tmp_path):
     done = run(str(path))
     assert done.returncode == 0, done.stderr
     assert f'alpha: {RULE_ALPHA!r}  # the scenario gives 0.5, which wins' in done.stdout
-    for bad, message in [('example_5_1_pid', "controller.type = 'pid'"), ('no_such', 'no_such')]:
-        done = run(bad)
-        assert done.returncode == 2 and message in done.stderr and done.stdout == ''
+    done = run('example_5_1_pid')  # the PID's rule, its given gains marked
+    assert done.returncode == 0, done.stderr
+    assert 'proportional_gain_n_per_m: ' in done.stdout and 'which wins' not in done.stdout
+    done = run('no_such')
+    assert done.returncode == 2 and 'no_such' in done.stderr and done.stdout == ''
 
 
 def test_a_dumped_scenario_derives_again_for_its_own_command():
@@ -340,18 +343,15 @@ def test_where_the_rule_settles_late_the_force_still_stays_bounded():
 
 @pytest.mark.parametrize('name', sorted(list_examples()))
 def test_rcac_settings_runs_on_every_bundled_scenario(name, capsys):
-    """RCAC scenarios, 1-DOF and chains: exit 0, and the printed block, pasted into the
-    scenario, loads to the rule's values. PID scenarios: exit 2 with one line."""
+    """RCAC scenarios, 1-DOF and chains, and the one-mass PID ones: exit 0, and the printed
+    block, pasted into the scenario, loads to the rule's values."""
     scenario = _example(name)
     code = settings_main([name])
     out, err = capsys.readouterr()
-    if scenario.controller.controller_type != 'rcac':
-        assert code == 2 and out == '', out
-        assert err.startswith('rcac-settings: error: ') and err.count('\n') == 1, err
-        return
     assert code == 0 and err == '', err
     block = yaml.safe_load(out)['controller']
-    values = derived_settings(scenario.plant, scenario.command, scenario.controller).values
+    rule = SETTINGS_RULES[scenario.controller.controller_type]
+    values = rule.derive(scenario.plant, scenario.command, scenario.controller, frozenset()).values
     assert set(block) == {'auto_settings', *values}
     params = scenario_to_parameters(scenario)
     params.update({f'controller.{key}': value for key, value in block.items()})

@@ -23,6 +23,7 @@ import pytest
 
 from rcac_friction_ros.cli.sweep import main
 from rcac_friction_ros.core.analysis import analyse
+from rcac_friction_ros.core.controllers.auto_settings import RULE_ALPHA
 from rcac_friction_ros.core.engine import simulate
 from rcac_friction_ros.scenarios import scenario_from_parameters
 from rcac_friction_ros.sweep import (
@@ -251,7 +252,9 @@ def test_turning_the_settings_rule_on_replaces_the_bases_settings(tmp_path):
     points = expand_points(load_sweep_spec(_write(tmp_path, text)))
     scenarios = [scenario_from_parameters(p.parameters) for p in points]
     for scenario in scenarios:  # the base's alpha 0.01 and R_u 400 give way to the rule's
-        assert scenario.controller.alpha == 1.0 and scenario.controller.control_weight != 400.0
+        assert (
+            scenario.controller.alpha == RULE_ALPHA and scenario.controller.control_weight != 400
+        )
         assert scenario.controller.force_limit_n == 60.0  # set by the spec: kept
         assert scenario.controller.order == 20  # not a rule key: the base's
     weights = [s.controller.control_weight for s in scenarios]

@@ -1,12 +1,13 @@
-"""``rcac-settings``: the RCAC settings the rule derives for a scenario, as a controller block.
+"""``rcac-settings``: the settings a controller's rule derives for a scenario, as a block.
 
 ::
 
     rcac-settings NAME|FILE
 
-Prints the settings of the rule (README, "Settings from the model";
-``core/controllers/auto_settings.py``) for the scenario's nominal model and command, with the
-numbers they come from, as YAML to paste into the scenario's ``controller`` block, or use
+Prints the settings of the scenario's controller type's rule (README, "Settings from the
+model"; ``core/controllers/auto_settings.py`` for RCAC, ``pid_rule.py`` for PID) for the
+scenario's nominal model and command, with the numbers they come from, as YAML to paste into
+the scenario's ``controller`` block, or use
 ``controller.auto_settings: true`` to have them applied at load (keys the scenario gives win;
 they are marked). Errors print one line on stderr and return 2.
 """
@@ -19,9 +20,9 @@ from collections.abc import Sequence
 
 import yaml
 
-from ..core.controllers.auto_settings import derived_settings
 from ..core.spec import ConfigError
 from ..scenarios import ScenarioError, load_scenario, resolve_scenario
+from ..scenarios.loader import SETTINGS_RULES
 from .arguments import HelpFormatter, OneLineParser, docstring_help
 from .report import EXIT_USAGE
 
@@ -47,9 +48,10 @@ def _yaml_value(value) -> str:
 
 
 def settings_text(scenario) -> str:
-    """The rule's controller block for ``scenario`` (an RCAC scenario), with its derivation."""
+    """The rule's controller block for ``scenario`` (RCAC or PID), with its derivation."""
     controller = scenario.controller
-    derived = derived_settings(scenario.plant, scenario.command, controller)
+    rule = SETTINGS_RULES[controller.controller_type]
+    derived = rule.derive(scenario.plant, scenario.command, controller, frozenset())
     model = controller.nominal_model.describe() or "the plant's"
     lines = [
         f'# {PROGRAM}: the settings rule for {scenario.name} (nominal model: {model})',
@@ -72,10 +74,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return args
     try:
         scenario = load_scenario(resolve_scenario(args.scenario))
-        if scenario.controller.controller_type != 'rcac':
+        if scenario.controller.controller_type not in SETTINGS_RULES:
             raise ScenarioError(
                 f'{args.scenario}: controller.type = {scenario.controller.controller_type!r}: '
-                'the rule derives RCAC settings (allowed: rcac)'
+                f'no settings rule (allowed: {", ".join(SETTINGS_RULES)})'
             )
         text = settings_text(scenario)
     except ScenarioError as error:

@@ -33,7 +33,6 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from ..core.controllers.auto_settings import rule_keys
 from ..scenarios import (
     ScenarioError,
     load_scenario,
@@ -42,7 +41,7 @@ from ..scenarios import (
     scenario_from_parameters,
     scenario_to_parameters,
 )
-from ..scenarios.loader import StrictLoader
+from ..scenarios.loader import SETTINGS_RULES, StrictLoader
 from .forms import KeyContext, KeyValues, SweepError, grid_values, random_values
 
 _AUTO_SETTINGS_KEY = 'controller.auto_settings'
@@ -205,7 +204,9 @@ def _without_rule_keys(base, base_parameters: dict, document: Mapping) -> dict:
     random = document.get('random')
     if isinstance(random, Mapping) and isinstance(random.get('keys'), Mapping):
         named |= set(random['keys'])
-    dropped = {f'controller.{key}' for key in rule_keys(base.plant)} - named
+    rule = SETTINGS_RULES.get(base.controller.controller_type)
+    keys = rule.keys(base.plant) if rule is not None else ()
+    dropped = {f'controller.{key}' for key in keys} - named
     return {key: value for key, value in base_parameters.items() if key not in dropped}
 
 

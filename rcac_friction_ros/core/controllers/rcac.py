@@ -72,7 +72,13 @@ BOUND_SUM_Z2 = 6  # sum of z^2 over this window (m^2)
 BOUND_SUM_R2 = 7  # sum of r^2 over this window (m^2)
 BOUND_GREW = 8  # 1 after a window grew the limit, until the output follows again
 BOUND_STUCK_RUN = 9  # consecutive windows that saturated with the output barely moving
-BOUND_SIZE = 10
+BOUND_Y_MIN = 10  # the range of y = r - z over this window (m)
+BOUND_Y_MAX = 11
+BOUND_R_MIN = 12  # the range of r over this window (m)
+BOUND_R_MAX = 13
+BOUND_SIZE = 14
+BOUND_STUCK_RANGE = 0.5
+"""...and the output's range over the window is below this fraction of the command's."""
 BOUND_STUCK_WINDOWS = 4
 """The limit grows after this many such windows in a row (and after each one more)."""
 BOUND_HEADROOM = 3.0
@@ -331,20 +337,41 @@ def _push(regressor, block, order, value):
 @njit(cache=True, inline='always')
 def _bounded_limit(bound, control, performance, reference):
     """The force limit for this sample, after counting it into the growth window. A window
-    in which the force saturated more than BOUND_SATURATED_FRACTION of the time while
-    sum z^2 stayed above BOUND_STUCK_ERROR sum r^2 (the output does not follow the command:
-    the limit is below what the motion takes, e.g. the break-away force) grows the limit by
-    BOUND_GROWTH, up to BOUND_CEILING (README, "A force bound that grows")."""
+    is stuck when the force saturated more than BOUND_SATURATED_FRACTION of the time while the
+    output barely moved: sum z^2 above BOUND_STUCK_ERROR sum r^2 and the range of y = r - z
+    below BOUND_STUCK_RANGE of the range of r (of RMS z for a constant r): a limit below what
+    the motion takes, e.g. the break-away force (a mass swinging at the limit while it learns
+    moves, and is not stuck).
+    After BOUND_STUCK_WINDOWS stuck windows in a row the limit grows by BOUND_GROWTH per stuck
+    window, up to BOUND_CEILING; the first window that is not stuck after a growth multiplies
+    it by BOUND_HEADROOM (README, "A force bound that grows")."""
     limit = bound[BOUND_LIMIT]
     if bound[BOUND_GROWTH] == 1.0:
         return limit
     if abs(control) > limit:
         bound[BOUND_SATURATED] += 1.0
+    output = reference - performance
+    if bound[BOUND_COUNT] == 0.0:
+        bound[BOUND_Y_MIN] = bound[BOUND_Y_MAX] = output
+        bound[BOUND_R_MIN] = bound[BOUND_R_MAX] = reference
+    bound[BOUND_Y_MIN] = min(bound[BOUND_Y_MIN], output)
+    bound[BOUND_Y_MAX] = max(bound[BOUND_Y_MAX], output)
+    bound[BOUND_R_MIN] = min(bound[BOUND_R_MIN], reference)
+    bound[BOUND_R_MAX] = max(bound[BOUND_R_MAX], reference)
     bound[BOUND_SUM_Z2] += performance * performance
     bound[BOUND_SUM_R2] += reference * reference
     bound[BOUND_COUNT] += 1.0
     if bound[BOUND_COUNT] >= bound[BOUND_WINDOW]:
-        stuck = bound[BOUND_SUM_Z2] > BOUND_STUCK_ERROR * bound[BOUND_SUM_R2]
+        output_range = bound[BOUND_Y_MAX] - bound[BOUND_Y_MIN]
+        # what the output should cover: the command's range, or (a constant command) the error
+        command_range = max(
+            bound[BOUND_R_MAX] - bound[BOUND_R_MIN],
+            math.sqrt(bound[BOUND_SUM_Z2] / bound[BOUND_COUNT]),
+        )
+        stuck = (
+            bound[BOUND_SUM_Z2] > BOUND_STUCK_ERROR * bound[BOUND_SUM_R2]
+            and output_range < BOUND_STUCK_RANGE * command_range
+        )
         if stuck and bound[BOUND_SATURATED] > BOUND_SATURATED_FRACTION * bound[BOUND_COUNT]:
             bound[BOUND_STUCK_RUN] += 1.0
         else:
