@@ -18,6 +18,7 @@ from rclpy.parameter import Parameter
 
 from rcac_friction_ros.core.commands import CommandConfig
 from rcac_friction_ros.core.config import CONTROLLER_CLASSES, Scenario
+from rcac_friction_ros.core.controllers.auto_settings import derived_settings
 from rcac_friction_ros.core.controllers.rcac import RcacConfig
 from rcac_friction_ros.core.engine import simulate
 from rcac_friction_ros.core.friction import CONFIG_CLASSES as FRICTION_CLASSES
@@ -214,13 +215,17 @@ def test_missing_keys_take_the_dataclass_defaults():
         'command.amplitudes_m': [5.0],
         'command.frequencies_rad_s': [math.pi / 10],
     }
-    expected = Scenario(
-        name='minimal',
-        plant=PlantConfig(friction=(friction_config(model='dahl'),)),
-        command=CommandConfig(),
-        controller=RcacConfig(),
+    plant = PlantConfig(friction=(friction_config(model='dahl'),))
+    command = CommandConfig()
+    # no controller key: the settings rule's values, every other key its dataclass default
+    derived = derived_settings(plant, command, RcacConfig()).values
+    controller = dataclasses.replace(
+        RcacConfig(), auto_settings=True, **derived, derived=tuple(derived)
     )
+    expected = Scenario(name='minimal', plant=plant, command=command, controller=controller)
     assert scenario_from_parameters(required_only) == expected
+    hand_tuned = scenario_from_parameters({**required_only, 'controller.alpha': 0.1})
+    assert hand_tuned.controller == RcacConfig()  # a key the rule derives: no rule
 
 
 def test_an_int_is_accepted_for_a_float():

@@ -584,7 +584,7 @@ class RcacConfig(ControllerConfigBase):
         low=1.0,
     )
     force_limit_window_s: float = setting(
-        0.5, 'Window of the force limit growth', unit='s', low=0.0, low_open=True
+        0.5, 'Window of the force limit growth', unit='s', low=0.0, low_open=True, high=3600.0
     )
     force_limit_ceiling_n: float = setting(
         0.0,
