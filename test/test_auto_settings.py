@@ -327,7 +327,7 @@ def test_the_rule_keeps_the_start_gentle_off_the_bundled_point(case):
 
 
 def test_where_the_rule_settles_late_the_force_still_stays_bounded():
-    """A 5 m step and a 5 kg mass (README: the relay-like overshoot takes 3.3 s and 6.4 s into
+    """A 5 m step and a 5 kg mass (README: the relay-like overshoot takes 3.3 s and 6.6 s into
     the 1 % band); the force bound and the steady error hold."""
     base = _perturbed('example_5_1')
     step = {k: v for k, v in base.items() if not k.startswith('command.')}

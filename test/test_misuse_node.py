@@ -18,6 +18,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from rcac_friction_ros.core.misuse import SATURATED
+from rcac_friction_ros.interface import events
 from rcac_friction_ros.nodes import common
 from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 
@@ -98,3 +99,71 @@ def test_the_controller_publishes_one_saturated_event_when_the_check_first_trips
         'the logged event',
     )
     assert controller.poll() is None
+
+
+def _stuck_rcac(tmp_path):
+    """example_5_1 (RCAC) with a step command r = 1 m, a 0.01 N limit that grows by 2 after
+    every 10-sample window, up to 0.04 N; the test holds y = 0: the output never follows."""
+    document = yaml.safe_load(resolve_scenario('example_5_1').read_text(encoding='utf-8'))
+    parameters = document['/**']['ros__parameters']
+    parameters['command'] = {'kind': 'step', 'step_height_m': 1.0}
+    parameters['controller'].update(
+        saturation_enabled=True,
+        force_limit_n=LIMIT_N,
+        force_limit_growth=2.0,
+        force_limit_window_s=0.01,
+        force_limit_ceiling_n=4 * LIMIT_N,
+    )
+    path = tmp_path / 'stuck_rcac.yaml'
+    path.write_text(yaml.safe_dump(document, sort_keys=False), encoding='utf-8')
+    return path
+
+
+def test_the_controller_reports_each_growth_of_its_force_limit(ros, tmp_path):
+    """Four stuck windows in a row (samples 0-39), then each one: the limit doubles at samples
+    39 and 49 and stops at its ceiling; one force_limit_grew event per growth."""
+    launcher, graph = ros
+    path = _stuck_rcac(tmp_path)
+    period_ns = common.sample_period_ns(load_scenario(path).plant.sample_period_s)
+    node = graph.node
+    reference_pub = node.create_publisher(PointStamped, common.REFERENCE_TOPIC, common.DATA_QOS)
+    measurement_pub = node.create_publisher(JointState, common.MEASUREMENT_TOPIC, common.DATA_QOS)
+    forces = graph.collect(common.FORCE_TOPIC)
+    fault_events = graph.collect(common.EVENTS_TOPIC)
+    launcher.start(
+        'controller_node',
+        path,
+        f'duration_s:={DURATION_S}',
+        'expected_force_subscribers:=1',
+        'expected_adaptation_subscribers:=0',
+    )
+    graph.spin_until(
+        lambda: (
+            reference_pub.get_subscription_count() == 1
+            and measurement_pub.get_subscription_count() == 1
+        ),
+        START_TIMEOUT_S,
+        'the controller',
+    )
+    for k in range(70):
+        stamp = common.stamp_at(k, period_ns)
+        reference = PointStamped()
+        reference.header.stamp = stamp
+        reference.point.x = 1.0
+        reference_pub.publish(reference)
+        measurement = JointState(name=['mass_1'], position=[0.0])
+        measurement.header.stamp = stamp
+        measurement_pub.publish(measurement)
+        graph.spin_until(lambda n=k + 1: len(forces) >= n, 10.0, f'the force of sample {k}')
+    values = [abs(deserialize_message(data, WrenchStamped).wrench.force.x) for data in forces]
+    limits = [LIMIT_N] * 40 + [2 * LIMIT_N] * 10 + [4 * LIMIT_N] * 20  # in force at sample k
+    assert all(value <= limit * (1 + 1e-12) for value, limit in zip(values, limits, strict=True))
+    assert max(values[50:]) == 4 * LIMIT_N  # it uses the grown limit
+
+    def grew() -> list[dict]:
+        decoded = [json.loads(deserialize_message(data, String).data) for data in fault_events]
+        return [event for event in decoded if event['fault'] == events.FORCE_LIMIT_GREW]
+
+    graph.spin_until(lambda: len(grew()) >= 2, 10.0, 'two force_limit_grew events')
+    assert [(e['sample'], e['count']) for e in grew()] == [(39, 1), (49, 2)]
+    assert grew()[1]['detail'].startswith('force limit 0.02 N -> 0.04 N: ')

@@ -43,7 +43,17 @@ FAULT_FORCE = 'fault_force'  # the plant applies fault_force_n
 STARTUP_SPIKE = 'startup_spike'  # peak |u| > 100 x RMS u of the run so far
 SATURATED = 'saturated'  # |u| at the force limit in more than half of the last window
 MISUSE = (STARTUP_SPIKE, SATURATED)
-FAULTS = (*DROP_REASONS, PEER_SILENT, PEER_RESUMED, OVERLOAD, DIVERGED, FAULT_FORCE, *MISUSE)
+FORCE_LIMIT_GREW = 'force_limit_grew'  # RCAC's growing force bound rose (the output was stuck)
+FAULTS = (
+    *DROP_REASONS,
+    PEER_SILENT,
+    PEER_RESUMED,
+    OVERLOAD,
+    DIVERGED,
+    FAULT_FORCE,
+    *MISUSE,
+    FORCE_LIMIT_GREW,
+)
 
 
 @dataclass(frozen=True)

@@ -201,6 +201,11 @@ class ControllerNode(common.InboxOwner, Node):
             None if window is None else window.stop - window.start,
             metric_window_label(scenario),
         )
+        self._limit_n = getattr(self._controller, 'force_limit_now_n', None)
+        self._ceiling_n = max(
+            getattr(scenario.controller, 'force_limit_ceiling_n', 0.0),
+            scenario.controller.force_limit_n,
+        )
         self._force_n = 0.0  # the last finite force (unsigned), held between updates
         self._ready = False  # both modes: no answer before the subscribers are there
         self._waiting = common.Deadline(WAITING_NOTICE_S)
@@ -359,15 +364,23 @@ class ControllerNode(common.InboxOwner, Node):
             self._adaptation.data = [float(k), *self._controller.record().tolist()]
             self._adaptation_pub.publish(self._adaptation)
         limit_n = getattr(self._controller, 'force_limit_now_n', None)
-        for warning in self._misuse.update(
-            self._force_n, limit_n
-        ):  # after the force: off its path
+        if limit_n is not None and limit_n != self._limit_n:  # the growing bound rose
+            self._faults.report(
+                events.FORCE_LIMIT_GREW,
+                k,
+                f'force limit {self._limit_n:.6g} N -> {limit_n:.6g} N: the output did not follow '
+                'at the limit (controller.force_limit_growth; at most '
+                f'controller.force_limit_ceiling_n = {self._ceiling_n:.6g} N)',
+            )
+            self._limit_n = limit_n
+        for warning in self._misuse.update(self._force_n, limit_n):  # after the force
             self._faults.report(warning.code, k, warning.message)
 
     # ------------------------------------------------------------------------- services
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response):
         response.message = self._controller.reset()
+        self._limit_n = getattr(self._controller, 'force_limit_now_n', None)
         self._misuse.reset()
         response.success = True
         self.get_logger().info(f'reset: {response.message}')
