@@ -109,8 +109,8 @@ def _subset(variant: str, count: int = SUBSET):
 
 def test_the_rule_tracks_the_subset_within_ten_times_the_force_needed():
     """Measured: 11 of 12 work and reach RMS z / A <= 1e-3 (one_tone_008: LuGre at 8.5 mm,
-    friction 86 times the linear force, tracks to 7e-2), peaks 1.5-5 F_need. The targets on
-    the full envelope are 95 % working and none above 10 F_need."""
+    break-away 430 times the linear force, tracks to 2.5e-2), peaks 0.8-5.0 F_need. The targets
+    on the full envelope are 95 % working, 75 % at 1e-3 and none above 10 F_need."""
     counts = summary(_subset('rule'))
     assert counts['within_peak'] == SUBSET, counts
     assert counts['works'] >= SUBSET - 1, counts

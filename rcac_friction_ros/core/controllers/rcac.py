@@ -81,7 +81,7 @@ BOUND_STUCK_RANGE = 0.5
 """...and the output's range over the window is below this fraction of the command's."""
 BOUND_STUCK_WINDOWS = 4
 """The limit grows after this many such windows in a row (and after each one more)."""
-BOUND_HEADROOM = 3.0
+BOUND_HEADROOM = 2.0
 """Once the output follows again after the limit grew, the limit is multiplied by this."""
 BOUND_SATURATED_FRACTION = 0.5
 """A window trips when more than this fraction of its samples saturated..."""
