@@ -106,6 +106,7 @@ def test_the_rule_follows_its_formulas():
         'force_limit_growth': RULE_GROWTH,
         'force_limit_window_s': RULE_GROWTH_WINDOW_S,
         'force_limit_ceiling_n': RULE_CEILING_FACTOR * limit_n,
+        'force_limit_restart': True,
         'control_weight': 1.0 / (leading * gain) - 1.0,
         'alpha': RULE_ALPHA,
     }

@@ -16,6 +16,7 @@ import pytest
 
 from rcac_friction_ros.core.controllers.rcac import (
     BOUND_HEADROOM,
+    BOUND_SQRT_WEIGHT,
     BOUND_STUCK_WINDOWS,
     RcacConfig,
     RcacController,
@@ -105,3 +106,30 @@ def test_bad_bound_settings_name_the_key(key, value, tmp_path):
     with pytest.raises(ScenarioError, match=f'controller.{key}') as error:
         load_scenario(path)
     assert '\n' not in str(error.value)
+
+
+def test_once_it_follows_the_restart_relearns_with_a_stiffer_loop():
+    """force_limit_restart: the window that follows after a growth of 4 restarts the learning
+    at theta0 and P0, with (R_u + 1) / 1 divided by 4 (paper form: rho = 1)."""
+    controller = _controller(
+        force_limit_restart=True, force_limit_ceiling_n=100.0, control_weight=400.0, alpha=0.1
+    )
+    controller.set_adaptation(True)
+    _limits(controller, BOUND_STUCK_WINDOWS + 1, performance_m=1.0)  # grows to 4
+    assert controller.learning_restarts == 0
+    assert controller.covariance_trace() < 3 * 0.1  # it has learned
+    _limits(controller, 1, performance_m=0.1)  # follows: headroom and the restart
+    assert controller.learning_restarts == 1 and controller.force_limit_now_n == 8.0
+    np.testing.assert_array_equal(controller.theta, np.full(3, 1e3))  # theta0
+    np.testing.assert_array_equal(controller.covariance_sqrt, math.sqrt(0.1) * np.eye(3))
+    weight = controller.kernel_arrays.bound[BOUND_SQRT_WEIGHT] ** 2
+    assert weight == pytest.approx((400.0 + 1.0) / 4.0 - 1.0, rel=1e-12)
+
+
+def test_without_restart_the_learning_goes_on():
+    controller = _controller(force_limit_ceiling_n=100.0, control_weight=400.0)
+    controller.set_adaptation(True)
+    _limits(controller, BOUND_STUCK_WINDOWS + 2, performance_m=1.0)
+    _limits(controller, 1, performance_m=0.1)
+    assert controller.learning_restarts == 0
+    assert controller.kernel_arrays.bound[BOUND_SQRT_WEIGHT] ** 2 == pytest.approx(400.0)

@@ -202,6 +202,7 @@ class ControllerNode(common.InboxOwner, Node):
             metric_window_label(scenario),
         )
         self._limit_n = getattr(self._controller, 'force_limit_now_n', None)
+        self._restarts = 0
         self._ceiling_n = max(
             getattr(scenario.controller, 'force_limit_ceiling_n', 0.0),
             scenario.controller.force_limit_n,
@@ -356,6 +357,14 @@ class ControllerNode(common.InboxOwner, Node):
             return
         self._force_n = force_n
 
+    def _restart_note(self) -> str:
+        """', learning restarted ...' when the growing bound restarted the learning."""
+        restarts = getattr(self._controller, 'learning_restarts', 0)
+        if restarts == self._restarts:
+            return ''
+        self._restarts = restarts
+        return '; it follows now: learning restarted (theta0, P0) with a stiffer loop'
+
     def _publish(self, k: int, sec: int, nanosec: int) -> None:
         """The force for sample k, stamped like its measurement; the adaptation state."""
         force_n = self._force_sign * self._force_n
@@ -370,7 +379,8 @@ class ControllerNode(common.InboxOwner, Node):
                 k,
                 f'force limit {self._limit_n:.6g} N -> {limit_n:.6g} N: the output did not follow '
                 'at the limit (controller.force_limit_growth; at most '
-                f'controller.force_limit_ceiling_n = {self._ceiling_n:.6g} N)',
+                f'controller.force_limit_ceiling_n = {self._ceiling_n:.6g} N)'
+                + self._restart_note(),
             )
             self._limit_n = limit_n
         for warning in self._misuse.update(self._force_n, limit_n):  # after the force
@@ -381,6 +391,7 @@ class ControllerNode(common.InboxOwner, Node):
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response):
         response.message = self._controller.reset()
         self._limit_n = getattr(self._controller, 'force_limit_now_n', None)
+        self._restarts = 0
         self._misuse.reset()
         response.success = True
         self.get_logger().info(f'reset: {response.message}')

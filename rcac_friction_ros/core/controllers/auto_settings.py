@@ -72,6 +72,7 @@ BOUND_KEYS = (
     'force_limit_growth',
     'force_limit_window_s',
     'force_limit_ceiling_n',
+    'force_limit_restart',
 )
 """The force bound's settings (both rules)."""
 DERIVED_KEYS = (*BOUND_KEYS, 'control_weight', 'alpha')
@@ -224,6 +225,7 @@ def _bound_settings(limit_n: float, ceiling_factor: float = RULE_CEILING_FACTOR)
         'force_limit_growth': RULE_GROWTH,
         'force_limit_window_s': RULE_GROWTH_WINDOW_S,
         'force_limit_ceiling_n': ceiling_factor * limit_n,
+        'force_limit_restart': True,
     }
 
 

@@ -76,7 +76,15 @@ BOUND_Y_MIN = 10  # the range of y = r - z over this window (m)
 BOUND_Y_MAX = 11
 BOUND_R_MIN = 12  # the range of r over this window (m)
 BOUND_R_MAX = 13
-BOUND_SIZE = 14
+BOUND_SQRT_WEIGHT = 14  # sqrt(R_u) now: a restart lowers it
+BOUND_WEIGHT_OFFSET = 15  # rho: the loop gain is about 1 / (|H_d| (R_u + rho) / rho)
+BOUND_RESTART = 16  # 1: force_limit_restart
+BOUND_START_LIMIT = 17  # force_limit_n (N)
+BOUND_SQRT_ALPHA = 18  # sqrt(alpha): S of P0
+BOUND_THETA0 = 19  # theta0
+BOUND_PENDING = 20  # 1: restart the learning at this sample
+BOUND_RESTARTS = 21  # restarts so far
+BOUND_SIZE = 22
 BOUND_STUCK_RANGE = 0.5
 """...and the output's range over the window is below this fraction of the command's."""
 BOUND_STUCK_WINDOWS = 4
@@ -344,7 +352,9 @@ def _bounded_limit(bound, control, performance, reference):
     moves, and is not stuck).
     After BOUND_STUCK_WINDOWS stuck windows in a row the limit grows by BOUND_GROWTH per stuck
     window, up to BOUND_CEILING; the first window that is not stuck after a growth multiplies
-    it by BOUND_HEADROOM (README, "A force bound that grows")."""
+    it by BOUND_HEADROOM and, with force_limit_restart, restarts the learning (theta0, P0) with
+    (R_u + rho) / rho divided by the growth force_limit / force_limit_n: the stiffer loop the
+    friction the growth revealed asks for (README, "A force bound that grows")."""
     limit = bound[BOUND_LIMIT]
     if bound[BOUND_GROWTH] == 1.0:
         return limit
@@ -380,6 +390,13 @@ def _bounded_limit(bound, control, performance, reference):
             bound[BOUND_LIMIT] = min(limit * bound[BOUND_GROWTH], bound[BOUND_CEILING])
             bound[BOUND_GREW] = 1.0
         elif not stuck and bound[BOUND_GREW] != 0.0:  # it follows now: leave it headroom
+            if bound[BOUND_RESTART] != 0.0:  # (R_u + rho) / rho over the growth, theta0, P0
+                offset = bound[BOUND_WEIGHT_OFFSET]
+                ratio = bound[BOUND_START_LIMIT] / limit
+                weight = max((bound[BOUND_SQRT_WEIGHT] ** 2 + offset) * ratio - offset, 0.0)
+                bound[BOUND_SQRT_WEIGHT] = math.sqrt(weight)
+                bound[BOUND_PENDING] = 1.0
+                bound[BOUND_RESTARTS] += 1.0
             bound[BOUND_LIMIT] = min(limit * BOUND_HEADROOM, bound[BOUND_CEILING])
             bound[BOUND_GREW] = 0.0
         bound[BOUND_SUM_Z2] = 0.0
@@ -446,7 +463,7 @@ def rcac_step(arrays, performance, exogenous, reference):
     if adapt:
         _copy(theta, arrays.theta_backup)
         scale = settings.row_scale
-        sqrt_weight = settings.sqrt_control_weight
+        sqrt_weight = arrays.bound[BOUND_SQRT_WEIGHT]
         for i in range(n):
             row1[i] *= scale
             row2[i] = sqrt_weight * regressor[i]
@@ -463,6 +480,14 @@ def rcac_step(arrays, performance, exogenous, reference):
         if adapt:
             _copy(arrays.theta_backup, theta)
     limit = _bounded_limit(arrays.bound, control, performance, reference)
+    if arrays.bound[BOUND_PENDING] != 0.0:  # restart the learning: theta0, P0
+        arrays.bound[BOUND_PENDING] = 0.0
+        root = arrays.bound[BOUND_SQRT_ALPHA]
+        for i in range(n):
+            theta[i] = arrays.bound[BOUND_THETA0]
+            for j in range(n):
+                arrays.p_sqrt[i, j] = root if i == j else 0.0
+                arrays.p_sqrt_t[i, j] = root if i == j else 0.0
     if control > limit:
         control = limit
     elif control < -limit:
@@ -585,6 +610,12 @@ class RcacConfig(ControllerConfigBase):
     )
     force_limit_window_s: float = setting(
         0.5, 'Window of the force limit growth', unit='s', low=0.0, low_open=True, high=3600.0
+    )
+    force_limit_restart: bool = setting(
+        False,
+        'Once the output follows after the force limit grew: restart the learning (theta0, P0) '
+        'with (R_u + rho) / rho divided by the growth (rho = 1 in the paper form, H_d^2 in the '
+        'standard form): the stiffer loop that the friction the growth revealed needs',
     )
     force_limit_ceiling_n: float = setting(
         0.0,
@@ -885,7 +916,19 @@ class RcacController:
         growing = cfg.saturation_enabled and cfg.force_limit_growth > 1.0
         bound[BOUND_GROWTH] = cfg.force_limit_growth if growing else 1.0
         bound[BOUND_WINDOW] = max(1, round(cfg.force_limit_window_s / self.control_period_s))
+        bound[BOUND_SQRT_WEIGHT] = self._settings.sqrt_control_weight
+        leading = self.filter_numerator[np.flatnonzero(self.filter_numerator)[0]]
+        bound[BOUND_WEIGHT_OFFSET] = (self._settings.row_scale * leading) ** 2
+        bound[BOUND_RESTART] = 1.0 if cfg.force_limit_restart else 0.0
+        bound[BOUND_START_LIMIT] = cfg.force_limit_n
+        bound[BOUND_SQRT_ALPHA] = math.sqrt(cfg.alpha)
+        bound[BOUND_THETA0] = cfg.theta0
         return bound
+
+    @property
+    def learning_restarts(self) -> int:
+        """How often the growing bound restarted the learning (force_limit_restart)."""
+        return int(self.kernel_arrays.bound[BOUND_RESTARTS])
 
     @property
     def force_limit_now_n(self) -> float:
