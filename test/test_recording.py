@@ -461,11 +461,13 @@ def test_sigterm_mid_run_leaves_a_readable_recording_and_no_process(tmp_path, do
         run.wait_matched(ros, 30.0)
         recorder.wait_for_line('run has a publisher', 30.0)
 
-        def terminate_at_500(k):
-            if k == 500:
+        # the signal at sample 600: samples 0-499 (what is checked below) then had 100 ms to
+        # arrive; at sample 500 a loaded CI run had 50 of them still in flight (2450 of 2500)
+        def terminate_at_600(k):
+            if k == 600:
                 recorder.process.send_signal(signal.SIGTERM)
 
-        run.publish_paced(range(1500), on_sample=terminate_at_500)  # still publishing after
+        run.publish_paced(range(1500), on_sample=terminate_at_600)  # still publishing after
         assert recorder.wait(30.0) == 0, recorder.output()
     finally:
         recorder.stop()
@@ -809,6 +811,19 @@ def _subscribe(ros: RosTestNode, topic: str, msg_type, depth: int):
     return received
 
 
+def _subscribe_sent(ros: RosTestNode, topic: str, msg_type, depth: int):
+    """Like :func:`_subscribe`, but each message with the time its publisher wrote it (s, the
+    middleware's source timestamp): the sender's schedule, whenever this node gets to it."""
+    received: list[tuple[float, object]] = []
+    ros.node.create_subscription(
+        msg_type,
+        topic,
+        lambda message, info: received.append((info['source_timestamp'] * 1e-9, message)),
+        _qos(depth),
+    )
+    return received
+
+
 @pytest.fixture(scope='module')
 def bag_within_depth(tmp_path_factory, offline_run):
     """0.9 s of example_5_3: 900 messages per topic, within the publishers' keep-last depth
@@ -876,7 +891,7 @@ def test_replay_at_rate_one_keeps_the_recorded_timing_and_publishes_clock(
     result, bag = short_bag
     env = _ros_env(domain_id, tmp_path)
     ros = RosTestNode('replay_listener', domain_id)
-    references = _subscribe(ros, '/command/reference', PointStamped, 5000)
+    references = _subscribe_sent(ros, '/command/reference', PointStamped, 5000)
     clocks = _subscribe(ros, '/clock', Clock, 5000)
     replay = _replay(
         bag, env, 'rate:=1.0', 'publish_clock:=true', 'topics:=[/command/reference,/clock]'
@@ -892,9 +907,9 @@ def test_replay_at_rate_one_keeps_the_recorded_timing_and_publishes_clock(
         replay.stop()
         ros.close()
     assert [m.point.x for _, m in references] == result.command_m.tolist()
-    # the pace between the 10th and 90th percentile messages: the first messages of a replay
-    # can reach this test's node late and in a burst (its spin on a loaded machine), which
-    # shortened a first-to-last span by 22 % in a CI run although the player kept its schedule
+    # the player's pace between the 10th and 90th percentile messages, by the times it wrote
+    # them: this node's receive times came late and in bursts on a loaded machine (a span 22 %
+    # short in one CI run, 21 % in another, while the player kept its schedule)
     first, last = (round(q * (result.times_s.size - 1)) for q in (0.1, 0.9))
     recorded_s = (last - first) * SAMPLE_NS / 1e9
     replayed_s = references[last][0] - references[first][0]
