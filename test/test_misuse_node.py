@@ -37,11 +37,12 @@ def _saturating_pid(tmp_path):
     return path
 
 
-def test_the_controller_publishes_one_saturated_event_when_the_check_first_trips(ros, tmp_path):
+def _driven_controller(ros, path):
+    """The controller node of ``path`` for DURATION_S, matched to this test's publishers:
+    (its process, publish(k, positions) of r(k) = 1 m and the measurement, the forces and the
+    events collected)."""
     launcher, graph = ros
-    path = _saturating_pid(tmp_path)
-    scenario = load_scenario(path)
-    period_ns = common.sample_period_ns(scenario.plant.sample_period_s)
+    period_ns = common.sample_period_ns(load_scenario(path).plant.sample_period_s)
     node = graph.node
     reference_pub = node.create_publisher(PointStamped, common.REFERENCE_TOPIC, common.DATA_QOS)
     measurement_pub = node.create_publisher(JointState, common.MEASUREMENT_TOPIC, common.DATA_QOS)
@@ -72,6 +73,13 @@ def test_the_controller_publishes_one_saturated_event_when_the_check_first_trips
         measurement.header.stamp = reference.header.stamp
         measurement_pub.publish(measurement)
 
+    return controller, publish, forces, fault_events
+
+
+def test_the_controller_publishes_one_saturated_event_when_the_check_first_trips(ros, tmp_path):
+    launcher, graph = ros
+    path = _saturating_pid(tmp_path)
+    controller, publish, forces, fault_events = _driven_controller(ros, path)
     for k in range(20):
         publish(k, [0.0])
         graph.spin_until(lambda n=k + 1: len(forces) >= n, 10.0, f'the force of sample {k}')
@@ -124,36 +132,9 @@ def test_the_controller_reports_each_growth_of_its_force_limit(ros, tmp_path):
     39 and 49 and stops at its ceiling; one force_limit_grew event per growth."""
     launcher, graph = ros
     path = _stuck_rcac(tmp_path)
-    period_ns = common.sample_period_ns(load_scenario(path).plant.sample_period_s)
-    node = graph.node
-    reference_pub = node.create_publisher(PointStamped, common.REFERENCE_TOPIC, common.DATA_QOS)
-    measurement_pub = node.create_publisher(JointState, common.MEASUREMENT_TOPIC, common.DATA_QOS)
-    forces = graph.collect(common.FORCE_TOPIC)
-    fault_events = graph.collect(common.EVENTS_TOPIC)
-    launcher.start(
-        'controller_node',
-        path,
-        f'duration_s:={DURATION_S}',
-        'expected_force_subscribers:=1',
-        'expected_adaptation_subscribers:=0',
-    )
-    graph.spin_until(
-        lambda: (
-            reference_pub.get_subscription_count() == 1
-            and measurement_pub.get_subscription_count() == 1
-        ),
-        START_TIMEOUT_S,
-        'the controller',
-    )
+    _, publish, forces, fault_events = _driven_controller(ros, path)
     for k in range(70):
-        stamp = common.stamp_at(k, period_ns)
-        reference = PointStamped()
-        reference.header.stamp = stamp
-        reference.point.x = 1.0
-        reference_pub.publish(reference)
-        measurement = JointState(name=['mass_1'], position=[0.0])
-        measurement.header.stamp = stamp
-        measurement_pub.publish(measurement)
+        publish(k, [0.0])
         graph.spin_until(lambda n=k + 1: len(forces) >= n, 10.0, f'the force of sample {k}')
     values = [abs(deserialize_message(data, WrenchStamped).wrench.force.x) for data in forces]
     limits = [LIMIT_N] * 40 + [2 * LIMIT_N] * 10 + [4 * LIMIT_N] * 20  # in force at sample k

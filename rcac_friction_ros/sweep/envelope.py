@@ -113,46 +113,33 @@ def friction_parameters(
     presliding_m = _log_uniform(rng, PRESLIDING_M)
     stribeck_mps = _log_uniform(rng, STRIBECK_VELOCITY_MPS)
     stiffness = breakaway_n / presliding_m
-    coulomb = COULOMB_PER_BREAKAWAY * breakaway_n
-    viscous = VISCOUS_PER_BREAKAWAY_S_PER_M * breakaway_n
     travels = [t * presliding_m for t in ELEMENT_TRAVEL_PER_PRESLIDING]
+    element_stiffness = [
+        f * breakaway_n / t for f, t in zip(ELEMENT_FRACTIONS, travels, strict=True)
+    ]
+    sliding = {  # the Stribeck curve of lugre, gms and static
+        'stiction_force_n': breakaway_n,
+        'coulomb_force_n': COULOMB_PER_BREAKAWAY * breakaway_n,
+        'stribeck_velocity_mps': stribeck_mps,
+        'viscous_n_s_per_m': VISCOUS_PER_BREAKAWAY_S_PER_M * breakaway_n,
+    }
     if model == 'dahl':
         values = {'coulomb_force_n': breakaway_n, 'dahl_stiffness_n_per_m': stiffness}
     elif model == 'lugre':
-        values = {
-            'stiction_force_n': breakaway_n,
-            'coulomb_force_n': coulomb,
+        values = sliding | {
             'bristle_stiffness_n_per_m': stiffness,
             'bristle_damping_n_s_per_m': math.sqrt(stiffness * mass_kg),
-            'viscous_n_s_per_m': viscous,
-            'stribeck_velocity_mps': stribeck_mps,
         }
     elif model == 'maxwell_slip':
-        values = {
-            'element_stiffness_n_per_m': [
-                f * breakaway_n / t for f, t in zip(ELEMENT_FRACTIONS, travels, strict=True)
-            ],
-            'element_deadband_m': travels,
-        }
+        values = {'element_stiffness_n_per_m': element_stiffness, 'element_deadband_m': travels}
     elif model == 'gms':
-        values = {
-            'stiction_force_n': breakaway_n,
-            'coulomb_force_n': coulomb,
-            'stribeck_velocity_mps': stribeck_mps,
-            'viscous_n_s_per_m': viscous,
-            'gms_element_stiffness_n_per_m': [
-                f * breakaway_n / t for f, t in zip(ELEMENT_FRACTIONS, travels, strict=True)
-            ],
+        values = sliding | {
+            'gms_element_stiffness_n_per_m': element_stiffness,
             'gms_element_fraction': list(ELEMENT_FRACTIONS),
             'gms_attraction_n_per_s': GMS_ATTRACTION_PER_BREAKAWAY * breakaway_n,
         }
     elif model == 'static':
-        values = {
-            'stiction_force_n': breakaway_n,
-            'coulomb_force_n': coulomb,
-            'stribeck_velocity_mps': stribeck_mps,
-            'viscous_n_s_per_m': viscous,
-        }
+        values = sliding
     else:
         raise ValueError(f'friction model {model!r} is not one of {", ".join(FRICTION_MODELS)}')
     return {f'{prefix}.model': model} | {f'{prefix}.{k}': v for k, v in values.items()}

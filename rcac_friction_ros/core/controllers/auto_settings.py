@@ -195,14 +195,9 @@ def _one_mass_settings(plant: PlantConfig, command: CommandConfig, config) -> De
     alpha = RULE_ALPHA
     if config.form == 'standard':
         alpha, control_weight = paper_to_standard(alpha, control_weight, leading)
-    limit_n = config.auto_force_factor * (peak_n + friction_n)
+    limit_n = rule_force_limit_n(config, peak_n)
     if not (math.isfinite(limit_n) and limit_n > 0.0 and math.isfinite(control_weight)):
-        raise ConfigError(
-            'auto_settings',
-            True,
-            'a nominal model and command whose feedforward force is finite and nonzero',
-            reason=f'force_limit_n would be {limit_n:g} N',
-        )
+        raise unusable_force_limit(limit_n)
     values = {
         **_bound_settings(limit_n),
         'control_weight': control_weight,
@@ -214,6 +209,22 @@ def _one_mass_settings(plant: PlantConfig, command: CommandConfig, config) -> De
         f'|H_d| = {leading:.6g} m/N, K_g = {gain:.6g} N/m',
     )
     return DerivedSettings(values, derivation)
+
+
+def rule_force_limit_n(config, peak_n: float) -> float:
+    """The rules' starting force limit c (max |F_ff| + F_f) (N): c = auto_force_factor, F_f =
+    nominal_model.friction_force_n, ``peak_n`` = max |F_ff| (:func:`feedforward_force`)."""
+    return config.auto_force_factor * (peak_n + config.nominal_model.friction_force_n)
+
+
+def unusable_force_limit(limit_n: float) -> ConfigError:
+    """The error of a rule whose force limit is not finite and positive."""
+    return ConfigError(
+        'auto_settings',
+        True,
+        'a nominal model and command whose feedforward force is finite and nonzero',
+        reason=f'force_limit_n would be {limit_n:g} N',
+    )
 
 
 def _bound_settings(limit_n: float, ceiling_factor: float = RULE_CEILING_FACTOR) -> dict:
@@ -287,8 +298,7 @@ def _chain_settings(plant: PlantConfig, command: CommandConfig, config, given) -
         * (amplitude_m / REFERENCE_AMPLITUDE_M) ** CHAIN_AMPLITUDE_EXPONENT
     )
     peak_n, _ = feedforward_force(model, command)
-    limit_n = config.auto_force_factor * (peak_n + config.nominal_model.friction_force_n)
-    values |= _bound_settings(limit_n, CHAIN_CEILING_FACTOR)
+    values |= _bound_settings(rule_force_limit_n(config, peak_n), CHAIN_CEILING_FACTOR)
     if not all(
         math.isfinite(values[k]) and values[k] > 0.0
         for k in ('alpha', 'control_weight', 'force_limit_n')
@@ -312,5 +322,7 @@ __all__ = [
     'feedforward_force',
     'filter_gain',
     'is_chain',
+    'rule_force_limit_n',
     'rule_keys',
+    'unusable_force_limit',
 ]

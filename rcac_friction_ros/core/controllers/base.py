@@ -117,6 +117,21 @@ def saturation_setting():
     return setting(False, 'Clip the control force to force_limit_n')
 
 
+def auto_settings_setting(what: str):
+    """``auto_settings``: ``what`` names the settings the controller's rule derives."""
+    return setting(
+        False,
+        f'Derive {what} from the nominal model and the command; given keys win',
+        default_note='true when the scenario gives none of the settings the rule derives',
+    )
+
+
+def auto_force_factor_setting():
+    return setting(
+        5.0, 'c of the rule: force_limit_n = c (max |F_ff| + F_f)', low=0.0, low_open=True
+    )
+
+
 def force_limit_setting():
     return setting(
         1000.0, 'Limit of the control force magnitude', unit='N', low=0.0, low_open=True

@@ -60,6 +60,8 @@ from .base import (
     ControllerConfigBase,
     ControllerNumericalError,
     apply_nonfinite_policy,
+    auto_force_factor_setting,
+    auto_settings_setting,
     decimation_setting,
     force_limit_setting,
     on_nonfinite_setting,
@@ -258,19 +260,11 @@ class PidConfig(ControllerConfigBase):
     force_limit_n: float = force_limit_setting()
     on_nonfinite: str = on_nonfinite_setting()
     decimation: int = decimation_setting()
-    auto_settings: bool = setting(
-        False,
-        'Derive the gains (a triple closed-loop pole), the rate filter and the force bound from '
-        'the nominal model and the command (one mass only; core/controllers/pid_rule.py); '
-        'given keys win',
-        default_note='true when the scenario gives none of the settings the rule derives',
+    auto_settings: bool = auto_settings_setting(
+        'the gains (a triple closed-loop pole), the rate filter and the force bound (one mass '
+        'only; core/controllers/pid_rule.py)'
     )
-    auto_force_factor: float = setting(
-        5.0,
-        'c of the rule: force_limit_n = c (max |F_ff| + F_f)',
-        low=0.0,
-        low_open=True,
-    )
+    auto_force_factor: float = auto_force_factor_setting()
     nominal_model: NominalModelConfig = section(
         NominalModelConfig, "The linear model the settings rule reads; default: the plant's own"
     )

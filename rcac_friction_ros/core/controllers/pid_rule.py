@@ -46,7 +46,13 @@ import math
 from ..commands import CommandConfig
 from ..plant import PlantConfig
 from ..spec import ConfigError
-from .auto_settings import DerivedSettings, feedforward_force, is_chain
+from .auto_settings import (
+    DerivedSettings,
+    feedforward_force,
+    is_chain,
+    rule_force_limit_n,
+    unusable_force_limit,
+)
 from .nominal import nominal_plant
 
 PLACEMENT_FACTOR = 16.0
@@ -157,17 +163,10 @@ def derived_settings(
     pole = placement_pole_rad_s(omega)
     proportional, integral, derivative = placement_gains(mass_kg, damping, stiffness, pole)
     peak_n, _ = feedforward_force(model, command)
-    friction_n = config.nominal_model.friction_force_n
-    limit_n = config.auto_force_factor * (peak_n + friction_n)
-    if 'force_limit_n' in given:
-        limit_n = config.force_limit_n
+    given_limit = 'force_limit_n' in given
+    limit_n = config.force_limit_n if given_limit else rule_force_limit_n(config, peak_n)
     if not (math.isfinite(limit_n) and limit_n > 0.0):
-        raise ConfigError(
-            'auto_settings',
-            True,
-            'a nominal model and command whose feedforward force is finite and nonzero',
-            reason=f'force_limit_n would be {limit_n:g} N',
-        )
+        raise unusable_force_limit(limit_n)
     values = {
         'proportional_gain_n_per_m': proportional,
         'integral_gain_n_per_m_s': integral,
@@ -186,7 +185,8 @@ def derived_settings(
     derivation = (
         f'M = {mass_kg:.6g} kg, C = {damping:.6g} N s/m, K = {stiffness:.6g} N/m (nominal model)',
         f'omega = {omega:.6g} rad/s, p = {pole:.6g} rad/s (triple pole at -p)',
-        f'max |F_ff| = {peak_n:.6g} N, F_f = {friction_n:.6g} N (nominal_model.friction_force_n)',
+        f'max |F_ff| = {peak_n:.6g} N, F_f = {config.nominal_model.friction_force_n:.6g} N '
+        '(nominal_model.friction_force_n)',
     )
     return DerivedSettings(values, derivation)
 

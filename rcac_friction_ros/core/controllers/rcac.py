@@ -48,6 +48,8 @@ from .base import (
     ControllerConfigBase,
     ControllerNumericalError,
     apply_nonfinite_policy,
+    auto_force_factor_setting,
+    auto_settings_setting,
     decimation_setting,
     force_limit_setting,
     on_nonfinite_setting,
@@ -630,18 +632,11 @@ class RcacConfig(ControllerConfigBase):
         False,
         'false: z and w enter the regressor from lag 1, Eq. (19); true: from lag 0',
     )
-    auto_settings: bool = setting(
-        False,
-        'Derive the force bound, control_weight and alpha (a chain: the structure too) from '
-        'the nominal model and the command (README, "Settings from the model"); given keys win',
-        default_note='true when the scenario gives none of the settings the rule derives',
+    auto_settings: bool = auto_settings_setting(
+        'the force bound, control_weight and alpha (a chain: the structure too) (README, '
+        '"Settings from the model")'
     )
-    auto_force_factor: float = setting(
-        5.0,
-        'c of the rule: force_limit_n = c (max |F_ff| + F_f)',
-        low=0.0,
-        low_open=True,
-    )
+    auto_force_factor: float = auto_force_factor_setting()
     auto_accuracy: float = setting(
         5e-5,
         'epsilon of the rule: the RMS z / A the control weight aims at',
