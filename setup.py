@@ -37,6 +37,7 @@ setup(
             'mcap_recorder = rcac_friction_ros.nodes.startup:mcap_recorder',
             'mcap_replay = rcac_friction_ros.nodes.startup:mcap_replay',
             'live_view = rcac_friction_ros.nodes.startup:live_view',
+            'loop_container = rcac_friction_ros.nodes.startup:loop_container',
         ],
     },
 )

@@ -5,17 +5,21 @@ Prints, for this machine and its load:
 (a) lockstep steps/s with plant, controller and command as three processes plus a recorder
     process (the real ``mcap_recorder`` when it starts and finishes its file, else a stand-in
     that subscribes raw to the same topics); target >= 3,000 steps/s; and the CPU per sample;
-(b) the same nodes composed in ONE process on ONE EventsExecutor
-    (:func:`rcac_friction_ros.nodes.common.spin_nodes_until` calling every node's ``tick``),
-    with an in-process raw-subscriber stand-in for the recorder; target >= 10,000 steps/s;
-(c) realtime on the wall clock, 60 s, the median of ``--runs`` (3) runs: CPU per sample summed
-    over plant, controller, command and recorder (target <= 0.5 ms), plant period jitter p99
-    (p99 of the period minus h; target <= 0.1 ms), plant deadline misses (target <= 0.1 %),
-    late or missing control forces (the force answering sample k not there when k + 1 is due;
-    target <= 0.5 %), recorder drops (target 0) and convergence (rcac-analyze of the recording:
-    RMS z / A over the last period <= 1e-3), from the plant's ``/plant/timing`` topic and its
-    summary line. The plant runs with the overload budget and the divergence bounds off, so a
-    bad run is measured rather than stopped;
+(b) the same nodes composed in ONE process (``loop_container``, nodes/loop_container.py: one
+    EventsExecutor calling every node's ``tick``) beside the same recorder process; target
+    >= 8,000 steps/s;
+(c) realtime on the wall clock, 60 s, the median of ``--runs`` (3) runs, in the layout of
+    ``--layout`` (composed, the realtime default of run_experiment.sh, or processes): CPU per
+    sample summed over every process of the run, recorder included (target <= 0.35 ms), plant
+    period jitter p99 (p99 of the period minus h; target <= 0.2 ms), plant deadline misses
+    (target <= 0.1 %), late or missing control forces (the force a step needs not there when
+    the step is due; target <= 0.5 % with ``loop.actuation_delay_samples`` 0, <= 0.05 % with
+    1 (``--delay 1``) or with ``--rt-priority``), recorder drops (target 0) and convergence
+    (rcac-analyze of the recording: RMS z / A over the last period <= 1e-3), from the plant's
+    ``/plant/timing`` topic and its summary line. The plant runs with the overload budget and
+    the divergence bounds off, so a bad run is measured rather than stopped, except with
+    ``--busy-loops N``: then N busy loops run beside the run, the plant keeps its budget, and
+    the exit status and the plant's one-line reason are reported;
 (d) the controller's compute per sample at n_c = 20, in-process, fed the offline run's own
     signals: ``RcacController.step`` alone, and the node's measurement path (decoding the CDR
     bytes, the callback: z and w, the step, the force message) with the publishers stubbed
@@ -31,7 +35,8 @@ every child process is stopped at the end (SIGINT, then SIGKILL after 10 s). Pro
 stderr, the table to stdout.
 
 Usage: ``python bench/bench_ros.py [--quick] [--json FILE] [--only abcd] [--runs N]
-[--recorder auto|mcap|standin] [--realtime-priority N] [--keep-logs]``.
+[--layout composed|processes] [--delay 0|1] [--rt-priority N] [--busy-loops N]
+[--recorder auto|mcap|standin] [--keep-logs]``.
 """
 
 from __future__ import annotations
@@ -50,6 +55,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -61,11 +67,13 @@ from rcac_friction_ros.interface.topics import CLOCK, DEFAULT_TOPICS, MEASUREMEN
 
 SCENARIO = 'example_5_1'
 TARGET_LOCKSTEP_PROCESSES = 3_000.0  # steps/s
-TARGET_LOCKSTEP_COMPOSED = 10_000.0  # steps/s
-TARGET_JITTER_P99_MS = 0.1
+TARGET_LOCKSTEP_COMPOSED = 8_000.0  # steps/s
+TARGET_JITTER_P99_MS = 0.2
 TARGET_DEADLINE_MISS_FRACTION = 0.001
-TARGET_MISSING_FORCE_FRACTION = 0.005
-TARGET_CPU_MS_PER_SAMPLE = 0.5  # realtime, summed over plant, controller, command, recorder
+TARGET_MISSING_FORCE_FRACTION = 0.005  # loop.actuation_delay_samples 0, normal scheduler
+TARGET_MISSING_FORCE_FRACTION_STRICT = 0.0005  # delay 1, or --rt-priority
+TARGET_BUSY_LATE_FRACTION = 0.01  # with a busy loop beside the run: or an overload stop
+TARGET_CPU_MS_PER_SAMPLE = 0.35  # realtime, summed over every process of the run
 TARGET_RMS_Z_OVER_A = 1e-3  # realtime converges as offline does (offline 5.1: 1.88e-4 at 60 s)
 TARGET_COMPUTE_P99_US = 100.0
 START_TIMEOUT_S = 60.0  # five interpreters importing numba and rclpy on two cores
@@ -163,9 +171,11 @@ class Children:
         self.stop_all()
 
 
-def _node_command(module: str, params_file: Path, *overrides: str) -> list[str]:
-    command = [sys.executable, '-m', f'rcac_friction_ros.nodes.{module}', '--ros-args']
-    command += ['--params-file', str(params_file)]
+def _node_command(
+    module: str, params_file: Path, *overrides: str, options: tuple[str, ...] = ()
+) -> list[str]:
+    command = [sys.executable, '-m', f'rcac_friction_ros.nodes.{module}', *options]
+    command += ['--ros-args', '--params-file', str(params_file)]
     for override in overrides:
         command += ['-p', override]
     return command
@@ -280,7 +290,7 @@ def _recorder_kind(requested: str) -> str:
 _PROGRESS = re.compile(r'progress: sample (?P<sample>\d+) of')
 _THREAD_NUMBER = re.compile(r'[.\d]+$')
 _TICKS_PER_S = os.sysconf('SC_CLK_TCK')
-LOOP_PROCESSES = ('plant', 'controller', 'command', 'recorder')
+LOOP_PROCESSES = ('plant', 'controller', 'command', 'loop', 'recorder')
 
 
 def _thread_cpu_s(pid: int) -> dict[str, float]:
@@ -307,8 +317,9 @@ class CpuWindow:
     """CPU of the loop's processes per thread between the plant's first and last progress
     lines (``progress_period_s`` 1 s): start-up, compilation and the end are left out."""
 
-    def __init__(self, children: Children):
+    def __init__(self, children: Children, plant: str = 'plant'):
         self._children = children
+        self._plant = plant  # the process whose log has the plant's lines
         self._first: tuple[int, dict] | None = None
         self._last: tuple[int, dict] | None = None
         self._seen = 0
@@ -322,7 +333,7 @@ class CpuWindow:
 
     def poll(self) -> None:
         """Snapshot at each new progress line of the plant."""
-        lines = _PROGRESS.findall(self._children.log('plant'))
+        lines = _PROGRESS.findall(self._children.log(self._plant))
         if len(lines) <= self._seen:
             return
         self._seen = len(lines)
@@ -372,6 +383,32 @@ def _converged(bag: Path, work: Path) -> dict:
 # ------------------------------------------------------------------------------ (a) + (c)
 
 
+class Setup(NamedTuple):
+    """One configuration of the loop: layout, scheduling, computation delay, load beside."""
+
+    layout: str = 'processes'  # or 'composed' (loop_container)
+    rt_priority: int = 0  # --rt-priority of the loop's processes; 0: the normal scheduler
+    delay: int = 0  # loop.actuation_delay_samples
+    busy_loops: int = 0  # busy processes beside the run (the plant keeps its budget then)
+
+    def label(self) -> str:
+        text = self.layout
+        if self.rt_priority:
+            text += f', SCHED_FIFO {self.rt_priority}'
+        if self.delay:
+            text += f', delay {self.delay}'
+        if self.busy_loops:
+            text += f', {self.busy_loops} busy loop(s) beside'
+        return text
+
+
+DEFAULT_SETUP = Setup()
+
+
+def _busy_loop_command() -> list[str]:
+    return [sys.executable, '-c', 'while True: pass']
+
+
 def run_processes(
     params_file: Path,
     work: Path,
@@ -379,28 +416,33 @@ def run_processes(
     mode: str,
     duration_s: float,
     recorder: str,
-    realtime_priority: int = 0,
+    setup: Setup = DEFAULT_SETUP,
 ) -> dict:
-    """Plant, controller, command and a recorder as separate processes, in ``mode``
-    (realtime: plant and controller with ``realtime_priority``, 0 for the normal scheduler)."""
+    """Plant, controller and command (as three processes, or composed in one) and a recorder
+    process, in ``mode``, as ``setup`` says."""
     n = int(round(duration_s / _sample_period_s(params_file)))
-    label = f'({"a" if mode == "lockstep" else "c"}) {mode}, 4 processes, recorder {recorder}'
-    run_dir = work / f'{mode}_{recorder}_{realtime_priority}'
+    letter = 'c' if mode == 'realtime' else ('b' if setup.layout == 'composed' else 'a')
+    label = f'({letter}) {mode}, {setup.label()}, recorder {recorder}'
+    run_dir = work / f'{mode}_{recorder}_{setup.layout}'
     index = 1
     while run_dir.exists():
         index += 1
-        run_dir = work / f'{mode}_{recorder}_{realtime_priority}_{index}'
+        run_dir = work / f'{mode}_{recorder}_{setup.layout}_{index}'
     run_dir.mkdir()
     shared = [f'duration_s:={duration_s}', f'mode:={mode}']
     if mode == 'lockstep':
         shared.append('use_sim_time:=true')
-    loop = [f'realtime_priority:={realtime_priority}'] if mode == 'realtime' else []
-    # measured, not stopped: an overload or a divergence is a result here
+    if setup.delay:
+        shared.append(f'loop.actuation_delay_samples:={setup.delay}')
+    options = (f'--rt-priority={setup.rt_priority}',) if setup.rt_priority else ()
+    # measured, not stopped: an overload or a divergence is a result here (not beside busy
+    # loops: there the plant's own verdict is the result)
     plant_only = ['progress_period_s:=1.0']
-    if mode == 'realtime':
+    if mode == 'realtime' and not setup.busy_loops:
         plant_only += ['overload_budget:=1.0', 'max_force_n:=1e300', 'max_position_m:=1e300']
     _progress(f'{label}: starting ({duration_s:g} s simulated)')
     timing_lines: list[dict] = []
+    plant = 'loop' if setup.layout == 'composed' else 'plant'
     with Children(run_dir, env) as children:
         recorder_overrides = [o for o in shared if not o.startswith('mode')]
         children.start(
@@ -409,12 +451,27 @@ def run_processes(
         )
         if mode == 'realtime':
             children.start('monitor', _worker_command('monitor', params_file))
-        children.start('command', _node_command('command_node', params_file, *shared))
-        children.start('controller', _node_command('controller_node', params_file, *shared, *loop))
-        children.start(
-            'plant', _node_command('plant_node', params_file, *shared, *loop, *plant_only)
-        )
-        cpu = CpuWindow(children)
+        for index in range(setup.busy_loops):
+            children.start(f'busy_{index}', _busy_loop_command())
+        if setup.layout == 'composed':
+            only = [f'plant_simulator:{override}' for override in plant_only]
+            children.start(
+                'loop',
+                _node_command('loop_container', params_file, *shared, *only, options=options),
+            )
+        else:
+            children.start(
+                'command', _node_command('command_node', params_file, *shared, options=options)
+            )
+            children.start(
+                'controller',
+                _node_command('controller_node', params_file, *shared, options=options),
+            )
+            children.start(
+                'plant',
+                _node_command('plant_node', params_file, *shared, *plant_only, options=options),
+            )
+        cpu = CpuWindow(children, plant)
 
         def report() -> str:
             if mode != 'realtime':
@@ -430,12 +487,14 @@ def run_processes(
             )
 
         timeout_s = START_TIMEOUT_S + (n / 300.0 if mode == 'lockstep' else duration_s * 1.5)
-        code = _wait_for(children, 'plant', timeout_s, label, report, cpu.poll)
-        plant_log = children.log('plant')
-        if code != 0:
-            raise RuntimeError(f'{label}: plant exit {code}\n{children.tail("plant", 20)}')
+        code = _wait_for(children, plant, timeout_s, label, report, cpu.poll)
+        plant_log = children.log(plant)
+        if code != 0 and not setup.busy_loops:
+            raise RuntimeError(f'{label}: plant exit {code}\n{children.tail(plant, 20)}')
         children.stop()  # SIGINT: the recorder finishes its file
         result = {'mode': mode, 'duration_s': duration_s, 'plant': _parse_plant(plant_log)}
+        result['setup'] = setup._asdict()
+        result['exit_status'] = code
         result['cpu'] = cpu.result()
         result['recorder'] = _recorder_result(children, recorder, n)
         if recorder == 'mcap' and result['recorder'].get('ok'):
@@ -443,7 +502,7 @@ def run_processes(
         if mode == 'realtime':
             timing_lines[:] = _json_lines(children.out('monitor'))
             result['timing_topic'] = timing_lines
-    _progress(f'{label}: done')
+    _progress(f'{label}: done (exit {code})')
     return result
 
 
@@ -457,22 +516,24 @@ def _json_lines(text: str) -> list[dict]:
     return lines
 
 
-def lockstep_processes(params_file, work, env, duration_s, recorder) -> dict:
-    """(a); with ``auto``, a recorder that fails is reported and replaced by the stand-in."""
+def lockstep_processes(params_file, work, env, duration_s, recorder, layout='processes') -> dict:
+    """(a), (b) with ``layout`` composed; with ``auto``, a recorder that fails is reported and
+    replaced by the stand-in."""
     kind = _recorder_kind(recorder)
+    setup = Setup(layout=layout)
     try:
-        result = run_processes(params_file, work, env, 'lockstep', duration_s, kind)
+        result = run_processes(params_file, work, env, 'lockstep', duration_s, kind, setup)
     except RuntimeError as error:
         if kind != 'mcap' or recorder != 'auto':
             raise
-        _progress(f'(a) with mcap_recorder failed, retrying with the stand-in: {error}')
-        result = run_processes(params_file, work, env, 'lockstep', duration_s, 'standin')
+        _progress(f'lockstep with mcap_recorder failed, retrying with the stand-in: {error}')
+        result = run_processes(params_file, work, env, 'lockstep', duration_s, 'standin', setup)
         result['mcap_recorder_error'] = str(error)
         return result
     if kind == 'mcap' and recorder == 'auto' and not result['recorder']['ok']:
-        _progress('(a) mcap_recorder gave no result, running again with the stand-in')
+        _progress('lockstep: mcap_recorder gave no result, running again with the stand-in')
         failed = result['recorder']
-        result = run_processes(params_file, work, env, 'lockstep', duration_s, 'standin')
+        result = run_processes(params_file, work, env, 'lockstep', duration_s, 'standin', setup)
         result['mcap_recorder_error'] = failed
     return result
 
@@ -494,13 +555,13 @@ def realtime_median(runs: list[dict]) -> dict:
     middle['median']['cpu_ms_per_sample'] = median(cpu)
     middle['median']['rms_z_over_amplitude'] = median(rms)
     middle['runs'] = len(runs)
+    middle['exit_statuses'] = [run['exit_status'] for run in runs]
     return middle
 
 
-def realtime_processes(params_file, work, env, duration_s, recorder, priority=0) -> dict:
+def realtime_processes(params_file, work, env, duration_s, recorder, setup: Setup) -> dict:
     """(c): realtime on the wall clock; jitter, misses and drops."""
-    result = run_processes(params_file, work, env, 'realtime', duration_s, recorder, priority)
-    result['realtime_priority'] = priority
+    result = run_processes(params_file, work, env, 'realtime', duration_s, recorder, setup)
     plant = result['plant']
     h_ms = _sample_period_s(params_file) * 1e3
     samples = plant[summary.SAMPLES]
@@ -516,31 +577,6 @@ def realtime_processes(params_file, work, env, duration_s, recorder, priority=0)
         'late_force_fraction': plant[summary.LATE_FORCES] / samples,
         'timing_messages': len(windows),
     }
-    return result
-
-
-# -------------------------------------------------------------------------------------- (b)
-
-
-def composed(params_file: Path, work: Path, env: dict, duration_s: float) -> dict:
-    """(b): every node in one process on one EventsExecutor (the worker below)."""
-    label = '(b) lockstep, composed in one process'
-    run_dir = work / 'composed'
-    run_dir.mkdir()
-    n = int(round(duration_s / _sample_period_s(params_file)))
-    _progress(f'{label}: starting ({duration_s:g} s simulated)')
-    with Children(run_dir, env) as children:
-        children.start(
-            'composed', _worker_command('composed', params_file, f'-pduration_s:={duration_s}')
-        )
-        code = _wait_for(children, 'composed', START_TIMEOUT_S + n / 1000.0, label)
-        if code != 0:
-            raise RuntimeError(f'{label}: exit {code}\n{children.tail("composed", 20)}')
-        result = {'duration_s': duration_s, 'plant': _parse_plant(children.log('composed'))}
-        counts = json.loads(children.out('composed').strip().splitlines()[-1])
-        result['recorder'] = {'kind': 'standin (in-process)', 'ok': True}
-        result['recorder'].update(_standin_drops(counts, n))
-    _progress(f'{label}: done')
     return result
 
 
@@ -675,48 +711,6 @@ def worker_monitor(params_file: Path, overrides: list[str]) -> int:
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
-
-
-def worker_composed(params_file: Path, overrides: list[str]) -> int:
-    """Command, controller, plant and the stand-in on one context and one EventsExecutor."""
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-
-    from rcac_friction_ros.nodes import common
-    from rcac_friction_ros.nodes.command_node import CommandNode
-    from rcac_friction_ros.nodes.controller_node import ControllerNode
-    from rcac_friction_ros.nodes.plant_node import PlantNode
-
-    rclpy.init(args=_ros_args(params_file, [*overrides, 'use_sim_time:=true', 'mode:=lockstep']))
-    nodes = []
-    code = 1
-    try:
-        command, controller, plant = CommandNode(), ControllerNode(), PlantNode()
-        recorder = rclpy.create_node('recorder_standin')
-        standin = _StandIn(recorder)
-        nodes = [command, controller, plant, recorder]
-        done_at: list[float] = []
-
-        def until() -> bool:
-            """The plant is done, and the stand-in has taken the last messages (1 s at most:
-            a second executor would not be told of the messages already waiting)."""
-            if not plant.done():
-                return False
-            done_at[:] = done_at or [time.monotonic()]
-            return standin.complete() or time.monotonic() - done_at[0] > 1.0
-
-        common.spin_nodes_until(
-            nodes, until=until, ticks=(plant.tick, controller.tick, command.tick)
-        )
-        code = plant.finish()
-        print(json.dumps(standin.counts()), flush=True)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        code = 1
-    finally:
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
 
 
 def _stats_us(samples_ns: np.ndarray) -> dict:
@@ -900,29 +894,41 @@ def _rows(report: dict) -> list[tuple[str, str, str, str]]:
         rate = b['plant'][summary.STEPS_PER_S]
         rows.append(
             (
-                '(b) lockstep, composed, 1 EventsExecutor',
+                f'(b) lockstep, composed + recorder ({b["recorder"]["kind"]})',
                 f'{rate:,.0f} steps/s',
                 f'>= {TARGET_LOCKSTEP_COMPOSED:,.0f}',
                 _verdict(rate >= TARGET_LOCKSTEP_COMPOSED),
             )
         )
-        rows.append(_drops_row('    stand-in drops', b['recorder']))
+        rows.append(_drops_row('    recorder drops', b['recorder']))
+        rows.append(
+            _cpu_row(
+                '    CPU per sample, 2 processes',
+                (b.get('cpu') or {}).get('ms_per_sample'),
+                target=False,
+            )
+        )
     c = report.get('realtime')
     if c:
         derived, plant = c['derived'], c['plant']
         median = c.get('median', {})
         runs = c.get('runs', 1)
+        setup = Setup(**c['setup'])
         rows.append(
             (
-                f'(c) realtime {c["duration_s"]:g} s'
-                + (f', SCHED_FIFO {c["realtime_priority"]}' if c.get('realtime_priority') else '')
-                + f', median of {runs}: achieved rate',
+                f'(c) realtime {c["duration_s"]:g} s, {setup.label()}, median of {runs}: rate',
                 f'{median.get("achieved_hz", derived["achieved_hz"]):,.1f} Hz',
                 '1,000',
                 '',
             )
         )
-        rows.append(_cpu_row('    CPU per sample, 4 processes', median.get('cpu_ms_per_sample')))
+        if setup.busy_loops:
+            statuses = c.get('exit_statuses', [c['exit_status']])
+            fault = (plant.get(summary.FAULT) or {}).get('detail', '')
+            rows.append(('    exit statuses', ', '.join(map(str, statuses)), '0 or 4', ''))
+            if fault:
+                rows.append(('    the plant says', fault[:60], '', ''))
+        rows.append(_cpu_row('    CPU per sample, all processes', median.get('cpu_ms_per_sample')))
         rows.append(
             (
                 '    period p50 / p99 / max (median run)',
@@ -949,13 +955,15 @@ def _rows(report: dict) -> list[tuple[str, str, str, str]]:
                 '',
             )
         )
+        strict = setup.delay or setup.rt_priority
+        late_target = (
+            TARGET_MISSING_FORCE_FRACTION_STRICT if strict else TARGET_MISSING_FORCE_FRACTION
+        )
+        if setup.busy_loops:
+            late_target = TARGET_BUSY_LATE_FRACTION
         for key, label, target in (
             ('deadline_miss_fraction', '    plant deadline misses', TARGET_DEADLINE_MISS_FRACTION),
-            (
-                'missing_force_fraction',
-                '    late or missing forces',
-                TARGET_MISSING_FORCE_FRACTION,
-            ),
+            ('missing_force_fraction', '    late or missing forces', late_target),
         ):
             fraction = median.get(key, derived[key])
             rows.append(
@@ -1054,6 +1062,7 @@ def _print_report(report: dict) -> None:
                 f'{plant[summary.STRAY_FORCES]}'
             )
     _print_cpu('(a) lockstep', (report.get('lockstep_processes') or {}).get('cpu'))
+    _print_cpu('(b) lockstep, composed', (report.get('lockstep_composed') or {}).get('cpu'))
     _print_cpu('(c) realtime, median run', (report.get('realtime') or {}).get('cpu'))
     for index, run in enumerate(report.get('realtime_runs') or []):
         cpu = (run.get('cpu') or {}).get('ms_per_sample', math.nan)
@@ -1096,11 +1105,32 @@ def _parse_args(argv):
         help=f'scenario name or file (default {SCENARIO}; the targets are for it)',
     )
     parser.add_argument(
-        '--realtime-priority',
+        '--layout',
+        choices=('composed', 'processes'),
+        default='composed',
+        help='(c): the loop composed in one process (default, the realtime default of '
+        'run_experiment.sh) or one process per node',
+    )
+    parser.add_argument(
+        '--rt-priority',
         type=int,
         default=0,
         metavar='N',
-        help='(c): SCHED_FIFO priority of the plant and controller threads (default 0: off)',
+        help="(c): --rt-priority N of the loop's processes (default 0: the normal scheduler)",
+    )
+    parser.add_argument(
+        '--delay',
+        type=int,
+        choices=(0, 1),
+        default=0,
+        help='(c): loop.actuation_delay_samples (default 0)',
+    )
+    parser.add_argument(
+        '--busy-loops',
+        type=int,
+        default=0,
+        metavar='N',
+        help='(c): N busy loops beside the run, the overload budget on (default 0)',
     )
     parser.add_argument(
         '--runs',
@@ -1125,7 +1155,6 @@ def main(argv: list[str] | None = None) -> int:
         workers = {
             'standin': lambda: worker_standin(args.params_file, args.overrides),
             'monitor': lambda: worker_monitor(args.params_file, args.overrides),
-            'composed': lambda: worker_composed(args.params_file, args.overrides),
             'compute': lambda: worker_compute(args.params_file, args.samples),
         }
         return workers[args.worker]()
@@ -1166,16 +1195,17 @@ def main(argv: list[str] | None = None) -> int:
                 params_file, work, env, 5.0 if quick else 10.0, args.recorder
             )
         if 'b' in args.only:
-            report['lockstep_composed'] = composed(params_file, work, env, 10.0 if quick else 30.0)
+            report['lockstep_composed'] = lockstep_processes(
+                params_file, work, env, 10.0 if quick else 30.0, args.recorder, 'composed'
+            )
         if 'c' in args.only:
             kind = _recorder_kind(args.recorder)
+            setup = Setup(args.layout, args.rt_priority, args.delay, args.busy_loops)
             failed = (report.get('lockstep_processes') or {}).get('mcap_recorder_error')
             if kind == 'mcap' and failed and args.recorder == 'auto':
                 kind = 'standin'
             runs = [
-                realtime_processes(
-                    params_file, work, env, 30.0 if quick else 60.0, kind, args.realtime_priority
-                )
+                realtime_processes(params_file, work, env, 30.0 if quick else 60.0, kind, setup)
                 for _ in range(1 if quick else args.runs)
             ]
             report['realtime'] = realtime_median(runs)

@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # Usage: scripts/run_experiment.sh [SCENARIO] [OPTIONS]
 #
-# Run one scenario as four ROS 2 processes (plant, controller, command, MCAP
-# recorder), record it, then analyse the recording (rcac-analyze; in lockstep
-# also against the offline simulator).
+# Run one scenario as ROS 2 nodes (plant, controller, command, MCAP recorder),
+# record it, then analyse the recording (rcac-analyze; in lockstep also against
+# the offline simulator).
 #
 # Arguments:
 #   SCENARIO              a bundled example name (default example_5_1) or a
@@ -14,6 +14,18 @@
 #                         timing mode (default lockstep: sim time, bit-identical
 #                         to the offline simulator)
 #   --duration S          simulated seconds (default: the scenario's duration_s)
+#   --layout composed|processes
+#                         composed: plant, controller and command as three
+#                         nodes in one process (loop_container) beside the
+#                         recorder; processes: one process per node. Default:
+#                         composed in realtime (it meets the timing targets on
+#                         two cores, docs/ros_interface.md "Layouts"),
+#                         processes in lockstep
+#   --rt-priority N       SCHED_FIFO priority N (1..99) for the loop's processes
+#                         (not the recorder's), set before the middleware
+#                         starts its threads, and their memory locked; without
+#                         the permission (CAP_SYS_NICE or an rtprio limit) one
+#                         warning each, and the run goes on
 #   --out DIR             output directory (default
 #                         runs/<scenario>_<mode>_<date>_<time>); DIR/recording
 #                         must not exist yet
@@ -69,6 +81,8 @@ mode=lockstep
 duration=''
 out=''
 live_view_port=''  # --live-view[=PORT]: the optional Foxglove server (nodes/live_view_node.py)
+layout=''
+rt_priority=''
 declare -A node_params=([plant]='' [controller]='' [command]='' [recorder]='')
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -82,6 +96,15 @@ while [ $# -gt 0 ]; do
       node_params[$node]+="${setting}"$'\n'
       shift 3 ;;
     --mode) [ -n "${2:-}" ] || bad_usage '--mode needs lockstep or realtime'; mode="$2"; shift 2 ;;
+    --layout)
+      case "${2:-}" in composed|processes) layout="$2" ;;
+        *) bad_usage "--layout ${2:-}: allowed composed, processes" ;;
+      esac
+      shift 2 ;;
+    --rt-priority)
+      [[ "${2:-}" =~ ^[0-9]{1,2}$ ]] && [ "$2" -ge 1 ] \
+        || bad_usage "--rt-priority ${2:-}: allowed an integer 1..99"
+      rt_priority="$2"; shift 2 ;;
     --duration) [ -n "${2:-}" ] || bad_usage '--duration needs seconds'; duration="$2"; shift 2 ;;
     --out) [[ -n "${2:-}" && "$2" != -* ]] || bad_usage '--out needs a directory'; out="$2"; shift 2 ;;
     --live-view) live_view_port=8765; shift ;;
@@ -96,6 +119,10 @@ while [ $# -gt 0 ]; do
   esac
 done
 case "$mode" in lockstep|realtime) ;; *) echo "run_experiment: --mode $mode: allowed lockstep, realtime" >&2; exit 2 ;; esac
+if [ -z "$layout" ]; then
+  layout=processes
+  [ "$mode" = realtime ] && layout=composed
+fi
 if [ -n "$duration" ] && ! [[ "$duration" =~ ^[0-9]+([.][0-9]+)?$ ]]; then
   echo "run_experiment: --duration $duration: allowed a positive number of seconds" >&2
   exit 2
@@ -124,7 +151,7 @@ export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( (RANDOM % 100) + 1 ))}"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_LOG_DIR="$out/logs"
 export RCAC_SUPERVISOR_PID=$$  # the nodes exit when this script is gone (nodes/common.py)
-echo "[run] $name, $mode, domain $ROS_DOMAIN_ID, output $out" >&2
+echo "[run] $name, $mode, $layout, domain $ROS_DOMAIN_ID, output $out" >&2
 
 # ros2 run where a ROS 2 install provides it, else the console scripts of the venv. exec: the
 # background subshell becomes the node, so $! is the node's pid and a signal reaches the node.
@@ -147,12 +174,20 @@ extra=()
 pids=()
 names=()
 declare -A status_of=()
+declare -A node_name=([plant]=plant_simulator [controller]=rcac_controller
+  [command]=command_generator [recorder]=mcap_recorder)
+# -p KEY:=VALUE of --node-param for node $1; with a prefix $2 (composed: the node's name and a
+# colon, so that only that node of the process takes it)
+node_settings() {
+  local setting
+  while IFS= read -r setting; do
+    [ -n "$setting" ] && printf '%s\n' -p "${2:-}$setting"
+  done <<<"${node_params[$1]}"
+}
 start() {
   local label="$1"; shift
-  local setting extra_node=()
-  while IFS= read -r setting; do
-    [ -n "$setting" ] && extra_node+=(-p "$setting")
-  done <<<"${node_params[$label]}"
+  local extra_node=()
+  mapfile -t extra_node < <(node_settings "$label")
   run_node "$@" "${extra_node[@]}" >"$out/logs/$label.out" 2>&1 &
   pids+=("$!")
   names+=("$label")
@@ -201,11 +236,32 @@ meaning() {  # an exit status in words (interface/exit_codes.py)
   esac
 }
 
+rt=()
+[ -n "$rt_priority" ] && rt=(--rt-priority "$rt_priority")
 start recorder mcap_recorder "${common[@]}" "${extra[@]}" -p "output:=$out/recording"
-start controller rcac_controller "${common[@]}" -p "mode:=$mode" "${extra[@]}"
-start command command_generator "${common[@]}" -p "mode:=$mode" "${extra[@]}"
-start plant plant_simulator "${common[@]}" -p "mode:=$mode" "${extra[@]}"
-plant_pid="${pids[3]}"
+if [ "$layout" = processes ]; then
+  start controller rcac_controller "${rt[@]}" "${common[@]}" -p "mode:=$mode" "${extra[@]}"
+  start command command_generator "${rt[@]}" "${common[@]}" -p "mode:=$mode" "${extra[@]}"
+  start plant plant_simulator "${rt[@]}" "${common[@]}" -p "mode:=$mode" "${extra[@]}"
+  plant_index=3
+  plant_log="$out/logs/plant.out"
+  peers=(0 1 2)  # the recorder, the controller, the command: watched below
+  plant_label=plant
+else
+  loop_settings=()
+  for label in plant controller command; do
+    mapfile -t -O "${#loop_settings[@]}" loop_settings < <(node_settings "$label" "${node_name[$label]}:")
+  done
+  run_node loop_container "${rt[@]}" "${common[@]}" -p "mode:=$mode" "${extra[@]}" \
+    "${loop_settings[@]}" >"$out/logs/loop.out" 2>&1 &
+  pids+=("$!")
+  names+=(loop)
+  plant_index=1
+  plant_log="$out/logs/loop.out"
+  peers=(0)  # the recorder
+  plant_label='loop (plant, controller, command)'
+fi
+plant_pid="${pids[$plant_index]}"
 
 # --live-view: the Foxglove server, a fifth process the run does not need (not polled below:
 # its exit ends nothing; stopped with the others). It starts once the plant reports progress
@@ -215,7 +271,7 @@ plant_pid="${pids[3]}"
 if [ -n "$live_view_port" ]; then
   echo "[run] live view on port $live_view_port once the plant reports progress ($out/logs/live_view.out)" >&2
   (
-    until grep -a -q -E 'progress: sample ([2-9]|[0-9]{2,}) of' "$out/logs/plant.out" 2>/dev/null; do
+    until grep -a -q -E 'progress: sample ([2-9]|[0-9]{2,}) of' "$plant_log" 2>/dev/null; do
       kill -0 "$plant_pid" 2>/dev/null || exit 0
       sleep 0.2
     done
@@ -230,7 +286,7 @@ fi
 shown=''
 died=''
 while kill -0 "$plant_pid" 2>/dev/null; do
-  for i in 0 1 2; do
+  for i in "${peers[@]}"; do
     if ! kill -0 "${pids[$i]}" 2>/dev/null; then
       code=0
       wait "${pids[$i]}" 2>/dev/null || code=$?
@@ -239,7 +295,7 @@ while kill -0 "$plant_pid" 2>/dev/null; do
       break 2
     fi
   done
-  line="$(grep -a 'progress: ' "$out/logs/plant.out" 2>/dev/null | tail -n 1 || true)"
+  line="$(grep -a 'progress: ' "$plant_log" 2>/dev/null | tail -n 1 || true)"
   if [ -n "$line" ] && [ "$line" != "$shown" ]; then
     echo "[run] ${line##*progress: }" >&2
     shown="$line"
@@ -256,12 +312,12 @@ if [ -n "$died" ]; then
   status=7
 else
   wait "$plant_pid" || status=$?
-  status_of[plant]=$status
+  status_of[${names[$plant_index]}]=$status
   # the plant has published its last sample and seen it acknowledged, or stopped on a fault
   stop_all
   if [ "$status" -ne 0 ]; then
-    echo "[run] the plant exited with status $status ($(meaning "$status")); logs in $out/logs" >&2
-    grep -a -E '\[(ERROR|FATAL)\]' "$out/logs/plant.out" | tail -n 3 >&2 || true
+    echo "[run] the $plant_label exited with status $status ($(meaning "$status")); logs in $out/logs" >&2
+    grep -a -E '\[(ERROR|FATAL)\]' "$plant_log" | tail -n 3 >&2 || true
   fi
 fi
 trap - HUP INT TERM

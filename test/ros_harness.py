@@ -66,12 +66,15 @@ class Launcher:
     def start(
         self, module: str, params_file: Path, *overrides: str, env: dict | None = None
     ) -> subprocess.Popen:
-        """``python -m rcac_friction_ros.nodes.<module> --ros-args --params-file F -p ...``,
-        with ``env`` added to the environment."""
-        command = [sys.executable, '-m', f'rcac_friction_ros.nodes.{module}', '--ros-args']
-        command += ['--params-file', str(params_file)]
+        """``python -m rcac_friction_ros.nodes.<module> [OPTION ...] --ros-args --params-file F
+        -p ...``, with ``env`` added to the environment: an override starting with ``--``
+        (``--rt-priority=20``) is an option of the node, before ``--ros-args``."""
+        options = [override for override in overrides if override.startswith('--')]
+        command = [sys.executable, '-m', f'rcac_friction_ros.nodes.{module}', *options]
+        command += ['--ros-args', '--params-file', str(params_file)]
         for override in overrides:
-            command += ['-p', override]
+            if not override.startswith('--'):
+                command += ['-p', override]
         log = self._tmp_path / f'{module}_{len(self._processes)}.log'
         with log.open('wb') as output:
             process = subprocess.Popen(
@@ -171,12 +174,18 @@ class Experiment:
             self.process.kill()
             raise AssertionError(f'run_experiment.sh still running:\n{self.output()}') from None
 
+    @property
+    def plant_log(self) -> Path:
+        """The plant's log: its own process's (``--layout processes``), or the loop
+        container's (``composed``, the realtime default)."""
+        logs = self.out / 'logs'
+        return logs / 'loop.out' if (logs / 'loop.out').exists() else logs / 'plant.out'
+
     def wait_for_progress(self, at_least_samples: int = 0) -> None:
         """Until the plant logs a progress line (every 5 s of the run) at sample
         ``at_least_samples`` or later: on a loaded machine the first may come early in it."""
-        plant_log = self.out / 'logs' / 'plant.out'
         deadline = common.Deadline(RUN_TIMEOUT_S)
-        while not self._progress_at(plant_log, at_least_samples):
+        while not self._progress_at(self.plant_log, at_least_samples):
             assert self.process.poll() is None, self.output()
             assert not deadline.expired(), self.output()
             time.sleep(0.05)  # polling a condition with a deadline

@@ -27,7 +27,7 @@ from rcac_friction_ros.core.controllers.auto_settings import (
     feedforward_force,
 )
 from rcac_friction_ros.core.controllers.rcac import nominal_filter, paper_to_standard
-from rcac_friction_ros.core.engine import simulate
+from rcac_friction_ros.core.engine import simulate, simulate_metrics
 from rcac_friction_ros.core.friction import friction_config
 from rcac_friction_ros.core.plant import PlantConfig
 from rcac_friction_ros.nodes import common
@@ -175,6 +175,38 @@ def test_the_rule_gives_every_one_dof_example_a_gentle_start(name):
     assert metrics['peak_abs_u_n'] <= 10.0 * metrics['rms_u_last_period_n'], metrics
     assert metrics['rms_z_over_amplitude_last_period'] <= 3e-4, metrics
     assert metrics['t_1pct_s'] is not None and metrics['t_1pct_s'] <= 2.0, metrics
+
+
+DELAY_KEY = 'loop.actuation_delay_samples'
+
+
+def test_with_a_one_sample_delay_the_one_mass_rule_shifts_g_f_and_still_tracks():
+    """A computation delay of one sample (core/loop.py): G_f is H_1 q^-2 instead of H_1 q^-1,
+    the rule's |H_d|, R_u and alpha stay (the leading coefficient is the same H_1), and the
+    targets of the gentle-start test still hold. Measured (100 s, F_f = 1 N): RMS z / A
+    4.7606e-5 (delay 0: 4.7604e-5), 1 % band at 1.14 s (0.72 s); with G_f blind to the delay
+    (H_1 q^-1) it is 1.75e-3: the shift is what keeps the loop accurate."""
+    extra = {'controller.nominal_model.friction_force_n': FRICTION_BOUND_N['example_5_1']}
+    plain = scenario_from_parameters(_auto_parameters('example_5_1', **extra))
+    delayed = scenario_from_parameters(_auto_parameters('example_5_1', **extra, **{DELAY_KEY: 1}))
+    assert delayed.loop.actuation_delay_samples == 1
+    assert delayed.controller == plain.controller  # the same derived settings
+    g_f = nominal_filter(plain.plant, plain.controller)
+    assert np.array_equal(nominal_filter(delayed.plant, delayed.controller, 1), np.r_[0.0, g_f])
+    metrics = analyse(simulate_metrics(delayed))
+    assert metrics['peak_abs_u_n'] <= 10.0 * metrics['rms_u_last_period_n'], metrics
+    assert metrics['rms_z_over_amplitude_last_period'] <= 3e-4, metrics
+    assert metrics['t_1pct_s'] is not None and metrics['t_1pct_s'] <= 2.0, metrics
+
+
+def test_with_a_one_sample_delay_the_chain_rule_still_meets_its_accuracy():
+    """Example 6.1, 60 s, delay 1 ms in a 36 ms control period: RMS z / A 3.2e-3 (delay 0:
+    2.1e-3), the 1 % band at 21.5 s (17.0 s; the 20 s target is missed by the delay)."""
+    scenario = _chain_auto('example_6_1', **{DELAY_KEY: 1}).with_duration(60.0)
+    assert scenario.controller.decimation == 36
+    metrics = analyse(simulate_metrics(scenario))
+    assert metrics['rms_z_over_amplitude_last_period'] <= 5e-3, metrics
+    assert metrics['peak_abs_u_after_1s_n'] <= 200.0, metrics
 
 
 def test_the_nodes_apply_the_rule_as_offline(tmp_path):

@@ -79,6 +79,8 @@ def test_lockstep_experiment_records_the_offline_run_to_the_last_bit(lockstep_ru
     metrics = json.loads((run.out / f'{SCENARIO}.json').read_text(encoding='utf-8'))
     recording = metrics.pop('recording')  # rcac-analyze's own entry, beside the metrics
     assert recording['complete'] and recording['dropped_total'] == 0
+    comparison = metrics.pop('compare_offline')  # --compare-offline's, likewise
+    assert comparison['first_difference_sample'] == -1 and comparison['timing'] is None
     assert metrics == json.loads(json.dumps(analyse(offline)))
     assert (run.out / f'{SCENARIO}.png').stat().st_size > 10_000
     assert 'max |force difference| 0 N, max |position difference| 0 m (bit-identical)' in (
@@ -174,12 +176,15 @@ def test_the_lockstep_recording_opens_at_its_date_with_the_layouts_paths_on_ever
 # ------------------------------------------------------------------------------- realtime
 
 
-def test_realtime_experiment_records_every_sample_of_every_topic(tmp_path):
+@pytest.mark.parametrize('layout', ['composed', 'processes'])
+def test_realtime_experiment_records_every_sample_of_every_topic(tmp_path, layout):
     # what is recorded, not the timing: the overload budget and the divergence bounds, which
     # a loaded test machine can exceed (its realtime loop can diverge, issue 9), are off here
-    # (test_faults.py tests both)
+    # (test_faults.py tests both); --node-param reaches the plant in either layout
     run = Experiment(
         tmp_path,
+        '--layout',
+        layout,
         '--mode',
         'realtime',
         '--duration',
@@ -204,7 +209,8 @@ def test_realtime_experiment_records_every_sample_of_every_topic(tmp_path):
         assert loaded.messages_per_topic[topic] == 3000, topic  # 1000 per second, no gap
     assert loaded.recorder_summary['topics']['/plant/timing']['messages'] >= 2  # once a second
     assert np.all(np.isfinite(loaded.result.control_n))
-    plant_log = (run.out / 'logs' / 'plant.out').read_text(encoding='utf-8')
+    plant_log = run.plant_log.read_text(encoding='utf-8')
+    assert run.plant_log.name == ('loop.out' if layout == 'composed' else 'plant.out')
     assert 'realtime run of example_5_1 done: 3000 samples' in plant_log
     print('\n' + next(line for line in plant_log.splitlines() if 'done:' in line))
     assert_nothing_left(run)

@@ -55,7 +55,7 @@ PATIENT_REALTIME = 'realtime_force_timeout_s:=5.0'
 # in the restart test such stalls (up to 2 s) left the plant so far behind the command that
 # the restarted controller, which has only references ahead of the plant's sample, never
 # answered (2 of 29 loaded runs)
-REALTIME_PRIORITY = 'realtime_priority:=20'
+REALTIME_PRIORITY = '--rt-priority=20'
 
 
 def _stamp(k: int):

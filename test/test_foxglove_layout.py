@@ -1,5 +1,7 @@
 """docs/foxglove_layout.json: a Foxglove layout; every path it plots is a number in a recording.
 
+Its one non-plot panel is a "Diagnostics - Summary" of /diagnostics (node health).
+
 The layout's structure is checked as Foxglove reads it (a panel tree over ``configById``, Plot
 panels with ``paths``), every message path against the ROS 2 Jazzy definition of its topic's type
 (recording/message_paths.py) and the sizes of every bundled RCAC scenario, and evaluated on
@@ -50,6 +52,16 @@ def _paths(layout) -> list[str]:
     return [path for panel in layout_plots(layout) for path, _ in panel.series]
 
 
+DIAGNOSTICS_PANEL = {  # Foxglove's "Diagnostics - Summary" panel: its config keys
+    'minLevel',
+    'pinnedIds',
+    'hardwareIdFilter',
+    'topicToRender',
+    'sortByLevel',
+    'foxglovePanelTitle',
+}
+
+
 def test_the_layout_is_a_tree_of_plot_panels_foxglove_can_import(layout):
     assert set(layout) == {
         'configById',
@@ -60,7 +72,14 @@ def test_the_layout_is_a_tree_of_plot_panels_foxglove_can_import(layout):
     }
     leaves = panel_ids(layout['layout'])
     assert sorted(leaves) == sorted(layout['configById'])  # each panel once, none dangling
+    diagnostics = [panel_id for panel_id in leaves if panel_id.startswith('DiagnosticSummary!')]
+    assert len(diagnostics) == 1  # node health: one summary of /diagnostics
+    config = layout['configById'][diagnostics[0]]
+    assert set(config) == DIAGNOSTICS_PANEL and config['minLevel'] == 0, config
+    assert TYPES[config['topicToRender']] == 'diagnostic_msgs/msg/DiagnosticArray', config
     for panel_id, config in layout['configById'].items():
+        if panel_id in diagnostics:
+            continue
         assert panel_id.startswith('Plot!'), panel_id
         assert config['xAxisVal'] == 'timestamp' and config['paths'], panel_id
         for item in config['paths']:

@@ -32,6 +32,7 @@ from rcac_friction_ros.core.engine import build_controller, simulate
 from rcac_friction_ros.core.plant import Plant
 from rcac_friction_ros.core.sensor import measure_positions
 from rcac_friction_ros.interface import exit_codes
+from rcac_friction_ros.interface.layouts import TIMING_FIELDS
 from rcac_friction_ros.nodes import common
 from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 
@@ -188,6 +189,26 @@ def test_lockstep_chain_of_three_gms_masses_equals_the_offline_engine_to_the_las
     truth = _by_sample(_messages(raw[common.GROUND_TRUTH_TOPIC], JointState), period_ns)
     assert list(truth[0].name) == ['mass_1', 'mass_2', 'mass_3']
     assert np.array_equal([list(truth[k].effort) for k in range(1000)], offline.friction_n)
+
+
+def _with_delay(parameters: dict) -> None:
+    parameters['loop'] = {'actuation_delay_samples': 1}
+
+
+@pytest.mark.numerical  # the same-machine twin, also under the dispatch pass
+def test_lockstep_run_with_a_one_sample_delay_equals_the_offline_engine_to_the_last_bit(
+    ros, tmp_path
+):
+    # the plant steps [k, k+1] with force(k-1) and waits for force(k) after publishing y(k+1);
+    # it ends once force(n-1), which no step uses, is in (the recording is complete)
+    path = _write_params(tmp_path, 'example_5_1', _with_delay)
+    scenario, control, positions, _ = _lockstep_run(ros, 'example_5_1', 0.5, path)
+    assert scenario.loop.actuation_delay_samples == 1
+    offline = simulate(scenario, duration_s=0.5)
+    assert np.array_equal(control, offline.control_n)
+    assert np.array_equal(positions, offline.positions_m)
+    undelayed = simulate(load_scenario(resolve_scenario('example_5_1')), duration_s=0.5)
+    assert not np.array_equal(positions, undelayed.positions_m)
 
 
 SENSOR = {'measurement_noise_m': 2e-3, 'measurement_noise_seed': 17, 'quantization_m': 1e-3}
@@ -348,8 +369,20 @@ BAD_PARAMETERS = [
     (
         'plant_node',
         lambda parameters: None,
-        ('realtime_priority:=100',),
-        'realtime_priority = 100 is invalid: allowed integer 0..99',
+        ('--rt-priority=100',),
+        'plant_simulator: --rt-priority 100: allowed --rt-priority N, N an integer 1..99',
+    ),
+    (
+        'loop_container',
+        lambda parameters: None,
+        ('--rt-priority=high',),
+        "loop_container: --rt-priority 'high': allowed --rt-priority N, N an integer 1..99",
+    ),
+    (  # a parameter for one node of the container: that node refuses it, naming itself
+        'loop_container',
+        lambda parameters: None,
+        ('rcac_controller:force_sign:=2.0',),
+        'rcac_controller: force_sign = 2.0 is invalid: allowed -1.0 or 1.0',
     ),
     (
         'plant_node',
@@ -464,7 +497,11 @@ def test_realtime_plant_rejects_a_nan_force_and_keeps_running(ros):
     graph.spin_until(lambda: len(measurements) >= 1500, 5.0, 'every measurement')
     assert len(measurements) - after_nan > 500  # kept running after the NaN
     stats = _messages(timing, Float64MultiArray)
-    assert stats and len(stats[-1].data) == 7 and stats[-1].data[6] == 1500.0
+    assert stats and len(stats[-1].data) == len(TIMING_FIELDS) and stats[-1].data[6] == 1500.0
+    fields = dict(zip(TIMING_FIELDS, stats[-1].data, strict=True))
+    # only force(0) came: every later step missed its force, the first being force(1)
+    assert fields['missing_forces'] == 1499.0 and fields['first_missing_sample'] == 1.0
+    assert fields['late_forces'] == 0.0 and fields['first_late_sample'] == -1.0
     # period p50 <= p99 <= max (ms); how close they are to h is measured by bench_ros.py (c),
     # not here: a loaded test machine descheduled this plant for most of a window (p50 0.085
     # ms in the catch-up that followed)
@@ -755,10 +792,17 @@ def test_node_parameter_docs_match_the_declarations():
 
 
 def test_a_refused_realtime_priority_is_reported_not_raised(monkeypatch):
+    from rcac_friction_ros.nodes import realtime
+
     def refuse(*_):
         raise PermissionError(1, 'Operation not permitted')
 
-    monkeypatch.setattr(common.os, 'sched_setscheduler', refuse)
-    assert common.request_realtime_priority(50) == (
+    monkeypatch.setattr(realtime.os, 'sched_setscheduler', refuse)
+    assert realtime.request_fifo(50) == (
         'SCHED_FIFO 50 refused (Operation not permitted): needs CAP_SYS_NICE or rtprio'
     )
+    assert common.request_rt_priority('plant_simulator', ['--rt-priority', '50']) == (
+        '--rt-priority 50: SCHED_FIFO 50 refused (Operation not permitted): needs CAP_SYS_NICE '
+        'or rtprio; running on the normal scheduler'
+    )
+    assert common.rt_priority() == 0  # refused: the run does not lock its memory either

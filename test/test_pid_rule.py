@@ -98,6 +98,22 @@ def test_a_scenario_of_type_pid_without_gains_gets_the_rule():
     assert scenario_from_parameters(dumped).controller == config
 
 
+def test_a_one_sample_delay_lowers_the_clip_of_p_by_the_dead_time_it_adds():
+    # dead time h_c / 2 (zero-order hold) -> h_c / 2 + h: at h = h_c = 1 ms, P_MAX / 3
+    limit = pid_rule.delay_pole_limit_rad_s(1e-3, 1, 1)
+    assert limit == pytest.approx(pid_rule.P_MAX_RAD_S / 3.0, rel=1e-12)
+    assert limit * 1.5e-3 == pytest.approx(pid_rule.P_MAX_RAD_S * 0.5e-3, rel=1e-12)  # lag kept
+    assert pid_rule.delay_pole_limit_rad_s(1e-3, 1, 0) == pid_rule.P_MAX_RAD_S
+    # a fast tone (p = 16 x 50 rad/s, clipped): the triple pole moves to the lower clip
+    fast = {'command.frequencies_rad_s': [50.0]}
+    plain, delayed = _pid(**fast), _pid(**fast, **{'loop.actuation_delay_samples': 1})
+    assert plain.controller.integral_gain_n_per_m_s == pytest.approx(100.0**3, rel=1e-12)
+    assert delayed.controller.integral_gain_n_per_m_s == pytest.approx(limit**3, rel=1e-12)
+    # below the clip (example_5_1: p = 5.03 rad/s) the delay changes nothing
+    slow = _pid(**{'loop.actuation_delay_samples': 1})
+    assert slow.controller == _pid().controller
+
+
 def test_the_rule_reads_the_nominal_model_not_the_plant():
     exact = _pid()
     heavy = _pid(**{'controller.nominal_model.mass_scale': 1.3})

@@ -222,6 +222,103 @@ def test_realtime_overload_beyond_the_budget_ends_the_run():
     assert '100 missing forces in the last 1000 samples' in plant.fault.detail
 
 
+# ------------------------------------------------------- computation delay (loop, delta)
+
+
+def test_a_delayed_lockstep_plant_steps_ahead_of_the_controller_by_one_sample():
+    # delta = 1: publish y(0), step with force(-1) = 0 at once, publish y(1), wait for force(0)
+    plant = LockstepPlant(3, MS, 2.0, 30.0, PlantLimits(), actuation_delay=1)
+    assert plant.publish(0, now_s=0.0) == 0.0  # the node steps [0, 1] now
+    assert plant.publish(1, now_s=0.0) is None and plant.awaited_k == 0
+    assert plant.on_tick(now_s=29.9) == pytest.approx(0.1)  # force(0): 30 s, the first
+    assert plant.on_force(1 * MS, 5.0) is None and plant.counts.stray == 1  # ahead
+    assert plant.on_force(0, 2.0) == 2.0  # the step over [1, 2]
+    plant.publish(2, now_s=30.0)
+    assert plant.on_tick(now_s=31.0) == pytest.approx(1.0)  # later forces: 2 s
+    assert plant.on_force(0, 9.0) is None and plant.counts.stray == 2  # a duplicate
+    assert plant.on_force(1 * MS, 3.0) == 3.0  # the last step, over [2, 3]
+    assert not plant.finished  # force(2), the answer to y(2), still comes: no step uses it
+    assert plant.on_tick(now_s=31.5) == pytest.approx(0.5)  # counted from the last publish
+    assert plant.on_force(2 * MS, 4.0) is None and plant.finished and plant.fault is None
+    assert plant.counts.dropped.by_reason == {events.OUT_OF_WINDOW: 1, events.DUPLICATE: 1}
+
+
+def test_a_delayed_lockstep_plant_waits_for_the_last_force_with_its_timeout():
+    plant = LockstepPlant(2, MS, 2.0, 30.0, PlantLimits(), actuation_delay=1)
+    assert plant.publish(0, now_s=0.0) == 0.0
+    plant.publish(1, now_s=0.0)
+    assert plant.on_force(0, 1.0) == 1.0  # the last step; force(1) is waited for
+    assert plant.on_tick(now_s=30.1) == REPORT_POLL_S  # past 30 s: a report's grace
+    plant.on_tick(now_s=60.2)
+    assert plant.fault.exit_code == exit_codes.PEER_LOST
+    assert 'no valid force for sample 1' in plant.fault.detail
+
+
+def test_a_delayed_realtime_plant_needs_force_k_by_the_deadline_of_sample_k_plus_2():
+    plant = _realtime(n=6, actuation_delay=1)
+    plant.published(0)
+    plant.on_force(0, 1.0, 9.9)  # the answer to y(0): the clock may start
+    assert plant.answered_first
+    plant.start(now_s=10.0)
+    assert plant.step_due(10.001) == 0.0  # [0, 1]: force(-1) = 0; force(0) kept for [1, 2]
+    plant.published(1)
+    plant.on_force(1 * MS, 2.0, 10.0015)  # before its own step: kept, not applied
+    assert plant.step_due(10.002) == 1.0  # [1, 2]: force(0)
+    plant.published(2)
+    assert plant.step_due(10.003) == 2.0  # [2, 3]: force(1)
+    plant.published(3)
+    plant.on_force(2 * MS, 3.0, 10.0035)  # after deadline 3, before 4: a period of jitter
+    assert plant.step_due(10.004) == 3.0  # [3, 4]: force(2), in time
+    assert (plant.counts.missing, plant.counts.late) == (0, 0)
+    plant.published(4)
+    assert plant.step_due(10.005) == 3.0  # [4, 5] without force(3): force(2) held
+    assert plant.counts.missing == 1 and plant.counts.first_missing_sample == 3
+    plant.published(5)
+    plant.on_force(3 * MS, 4.0, 10.0051)  # after the step that needed it: late
+    assert plant.counts.late == 1 and plant.counts.first_late_sample == 3
+    plant.on_force(4 * MS, 5.0, 10.0052)
+    assert plant.step_due(10.006) == 5.0 and plant.finished  # [5, 6]: force(4)
+    assert (plant.counts.missing, plant.counts.late) == (1, 1)
+    assert plant.counts.deadline_misses == 0 and plant.fault is None
+
+
+def _run_with_latency(delay: int, latency_s: float, steps: int) -> tuple[RealtimePlant, list]:
+    """A realtime plant whose controller answers y(k) ``latency_s`` after it is published
+    (every sample on time, force(k) = k + 1 N); the forces applied, per step."""
+    plant = _realtime(n=steps, actuation_delay=delay)
+    plant.start(now_s=0.0)
+    in_flight, applied = [(latency_s, 0)], []
+    for j in range(steps):
+        deadline_s = (j + 1) * 1e-3
+        while in_flight and in_flight[0][0] <= deadline_s:
+            arrival_s, k = in_flight.pop(0)
+            plant.on_force(k * MS, k + 1.0, arrival_s)
+        applied.append(plant.step_due(deadline_s))
+        if not plant.finished:
+            plant.published(j + 1)
+            in_flight.append((deadline_s + latency_s, j + 1))
+    return plant, applied
+
+
+@pytest.mark.parametrize(
+    ('delay', 'latency_s', 'missing', 'late'),
+    [
+        (0, 0.0005, 0, 0),  # within the period: the paper's timing holds
+        (0, 0.0015, 20, 19),  # every force misses its step (the last never arrives)
+        (1, 0.0015, 0, 0),  # the same controller with the delay: none late or missing
+        (1, 0.0025, 19, 18),  # beyond two periods even the delay misses (step 0 needs none)
+    ],
+)
+def test_the_delay_lets_a_force_take_one_period_more(delay, latency_s, missing, late):
+    plant, applied = _run_with_latency(delay, latency_s, 20)
+    counts = plant.counts
+    assert (counts.missing, counts.late) == (missing, late)
+    assert counts.first_missing_sample == (-1 if not missing else 0)
+    assert counts.first_late_sample == (-1 if not late else 0)
+    if not missing:  # the step over [j, j + 1] applied force(j - delta) = j - delta + 1 N
+        assert applied == [max(j - delay + 1.0, 0.0) for j in range(20)]
+
+
 # --------------------------------------------------------------------------- controller
 
 

@@ -26,6 +26,7 @@ import rclpy
 import rclpy.context
 import yaml
 from conftest import allocate_domain_id
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from mcap.reader import make_reader
 from mcap_ros2.reader import read_ros2_messages
@@ -50,6 +51,7 @@ from rcac_friction_ros.interface.cdr import (
     walk,
 )
 from rcac_friction_ros.interface.events import Event
+from rcac_friction_ros.interface.layouts import TIMING_FIELDS
 from rcac_friction_ros.interface.topics import DEFAULT_TOPICS, message_definition
 from rcac_friction_ros.recording import (
     RecordingError,
@@ -206,6 +208,7 @@ class FakeRun:
             ),
             '/plant/timing': node.create_publisher(Float64MultiArray, '/plant/timing', _qos(1000)),
             '/rcac/events': node.create_publisher(String, '/rcac/events', _qos(100)),
+            '/diagnostics': node.create_publisher(DiagnosticArray, '/diagnostics', _qos(10)),
         }
         self.sent = {topic: [] for topic in self.publishers}
 
@@ -258,6 +261,16 @@ class FakeRun:
             timing = Float64MultiArray(data=[1.0, 1.2, 3.0, 0.0, 0.0, 0.0, float(k + 1)])
             self.publishers['/plant/timing'].publish(timing)
             self.sent['/plant/timing'].append(timing)
+            health = DiagnosticArray()  # as the plant's, once a second (not per sample)
+            health.status = [
+                DiagnosticStatus(
+                    name='rcac_friction_ros: /fake_plant',
+                    message='1000 samples/s',
+                    values=[KeyValue(key='samples', value=str(k + 1))],
+                )
+            ]
+            self.publishers['/diagnostics'].publish(health)
+            self.sent['/diagnostics'].append(health)
         if k in self.EVENT_SAMPLES:
             count = self.EVENT_SAMPLES.index(k) + 1
             text = Event('fake_plant', 'off_grid', k, count, 'a test event').to_json()
@@ -384,7 +397,7 @@ def test_recorder_writes_a_complete_rosbag2_mcap_of_a_synthetic_run(tmp_path, do
     labels = load_scenario(CONFIG).controller.record_labels()
     fields = json.loads(records['array_fields']['/controller/adaptation'])
     assert fields == ['sample', *labels] and len(fields) == 2 + FakeRun.N_THETA
-    assert json.loads(records['array_fields']['/plant/timing'])[-1] == 'samples'
+    assert json.loads(records['array_fields']['/plant/timing']) == list(TIMING_FIELDS)
     bag_info = yaml.safe_load(records['rosbag2']['serialized_metadata'])
     assert bag_info['version'] == 9 and bag_info['message_count'] == sum(counts.values())
 
@@ -728,12 +741,15 @@ def test_offline_difference_is_zero_for_the_offline_run_and_finds_a_changed_samp
         'samples': 2000,
         'max_force_difference_n': 0.0,
         'max_position_difference_m': 0.0,
+        'max_output_difference_m': 0.0,
+        'first_difference_sample': -1,
     }
     changed = dataclasses.replace(short, control_n=short.control_n.copy())
     changed.control_n[700] += 1.5
     changed.control_n[900] = math.nan  # a gap in a recording: left out
     difference = offline_difference(changed)
     assert difference['samples'] == 1999 and difference['max_force_difference_n'] == 1.5
+    assert difference['first_difference_sample'] == 700
 
 
 def _bag_without(tmp_path: Path, result, *, scenario: bool, skip_topic: str = '') -> Path:

@@ -23,6 +23,7 @@ from rcac_friction_ros.core.controllers.rcac import RcacConfig
 from rcac_friction_ros.core.engine import simulate
 from rcac_friction_ros.core.friction import CONFIG_CLASSES as FRICTION_CLASSES
 from rcac_friction_ros.core.friction import friction_config
+from rcac_friction_ros.core.loop import LoopConfig
 from rcac_friction_ros.core.plant import PlantConfig
 from rcac_friction_ros.core.spec import SECTION
 from rcac_friction_ros.scenarios import (
@@ -579,11 +580,12 @@ def _field_names(config_class, excluded=()) -> set[str]:
 @pytest.mark.parametrize(
     ('prefix', 'config_classes', 'excluded'),
     [
-        ('scenario', (Scenario,), ('plant', 'command', 'controller')),
+        ('scenario', (Scenario,), ('plant', 'command', 'controller', 'loop')),
         ('plant', (PlantConfig,), ('friction',)),
         ('friction.mass_1', tuple(FRICTION_CLASSES.values()), ()),
         ('friction.mass_2', tuple(FRICTION_CLASSES.values()), ()),
         ('command', (CommandConfig,), ()),
+        ('loop', (LoopConfig,), ()),
         ('controller', tuple(CONTROLLER_CLASSES.values()), ('derived',)),
     ],
 )

@@ -51,7 +51,8 @@ def settings_text(scenario) -> str:
     """The rule's controller block for ``scenario`` (RCAC or PID), with its derivation."""
     controller = scenario.controller
     rule = SETTINGS_RULES[controller.controller_type]
-    derived = rule.derive(scenario.plant, scenario.command, controller, frozenset())
+    delay = scenario.loop.actuation_delay_samples
+    derived = rule.derive(scenario.plant, scenario.command, controller, frozenset(), delay)
     model = controller.nominal_model.describe() or "the plant's"
     lines = [
         f'# {PROGRAM}: the settings rule for {scenario.name} (nominal model: {model})',

@@ -1,8 +1,9 @@
 """The scenario: one closed-loop experiment, as the core's types (no file format here).
 
 A scenario is a plant with friction per mass (:mod:`.plant`, :mod:`.friction`), a command
-(:mod:`.commands`), a controller (:mod:`.controllers`, selected by ``controller.type``), a
-duration and a record period. Each config declares its settings once
+(:mod:`.commands`), a controller (:mod:`.controllers`, selected by ``controller.type``), the
+loop's timing (:class:`~.loop.LoopConfig`: the computation delay), a duration and a record
+period. Each config declares its settings once
 (:func:`~.spec.setting`); the scenario file package (``rcac_friction_ros.scenarios``)
 reads and writes them as ROS 2 parameter files.
 """
@@ -16,6 +17,7 @@ from dataclasses import dataclass
 from .commands import CommandConfig
 from .controllers.registry import CONFIG_CLASSES as CONTROLLER_CLASSES
 from .controllers.registry import CONTROLLER_TYPES
+from .loop import LoopConfig
 from .plant import PlantConfig
 from .spec import SPEC, ConfigError, Spec, setting, validate
 
@@ -136,9 +138,13 @@ class Scenario:
         low_open=True,
         note='>= plant.sample_period_s',
     )
+    loop: LoopConfig = dataclasses.field(default_factory=LoopConfig)
+    """The loop's timing (section ``loop``): the computation delay."""
 
     def __post_init__(self):
         validate(self)
+        if not isinstance(self.loop, LoopConfig):
+            raise ConfigError('loop', self.loop, 'a LoopConfig')
         h = self.plant.sample_period_s
         samples = self.duration_s / h
         if not samples >= 0.5:  # n_samples rounds it to 0

@@ -2,9 +2,11 @@
 
 Each sample follows :mod:`.loop` (z = r - y, w, update instants, hold; the controller sees
 the measured positions of :mod:`.sensor`, the histories keep the true ones); x(k+1) =
-plant(x(k), u(k)) (Eq. (16)/(31)). The loop calls the same kernels (``plant_step``, the
-controller's step through ``controller_step``, ``command_sample``, ``measured_position``) that
-:class:`~.plant.Plant`, the controller classes and the ROS nodes call per sample.
+plant(x(k), u(k - delta)) (Eq. (16)/(31); delta = ``loop.actuation_delay_samples``, 0: the
+paper's x(k+1) = plant(x(k), u(k)); u(j) = 0 for j < 0). The loop calls the same kernels
+(``plant_step``, the controller's step through ``controller_step``, ``command_sample``,
+``measured_position``) that :class:`~.plant.Plant`, the controller classes and the ROS nodes
+call per sample.
 
 Two ways to run, one compiled loop (``_run_chunk``, chunk by chunk):
 
@@ -52,8 +54,9 @@ _STOP_TEXT = {
 
 
 def build_controller(scenario: Scenario):
-    """The scenario's controller, for its nominal model (the plant's own)."""
-    return _build(scenario.controller, scenario.plant)
+    """The scenario's controller, for its nominal model (the plant's own) and its loop's
+    computation delay (``loop.actuation_delay_samples``)."""
+    return _build(scenario.controller, scenario.plant, scenario.loop.actuation_delay_samples)
 
 
 class _ControllerFacts:
@@ -81,7 +84,9 @@ class SimulationResult(_ControllerFacts):
 
     positions_m, velocities_mps, friction_n : (n, n_masses) at each sample k (friction Ff(k)
     acting over [k, k+1)); the true positions, as ``performance_m`` is z = r - the true y
-    (:attr:`measured_positions_m`: what the controller saw). record : (n_records,
+    (:attr:`measured_positions_m`: what the controller saw). control_n : (n,) u(k), computed
+    from y(k) (held between update instants); it acts over [k + delta, k + delta + 1] (delta =
+    ``scenario.loop.actuation_delay_samples``). record : (n_records,
     len(record_labels)) controller records at ``record_times_s`` (RCAC: trace P, theta);
     ``final_record`` after the last sample.
     """
@@ -178,10 +183,14 @@ class _Histories(NamedTuple):
     record: np.ndarray
     last_control: np.ndarray  # (1,) u held between update instants
     held_samples: np.ndarray  # (1,) int64
+    delayed_control: np.ndarray  # (max(delta, 1),) u(k - delta) .. u(k - 1), slot k % delta
 
 
-def _histories(n_samples: int, n_masses: int, n_rows: int, n_labels: int) -> _Histories:
-    """Zeroed histories for ``n_samples`` samples and ``n_rows`` controller records."""
+def _histories(
+    n_samples: int, n_masses: int, n_rows: int, n_labels: int, delay: int = 0
+) -> _Histories:
+    """Zeroed histories for ``n_samples`` samples and ``n_rows`` controller records, and the
+    delay line of a computation delay of ``delay`` samples (u(j) = 0 for j < 0)."""
     return _Histories(
         command=np.zeros(n_samples),
         positions=np.zeros((n_samples, n_masses)),
@@ -192,6 +201,7 @@ def _histories(n_samples: int, n_masses: int, n_rows: int, n_labels: int) -> _Hi
         record=np.zeros((n_rows, n_labels)),
         last_control=np.zeros(1),
         held_samples=np.zeros(1, dtype=np.int64),
+        delayed_control=np.zeros(max(delay, 1)),
     )
 
 
@@ -225,11 +235,16 @@ def _run_chunk(k_start, n_steps, settings, command_coeffs, plant, controller, ou
     (``controllers.registry``), so numba compiles one loop per controller type. A plant step
     that leaves a non-finite state or friction force ends the chunk after that sample
     (STATUS_NONFINITE_PLANT), whatever the controller's policy: the histories stay finite.
+
+    The plant advances with u(k - delta), delta = ``settings.actuation_delay``: the delay line
+    ``out.delayed_control`` holds u(k - delta) in slot k % delta until sample k takes it and
+    puts u(k) there (delta = 0: u(k) itself, Eq. (16)).
     """
     state, friction_forces = plant.state, plant.friction_forces_n
     out_command, out_control, out_performance = out.command, out.control, out.performance
     out_positions, out_velocities, out_friction = out.positions, out.velocities, out.friction
     out_record, last_control = out.record, out.last_control
+    delayed_control, delay = out.delayed_control, settings.actuation_delay
     n_masses = friction_forces.shape[0]
     decimation, record_every = settings.decimation, settings.record_every
     update_phase, record_phase = k_start % decimation, k_start % record_every  # k mod each
@@ -256,7 +271,11 @@ def _run_chunk(k_start, n_steps, settings, command_coeffs, plant, controller, ou
             controller_record(controller, out_record[k // record_every - first_row])
         update_phase = 0 if update_phase == decimation - 1 else update_phase + 1
         record_phase = 0 if record_phase == record_every - 1 else record_phase + 1
-        plant_step(plant, last_control[0])
+        applied = last_control[0]  # u(k), or with a delay u(k - delta) from the delay line
+        if delay > 0:
+            slot = k % delay
+            applied, delayed_control[slot] = delayed_control[slot], last_control[0]
+        plant_step(plant, applied)
         if not _plant_finite(state, friction_forces):
             return s + 1, STATUS_NONFINITE_PLANT
     return n_steps, STATUS_OK
@@ -339,7 +358,8 @@ def simulate(
     h = scenario.plant.sample_period_s
     n = scenario.n_samples
     labels = controller.record_labels()
-    out = _histories(n, scenario.plant.n_masses, (n - 1) // every + 1, len(labels))
+    delay = loop.settings.actuation_delay
+    out = _histories(n, scenario.plant.n_masses, (n - 1) // every + 1, len(labels), delay)
     keep, stopped = _run_chunks(loop, lambda k: (_from_sample(out, k), 0), None, progress)
     rows = (keep - 1) // every + 1 if keep else 0
     return SimulationResult(
@@ -378,7 +398,10 @@ def simulate_metrics(
     scenario, controller, every = loop.scenario, loop.controller, loop.settings.record_every
     h = scenario.plant.sample_period_s
     labels = controller.record_labels()
-    out = _histories(loop.chunk, scenario.plant.n_masses, loop.chunk // every + 2, len(labels))
+    delay = loop.settings.actuation_delay
+    out = _histories(
+        loop.chunk, scenario.plant.n_masses, loop.chunk // every + 2, len(labels), delay
+    )
     fold = MetricFold(scenario, scenario.n_samples)
 
     def first_row(k_start: int) -> int:  # the record of the first k >= k_start, k % every == 0

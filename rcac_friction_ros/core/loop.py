@@ -11,7 +11,12 @@ k round(h 1e9)):
   true ones for the default ideal sensor) in z and w; the recorded z(k) is r(k) - the true y(k),
 - at update instants, k % decimation == 0, u(k) = controller(z(k), w(k), r(k)); held in
   between (zero-order hold over the control period decimation h),
-- a non-finite controller value stops the run (on_nonfinite 'error') or holds u ('hold').
+- a non-finite controller value stops the run (on_nonfinite 'error') or holds u ('hold'),
+- the plant advances over [k, k+1] with u(k - delta), delta = ``loop.actuation_delay_samples``
+  (:class:`LoopConfig`), u(j) = 0 for j < 0: delta = 0 is the paper's timing, x(k+1) =
+  plant(x(k), u(k)) (Eqs. (16)/(31)); delta = 1 the one-sample computation delay of a digital
+  controller, x(k+1) = plant(x(k), u(k-1)). The histories keep u(k) at k (what the controller
+  computed from y(k), the stamp of its force message), whatever delta.
 
 :func:`sample_signals` is the compiled form the engine's loop calls; :class:`SampleSemantics`
 is the same arithmetic for the nodes, which receive positions and r(k) as messages.
@@ -26,6 +31,7 @@ from numba import njit
 
 from .commands import command_sample
 from .sensor import SensorSettings, measured_position
+from .spec import setting, validate
 
 NS_PER_S = 1_000_000_000
 COMMAND_EXOGENOUS = -1  # exogenous state index meaning w = r
@@ -51,6 +57,28 @@ def split_ns(nanoseconds: int) -> tuple[int, int]:
     return nanoseconds // NS_PER_S, nanoseconds % NS_PER_S
 
 
+MAX_ACTUATION_DELAY_SAMPLES = 1
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """The loop's timing beyond the sample period (scenario section ``loop``)."""
+
+    actuation_delay_samples: int = setting(
+        0,
+        'Computation delay delta: u(k), computed from y(k), acts over [k + delta, k + delta '
+        '+ 1] (u(j) = 0 for j < 0); 0: the paper, Eq. (16); 1: a digital controller whose '
+        'force is applied at the next sample. G_f and the settings rules model it',
+        unit='samples',
+        symbol='delta',
+        low=0,
+        high=MAX_ACTUATION_DELAY_SAMPLES,
+    )
+
+    def __post_init__(self):
+        validate(self)
+
+
 class LoopSettings(NamedTuple):
     """What the compiled loop needs to know of a scenario's loop."""
 
@@ -61,6 +89,7 @@ class LoopSettings(NamedTuple):
     stop_on_nonfinite: bool  # on_nonfinite 'error'
     record_every: int  # the controller's record is taken at k % record_every == 0
     sensor: SensorSettings  # how the controller's positions are measured
+    actuation_delay: int  # delta: the plant advances over [k, k+1] with u(k - delta)
 
 
 def exogenous_mass_index(scenario) -> int | None:
@@ -90,6 +119,7 @@ def loop_settings(scenario) -> LoopSettings:
         stop_on_nonfinite=scenario.controller.on_nonfinite == 'error',
         record_every=record_every(scenario),
         sensor=scenario.plant.sensor,
+        actuation_delay=scenario.loop.actuation_delay_samples,
     )
 
 

@@ -236,16 +236,70 @@ def control_period_model_work_ns(n_masses: int, n_fine: int) -> float:
     return n_fine * (2.0 * math.log2(n_fine) + 2.0) * product_ns
 
 
-def markov_parameters(config: PlantConfig, count: int, decimation: int = 1) -> np.ndarray:
+def delayed_control_period_model(config: PlantConfig, decimation: int, delay_samples: int):
+    """(A, B_now, B_before, C) of the control period with a computation delay of
+    ``delay_samples`` plant samples (0 <= delay_samples <= decimation; loop.py).
+
+    Over the control period [m, m + 1] (decimation h) the first delay_samples h of it are
+    driven by u(m - 1), the rest by u(m) (the modified z-transform of the delayed path): with
+    n = decimation substeps fine steps of (A_s, b_s), D = delay_samples substeps of them,
+
+        x(m + 1) = A^n x(m) + B_now u(m) + B_before u(m - 1),
+        B_now = sum_{j < n - D} A_s^j b_s,  B_before = A_s^(n - D) sum_{j < D} A_s^j b_s.
+
+    Without a delay B_before is 0 and (A, B_now, C) is :func:`control_period_model`'s, to the
+    bit; with delay_samples = decimation B_now is 0 and B_before its B: the plant times q^-1.
+    """
+    if not 0 <= delay_samples <= decimation:
+        raise ValueError(f'delay_samples = {delay_samples} is invalid: allowed 0..{decimation}')
+    if delay_samples == 0:
+        a_step, b_step, c_out = control_period_model(config, decimation)
+        return a_step, b_step, np.zeros_like(b_step), c_out
+    a_c, b_c = continuous_model(config)
+    a_sub, b_sub = discretise(
+        a_c, b_c, config.sample_period_s / config.substeps, config.discretisation
+    )
+    b_force = b_sub[:, config.actuated_index : config.actuated_index + 1]
+    n_fine = config.substeps * decimation
+    n_before = config.substeps * delay_samples
+    a_step = np.linalg.matrix_power(a_sub, n_fine)
+    b_now = (
+        sum(
+            (np.linalg.matrix_power(a_sub, i) for i in range(n_fine - n_before)),
+            np.zeros_like(a_sub),
+        )
+        @ b_force
+    )
+    b_before = np.linalg.matrix_power(a_sub, n_fine - n_before) @ (
+        sum(np.linalg.matrix_power(a_sub, i) for i in range(n_before)) @ b_force
+    )
+    c_out = np.zeros((1, a_c.shape[0]))
+    c_out[0, 2 * config.performance_index] = 1.0
+    return a_step, b_now, b_before, c_out
+
+
+def markov_parameters(
+    config: PlantConfig, count: int, decimation: int = 1, delay_samples: int = 0
+) -> np.ndarray:
     """Markov parameters H_i = C A^(i-1) B, i = 1..count, of force -> performance position.
 
     From :func:`control_period_model`. Sign: force to position (y); the path u -> z = r - y
-    has the opposite sign.
+    has the opposite sign. With a computation delay (:func:`delayed_control_period_model`)
+    those of the delayed path: H_1 = C B_now, H_i = C A^(i-2) (A B_now + B_before), i >= 2;
+    with delay_samples = decimation that is 0, H_1, H_2, ... of the plant (q^-1 times it).
     """
-    a_step, b_step, c_out = control_period_model(config, decimation)
     values = np.empty(count)
-    impulse = b_step[:, 0]
-    for i in range(count):
+    if delay_samples == 0:
+        a_step, b_step, c_out = control_period_model(config, decimation)
+        impulse, first = b_step[:, 0], 0
+    else:
+        a_step, b_now, b_before, c_out = delayed_control_period_model(
+            config, decimation, delay_samples
+        )
+        if count:
+            values[0] = (c_out @ b_now[:, 0])[0]
+        impulse, first = a_step @ b_now[:, 0] + b_before[:, 0], 1
+    for i in range(first, count):
         values[i] = (c_out @ impulse)[0]
         impulse = a_step @ impulse
     return values

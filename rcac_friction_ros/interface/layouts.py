@@ -10,7 +10,9 @@
   stride len(data)), ``data_offset`` 0: a plain vector of named fields, ``data[i]`` the i-th
   field (the names are in docs/ros_interface.md and in the recording's ``array_fields``
   metadata record, not in each message).
-- ``/plant/timing`` (std_msgs/Float64MultiArray, realtime): the values of ``TIMING_FIELDS``.
+- ``/plant/timing`` (std_msgs/Float64MultiArray, realtime): the values of ``TIMING_FIELDS``
+  (recordings before ``first_missing_sample`` / ``first_late_sample`` have the first
+  :data:`TIMING_FIELDS_BEFORE_FIRST_SAMPLES` of them).
 """
 
 from __future__ import annotations
@@ -33,7 +35,11 @@ TIMING_FIELDS = (  # /plant/timing (realtime): one value each, in this order
     'late_forces',
     'missing_forces',
     'samples',
+    'first_missing_sample',  # the sample of the first missing force (its stamp / h); -1: none
+    'first_late_sample',  # the sample of the first late force; -1: none
 )
+TIMING_FIELDS_BEFORE_FIRST_SAMPLES = 7
+"""The fields of a /plant/timing message recorded before the first_* samples were added."""
 _NUMBERED = re.compile(r'^(.*)_(\d+)$')
 
 

@@ -12,17 +12,36 @@ the k h grid, outside the run or outside the sample window, a non-finite value, 
 of the wrong length or a duplicate is dropped and counted per reason (``dropped``); it never
 steps, stalls or steers the machine.
 
+Computation delay delta (``loop.actuation_delay_samples``, core/loop.py; both plants take it
+as ``actuation_delay``): the step over [j, j + 1] applies force(j - delta), the force stamped
+(j - delta) h, and force(j) = 0 for j < 0. delta = 0 is the paper's timing: the step over
+[k, k + 1] applies force(k).
+
 Plant, lockstep (:class:`LockstepPlant`): the plant is the clock. After publishing sample k it
-waits for the force stamped k h; any other stamp is dropped. With no valid force within
+waits for force(k - delta), the force its next step needs (delta = 0: the force stamped k h;
+delta = 1: it publishes y(k), steps over [k, k + 1] with force(k - 1), already held, publishes
+y(k + 1), and only then waits for force(k); for k < delta it steps at once with 0); forces are
+taken in order, any other stamp is dropped. After the last step it still waits for the forces
+no step uses (delta = 1: force(n - 1), the answer to the last measurement), so that the
+recording of a run is complete when the plant ends it. With no valid force within
 ``force_timeout_s`` (sample 0: ``first_force_timeout_s``, which also covers the rest of the
 graph starting) the controller is silent: ``on_silence`` 'stop' ends the run (fault
 PEER_LOST) once a peer has reported why, or after as long again without a report, 'wait'
 keeps the simulated time still until the force comes.
 
 Plant, realtime (:class:`RealtimePlant`): sample k is due at start + k h on the wall clock;
-every due sample is stepped with the latest valid force (zero-order hold), counting deadline
-misses (published later than due + tolerance), late forces (for a sample already stepped
-past) and missing forces (none for the sample just published). No valid force for
+at the deadline of sample j + 1 the step over [j, j + 1] is taken with force(j - delta) if it
+has arrived (with the forces received up to then), else with the newest valid force older
+than it (zero-order hold); a force for a later sample (delta = 1: force(j), which may come
+before deadline j + 1) is held until its own step. So force(k) answers measurement(k) within
+delta + 1 periods: it is needed by the deadline of sample k + delta + 1 (delta = 1: k + 2,
+a full period of jitter tolerated). Counted: deadline misses (published later than due +
+tolerance), missing forces (the step over [j, j + 1] taken before force(j - delta) arrived;
+``counts.first_missing_sample`` is the first such j - delta) and late forces (a force(i) that
+arrives after the step that needed it, over [i + delta, i + delta + 1], was taken;
+``counts.first_late_sample`` the first such i): with delta = 0 these are the counts of a force
+for the sample just published and of a force for a sample already stepped past. No valid
+force for
 ``force_timeout_s`` (before the first: ``first_force_timeout_s``) is a silent controller:
 'stop' ends the run, 'wait' applies ``fault_force_n`` until forces come back. A budget window
 with more deadline misses or missing forces than ``overload_budget`` of its samples ends the
@@ -132,8 +151,10 @@ class PlantCounts:
     rejected: int = 0  # non-finite forces
     stray: int = 0  # lockstep: a force for another sample than the one waited for
     timeouts: int = 0  # silences: no valid force within the timeout
-    late: int = 0  # realtime: a force for a sample already stepped past
-    missing: int = 0  # realtime: no force for the sample just published when it was stepped
+    late: int = 0  # realtime: a force(i) that came after the step needing it was taken
+    missing: int = 0  # realtime: a step over [j, j + 1] taken before force(j - delta) came
+    first_late_sample: int = -1  # realtime: i of the first late force(i); -1: none
+    first_missing_sample: int = -1  # realtime: j - delta of the first missing force; -1: none
     deadline_misses: int = 0  # realtime: a sample published later than due + tolerance
     fault_force_steps: int = 0  # realtime: steps taken with fault_force_n
     dropped: Drops = field(default_factory=Drops)  # every force not used, by reason
@@ -197,10 +218,14 @@ class _PlantChecks:
 class LockstepPlant(_PlantChecks):
     """Which force the lockstep plant applies, and when (see the module docstring).
 
-    ``k`` is the sample published last (-1 before the start); :meth:`publish` is called when
-    sample k is published, :meth:`on_force` with every force, :meth:`on_tick` from the node's
-    timer. :meth:`on_force` returns the force to apply over sample k (then the node steps, and
-    publishes k + 1 unless :attr:`finished`), or None.
+    ``k`` is the sample published last (-1 before the start), ``awaited_k`` the sample of the
+    force waited for (k - ``actuation_delay`` while the run steps; forces come in order);
+    :meth:`publish` is called when sample k is published, :meth:`on_force` with every force,
+    :meth:`on_tick` from the node's timer. :meth:`publish` and :meth:`on_force` return the
+    force to apply over sample k (then the node steps, and publishes k + 1 unless k + 1 is
+    the run's end), or None: :meth:`publish` returns 0.0 for k < actuation_delay (force(k -
+    delta) = 0 is held from the start), :meth:`on_force` None for a force no step uses (after
+    the last step; :attr:`finished` once every force of the run is in).
     """
 
     n_samples: int
@@ -208,7 +233,9 @@ class LockstepPlant(_PlantChecks):
     force_timeout_s: float
     first_force_timeout_s: float
     limits: PlantLimits = field(default_factory=PlantLimits)
+    actuation_delay: int = 0  # delta: the step over [k, k + 1] applies force(k - delta)
     k: int = -1
+    awaited_k: int = 0  # the sample of the force waited for
     finished: bool = False
     fault: Fault | None = None
     silent_since_s: float | None = None  # 'wait': the controller is silent since then
@@ -218,30 +245,38 @@ class LockstepPlant(_PlantChecks):
     _wait_until_s: float = math.inf
     _report_grace: bool = False  # past the timeout, waiting for a peer's report
 
-    def publish(self, k: int, now_s: float) -> None:
-        """Sample k was published at ``now_s`` (monotonic s): wait for its force."""
+    def publish(self, k: int, now_s: float) -> float | None:
+        """Sample k was published at ``now_s`` (monotonic s): wait for force(k - delta), the
+        force of the step over [k, k + 1]; for k < delta that is 0, returned: step now."""
         self.k = k
         self._wait_until_s = now_s + self.wait_s()
         self._report_grace = False
+        return 0.0 if k < self.actuation_delay else None
 
     def on_force(self, stamp_ns: int, force_n: float) -> float | None:
         """A force stamped ``stamp_ns``: the force to apply now, or None."""
         k = self._checked_force(stamp_ns, force_n)
         if k is None or self.finished or self.k < 0:
             return None
-        if k != self.k:
+        if k != self.awaited_k:
             self.counts.stray += 1
-            self.counts.dropped.add(events.DUPLICATE if k < self.k else events.OUT_OF_WINDOW)
+            wanted = self.awaited_k
+            self.counts.dropped.add(events.DUPLICATE if k < wanted else events.OUT_OF_WINDOW)
             return None
         if not self._within_limit(k, force_n):
             return None
         if self.silent_since_s is not None:
             self.silent_since_s = None
             self.notices.append(Notice(events.PEER_RESUMED, k, 'a valid force arrived'))
-        self._wait_until_s = -math.inf  # nothing to wait for until the next publish
+        self.awaited_k = k + 1
         self._report_grace = False
-        if self.k + 1 >= self.n_samples:
-            self.finished = True
+        if self.awaited_k >= self.n_samples:
+            self.finished = True  # every force of the run is in
+        if self.k + 1 < self.n_samples:
+            self._wait_until_s = -math.inf  # nothing to wait for until the next publish
+        # else the forces after the last step: waited for from the last publish on
+        if k + self.actuation_delay >= self.n_samples:
+            return None  # answers the last measurement(s): no step of the run uses it
         return force_n
 
     def on_tick(self, now_s: float) -> float:
@@ -263,7 +298,7 @@ class LockstepPlant(_PlantChecks):
             self._wait_until_s = now_s + self.wait_s()
             return REPORT_POLL_S
         self.counts.timeouts += 1
-        detail = f'no valid force for sample {self.k} within {self.wait_s():g} s'
+        detail = f'no valid force for sample {self.awaited_k} within {self.wait_s():g} s'
         if self._report_grace and not self.peer_reported:
             detail += f' (and {self.wait_s():g} s more for a report of why)'
         if self.limits.on_silence == STOP:
@@ -274,8 +309,9 @@ class LockstepPlant(_PlantChecks):
         return 0.1
 
     def wait_s(self) -> float:
-        """How long the plant waits for the force of sample k (s)."""
-        return self.first_force_timeout_s if self.k == 0 else self.force_timeout_s
+        """How long the plant waits for the force awaited (s): the first one also covers the
+        rest of the graph starting."""
+        return self.first_force_timeout_s if self.awaited_k == 0 else self.force_timeout_s
 
 
 @dataclass
@@ -290,6 +326,7 @@ class RealtimePlant(_PlantChecks):
     overload_budget: float = 1.0  # fraction of a window's samples; 1: never an overload
     budget_window: int = 1000  # samples
     limits: PlantLimits = field(default_factory=PlantLimits)
+    actuation_delay: int = 0  # delta: the step over [k, k + 1] applies force(k - delta)
     k: int = -1
     finished: bool = False
     fault: Fault | None = None
@@ -298,7 +335,9 @@ class RealtimePlant(_PlantChecks):
     counts: PlantCounts = field(default_factory=PlantCounts)
     notices: list[Notice] = field(default_factory=list)
     start_s: float = 0.0
-    _latest_force_k: int = -1
+    _latest_force_k: int = -1  # the force held for the next step (<= its sample k - delta)
+    _newest_force_k: int = -1  # the newest valid force taken (held, or ahead of its step)
+    _ahead: dict = field(default_factory=dict)  # sample -> force, for steps still to come
     _last_force_s: float = 0.0
     _window_misses: int = 0
     _window_missing: int = 0
@@ -310,8 +349,9 @@ class RealtimePlant(_PlantChecks):
 
     @property
     def answered_first(self) -> bool:
-        """A valid force for sample 0 is there (the node starts the clock after it)."""
-        return self._latest_force_k >= 0
+        """A valid force for sample 0 is there (the node starts the clock after it; with a
+        delay it is applied over [delta, delta + 1], the first steps apply 0)."""
+        return self._newest_force_k >= 0
 
     def start(self, now_s: float) -> None:
         """The clock of the run starts at ``now_s`` (sample 0 published, see
@@ -322,21 +362,34 @@ class RealtimePlant(_PlantChecks):
             self.finished = True
 
     def on_force(self, stamp_ns: int, force_n: float, now_s: float) -> None:
-        """A force stamped ``stamp_ns``, received at ``now_s``; the newest valid one is held."""
+        """A force stamped ``stamp_ns``, received at ``now_s``: held for the next step if it
+        is that step's force(k - delta) or newer than the one held, kept for its own step if
+        it is for a later one (delta > 0), else only counted."""
         k = self._checked_force(stamp_ns, force_n)
         if k is None or self.finished or self.k < 0:
             return
         if k > self.k:  # no force answers a sample that has not been published
             self.counts.dropped.add(events.OUT_OF_WINDOW)
             return
-        if k < self.k:
+        needed = self.k - self.actuation_delay  # the force of the next step, over [k, k + 1]
+        if k < needed:  # its step is past
             self.counts.late += 1
-        if k <= self._latest_force_k:
-            return  # older than, or a duplicate of, the one held
-        if not self._within_limit(k, force_n):
-            return
-        self._latest_force_k = k
-        self.last_valid_force_n = force_n
+            if self.counts.first_late_sample < 0:
+                self.counts.first_late_sample = k
+        if k <= needed:
+            if k <= self._latest_force_k:
+                return  # older than, or a duplicate of, the one held
+            if not self._within_limit(k, force_n):
+                return
+            self._latest_force_k = k
+            self.last_valid_force_n = force_n
+        else:  # ahead of its step (delta > 0): kept until it comes
+            if k in self._ahead:
+                return  # a duplicate
+            if not self._within_limit(k, force_n):
+                return
+            self._ahead[k] = force_n
+        self._newest_force_k = max(self._newest_force_k, k)
         self._last_force_s = now_s
         if self.silent:
             self.silent = False
@@ -358,14 +411,19 @@ class RealtimePlant(_PlantChecks):
         self._check_silence(now_s)
         if self.finished:
             return None
+        needed = self.k - self.actuation_delay  # this step, over [k, k + 1], applies it
+        self._hold_forces_up_to(needed)
         if self.silent:
             counts.fault_force_steps += 1
             force_n = self.limits.fault_force_n
         else:
-            missing = self._latest_force_k < self.k  # the force answering k has not arrived
+            # force(k - delta) has not arrived (force(j) = 0 for j < 0 is always there)
+            missing = 0 <= needed and self._latest_force_k < needed
             counts.missing += missing
+            if missing and counts.first_missing_sample < 0:
+                counts.first_missing_sample = needed
             # before the first force, silence (first_force_timeout_s) decides, not the budget
-            self._window_missing += missing and self._latest_force_k >= 0
+            self._window_missing += missing and self._newest_force_k >= 0
             force_n = self.last_valid_force_n
         self._window_misses += miss
         self._window_steps += 1
@@ -375,11 +433,18 @@ class RealtimePlant(_PlantChecks):
             self.finished = True
         return force_n
 
+    def _hold_forces_up_to(self, needed: int) -> None:
+        """The forces kept ahead of their steps whose step has come: the newest is held."""
+        for sample in sorted(j for j in self._ahead if j <= needed):
+            force_n = self._ahead.pop(sample)
+            if sample > self._latest_force_k:
+                self._latest_force_k, self.last_valid_force_n = sample, force_n
+
     def _check_silence(self, now_s: float) -> None:
         if self.silent:
             return
         timeout_s = (
-            self.force_timeout_s if self._latest_force_k >= 0 else self.first_force_timeout_s
+            self.force_timeout_s if self._newest_force_k >= 0 else self.first_force_timeout_s
         )
         if now_s - self._last_force_s <= timeout_s:
             return

@@ -23,11 +23,16 @@ ADAPTATION = '/controller/adaptation'
 TIMING = '/plant/timing'
 EVENTS = '/rcac/events'
 """Fault events (std_msgs/String, one JSON object each: node, sample, fault, detail), rare."""
+DIAGNOSTICS = '/diagnostics'
+"""Node health (diagnostic_msgs/DiagnosticArray, the ROS convention): plant and controller,
+once a second each (interface/diagnostics.py)."""
 
 DATA_QOS_DEPTH = 1000
 """Keep-last depth of every data topic (reliable, volatile): nothing is lost at 1 kHz."""
 CLOCK_QOS_DEPTH = DATA_QOS_DEPTH
 """/clock is recorded per sample too (lockstep): the same depth, a lagging reader loses none."""
+DIAGNOSTICS_QOS_DEPTH = 10
+"""/diagnostics: reliable, keep-last 10 (about 1 message per node and second)."""
 
 
 @dataclass(frozen=True)
@@ -66,6 +71,7 @@ DEFAULT_TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(ADAPTATION, 'std_msgs/msg/Float64MultiArray'),
     TopicSpec(TIMING, 'std_msgs/msg/Float64MultiArray', only_in='realtime'),
     TopicSpec(EVENTS, 'std_msgs/msg/String'),
+    TopicSpec(DIAGNOSTICS, 'diagnostic_msgs/msg/DiagnosticArray', DIAGNOSTICS_QOS_DEPTH),
 )
 DEFAULT_TOPIC_NAMES: tuple[str, ...] = tuple(spec.name for spec in DEFAULT_TOPICS)
 _DEFAULTS_BY_NAME = {spec.name: spec for spec in DEFAULT_TOPICS}
@@ -182,6 +188,8 @@ __all__ = [
     'CLOCK',
     'DEFAULT_TOPICS',
     'DEFAULT_TOPIC_NAMES',
+    'DIAGNOSTICS',
+    'DIAGNOSTICS_QOS_DEPTH',
     'EVENTS',
     'FORCE',
     'GROUND_TRUTH',

@@ -8,8 +8,8 @@ object and convert messages. Stamps are exact integer nanoseconds ``k * round(h 
 
 from __future__ import annotations
 
-import ctypes
 import difflib
+import gc
 import importlib
 import math
 import os
@@ -57,7 +57,7 @@ from ..scenarios import (
     scenario_from_parameters,
 )
 from ..scenarios.schema import section_variants, top_sections
-from . import startup
+from . import realtime, startup
 
 # ---------------------------------------------------------------------------- topics, QoS
 
@@ -749,12 +749,18 @@ def spin_nodes_until(
         while not (shut_down[0] or _stop_requested.is_set() or (until is not None and until())):
             now = monotonic()
             if now >= next_due_s:
+                ran = False
                 for index, tick in enumerate(ticks):
                     if now >= due_s[index]:
-                        due_s[index] = now + max(0.0, tick())
+                        if ran:  # what the tick before published reaches this process first
+                            executor.spin_once(timeout_sec=0.0)
+                        wait_s = max(0.0, tick())
+                        due_s[index] = monotonic() + wait_s
+                        ran = True
                 next_due_s = min(due_s, default=math.inf)
             watch.stop_if_gone(logger)
-            wait_s = timeout_sec if not ticks else next_due_s - now
+            # from the time now, not the pass's start: the ticks may have taken a while
+            wait_s = timeout_sec if not ticks else next_due_s - monotonic()
             executor.spin_once(timeout_sec=min(MAX_SPIN_WAIT_S, max(0.0, wait_s)))
     finally:
         for node in nodes:
@@ -776,60 +782,54 @@ def spin_until_shutdown(
     spin_nodes_until([node], until, () if tick is None else (tick,), timeout_sec)
 
 
-_PR_SET_TIMERSLACK = 29  # prctl option (linux/prctl.h)
-FINE_TIMER_SLACK_NS = 1_000
+_rt_priority = [0]  # this process's --rt-priority (run_node), 0: none
+_memory_locked = [False]
 
 
-def request_fine_timer_slack(slack_ns: int = FINE_TIMER_SLACK_NS) -> bool:
-    """Linux: let this thread's timed waits end within ``slack_ns`` of their deadline.
+def rt_priority() -> int:
+    """The ``--rt-priority`` this process was started with (0: none)."""
+    return _rt_priority[0]
 
-    The kernel may end a timed wait up to the thread's timer slack late, 50 us by default,
-    to batch wake-ups; the realtime plant waits for each sample's deadline in ``spin_once``.
-    Returns False (nothing changed) where prctl is unavailable.
+
+def request_rt_priority(name: str, argv: Sequence[str]) -> str | None:
+    """``--rt-priority N`` in ``argv``: SCHED_FIFO N for this process, before rclpy.init
+    (nodes/realtime.py); the warning to log when it was refused, else None.
+
+    Raises
+    ------
+    realtime.PriorityOptionError
+        On a malformed option (the caller logs it as a fatal line).
     """
-    if not sys.platform.startswith('linux'):
-        return False
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        return libc.prctl(_PR_SET_TIMERSLACK, ctypes.c_ulong(slack_ns), 0, 0, 0) == 0
-    except (OSError, AttributeError):
-        return False
-
-
-def realtime_priority_parameter() -> NodeParameter:
-    return NodeParameter(
-        'realtime_priority',
-        0,
-        'Realtime mode: SCHED_FIFO priority of the spinning thread once the run starts '
-        '(0: the normal scheduler). Needs CAP_SYS_NICE or an rtprio limit; without it the node '
-        'logs a warning and runs on',
-        'integer 0..99',
-        lambda value: 0 <= value <= 99,
-        low=0,
-        high=99,
-    )
-
-
-def request_realtime_priority(priority: int) -> str | None:
-    """Linux: run the CALLING thread under SCHED_FIFO at ``priority`` (1..99); None on success,
-    else why not. Only this thread: the middleware's own threads keep the normal scheduler
-    (all of them under SCHED_FIFO starved each other on 2 cores, a livelock seen here)."""
-    if not hasattr(os, 'sched_setscheduler'):
-        return 'SCHED_FIFO is not available on this platform'
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))  # 0: this thread
-    except OSError as error:
-        return f'SCHED_FIFO {priority} refused ({error.strerror}): needs CAP_SYS_NICE or rtprio'
+    priority = realtime.priority_from_argv(argv)
+    if not priority:
+        return None
+    refused = realtime.request_fifo(priority)
+    if refused:
+        return f'{realtime.OPTION} {priority}: {refused}; running on the normal scheduler'
+    _rt_priority[0] = priority
     return None
 
 
-def apply_realtime_priority(node: Node, priority: int) -> None:
-    """The ``realtime_priority`` parameter at the start of a run: 0 leaves the scheduler as it
-    is; otherwise :func:`request_realtime_priority`, and a warning when it is refused."""
-    if priority > 0:
-        refused = request_realtime_priority(priority)
-        if refused:
-            node.get_logger().warning(f'realtime_priority: {refused}; running on without')
+def lock_for_the_run(node: Node, arrays: Sequence = ()) -> None:
+    """At the start of a run under ``--rt-priority``: every thread of the process under
+    SCHED_FIFO (again), its memory locked and the loop's ``arrays`` written once
+    (nodes/realtime.py), once per process; one warning when refused. Without
+    ``--rt-priority`` nothing is done."""
+    if not _rt_priority[0] or _memory_locked[0]:
+        return
+    _memory_locked[0] = True
+    # again for every thread: one created meanwhile by a thread under the normal scheduler
+    # (the compile, realtime.normal_scheduling) has that one's policy
+    realtime.request_fifo(_rt_priority[0])
+    refused = realtime.lock_memory()
+    if refused:
+        node.get_logger().warning(f'{realtime.OPTION}: {refused}; running on without')
+        return
+    touched = realtime.prefault(arrays)
+    node.get_logger().info(
+        f'{realtime.OPTION} {_rt_priority[0]}: SCHED_FIFO, memory locked '
+        f'({touched / 1e6:.1f} MB of loop arrays pre-faulted)'
+    )
 
 
 def shutdown_flag(context) -> list[bool]:
@@ -1034,7 +1034,7 @@ def compile_kernels(node: Node, compile_all: Callable[[], object]) -> float:
     """
     started_s = time.monotonic()
     try:
-        with startup.interruptible():
+        with startup.interruptible(), realtime.normal_scheduling():
             compile_all()
     except startup.StopBeforeStart:
         Node.destroy_node(node)  # rclpy's part: a subclass's override expects a whole node
@@ -1056,6 +1056,15 @@ def _caused_by_stop(error: Exception) -> bool:
     requested (an rcl call interrupted by the signal)."""
     from_rclpy = type(error).__module__.split('.')[0] == 'rclpy'
     return not rclpy.ok() or (from_rclpy and stop_requested())
+
+
+def freeze_heap() -> None:
+    """Before a node's run: collect once, then move every object allocated so far (imports,
+    numba's compiled kernels, the node) to the garbage collector's permanent generation.
+    Without it, a full collection scans them all in the middle of the run: 64-85 ms on the
+    2-core VM, beyond the realtime force timeout (measured with gc.callbacks)."""
+    gc.collect()
+    gc.freeze()
 
 
 def run_node(
@@ -1082,9 +1091,16 @@ def run_node(
 
         sys.stdout.write(node_help(name))
         return EXIT_OK
+    logger = rclpy.logging.get_logger(name)
+    try:  # before rclpy.init: the middleware's threads inherit the policy
+        refused = request_rt_priority(name, sys.argv[1:] if args is None else args)
+    except realtime.PriorityOptionError as error:
+        logger.fatal(f'{name}: {error}')
+        return EXIT_FAILURE
     if not init_or_report(name, args, signal_handler_options=SignalHandlerOptions.NO):
         return EXIT_OK if stop_requested() else EXIT_FAILURE
-    logger = rclpy.logging.get_logger(name)
+    if refused:
+        logger.warning(refused)
     node = None
     try:
         if not stop_requested():
@@ -1092,6 +1108,7 @@ def run_node(
         if stop_requested():
             logger.info('stopped before the run (a stop signal during start-up)')
             return EXIT_OK
+        freeze_heap()
         return node.run()
     except startup.StopBeforeStart as stop:
         logger.info(f'stopped during start-up ({stop})')

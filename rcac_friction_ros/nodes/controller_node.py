@@ -64,9 +64,17 @@ from ..core.loop import SampleSemantics
 from ..core.metric_fold import metric_window, metric_window_label
 from ..core.misuse import MisuseMonitor
 from ..interface import cdr, events
+from ..interface.diagnostics import (
+    ControllerState,
+    DurationStats,
+    Reading,
+    Status,
+    controller_status,
+)
 from ..interface.layouts import adaptation_dimensions
 from ..interface.protocol import ControllerAnswers
 from . import common, messages
+from .diagnostics import DiagnosticsPublisher, diagnostics_parameters, reading_now
 
 NODE_NAME = 'rcac_controller'
 WAITING_NOTICE_S = 5.0  # log once if the expected subscribers are still missing by then
@@ -122,7 +130,6 @@ PARAMETERS = (
         5.0,
         'Wall time without a measurement (after the first) before reporting the plant silent (s)',
     ),
-    common.realtime_priority_parameter(),
     common.topic_parameter('measurement_topic', common.MEASUREMENT_TOPIC, 'measured positions'),
     common.topic_parameter('reference_topic', common.REFERENCE_TOPIC, 'the reference r(k)'),
     common.topic_parameter('force_topic', common.FORCE_TOPIC, 'the control force (output)'),
@@ -130,6 +137,7 @@ PARAMETERS = (
         'adaptation_topic', common.ADAPTATION_TOPIC, 'the controller record (RCAC: theta, trace P)'
     ),
     common.topic_parameter('events_topic', common.EVENTS_TOPIC, 'fault events (output)'),
+    *diagnostics_parameters(),
     common.frame_id_parameter(
         'force_frame_id', 'the force (wrench.force.x along its x axis, on the actuated mass)'
     ),
@@ -146,7 +154,7 @@ class ControllerNode(common.InboxOwner, Node):
         scenario = common.declare_scenario(self, params['duration_s'])
         self._scenario = scenario
         self._lockstep = params['mode'] == common.LOCKSTEP
-        self._wants_priority = not self._lockstep and params['realtime_priority'] > 0
+        self._lock_at_start = not self._lockstep  # --rt-priority: at the first measurement
         # lockstep: the clock follows the measurement stamps, k h = the /clock the plant sent
         # just before, instead of a /clock subscription of its own (common.own_sim_clock),
         # dropped before the compile: the plant counts /clock subscribers
@@ -201,6 +209,7 @@ class ControllerNode(common.InboxOwner, Node):
             None if window is None else window.stop - window.start,
             metric_window_label(scenario),
         )
+        self._misuse_window = 0 if window is None else window.stop - window.start
         self._limit_n = getattr(self._controller, 'force_limit_now_n', None)
         self._restarts = 0
         self._ceiling_n = max(
@@ -222,6 +231,14 @@ class ControllerNode(common.InboxOwner, Node):
             f'{scenario.name}: {self._controller.describe()}, decimation '
             f'{self._loop.decimation}, {params["mode"]}'
         )
+        # /diagnostics once a second from tick (nodes/diagnostics.py); per sample only the
+        # counts below and the update's duration (O(1))
+        self._answered = 0
+        self._last_answered_k = -1
+        self._update_times = DurationStats()
+        self._diagnostics = DiagnosticsPublisher(
+            self, params, scenario.name, self._diagnostics_reading, self._diagnostics_status
+        )
         common.report_ready(self, kernels_s)
 
     def run(self) -> int:
@@ -230,6 +247,10 @@ class ControllerNode(common.InboxOwner, Node):
         return common.EXIT_OK
 
     def tick(self) -> float:
+        """:meth:`_answer_tick`, and /diagnostics when due; the time to the next (s)."""
+        return min(self._answer_tick(), self._diagnostics.tick())
+
+    def _answer_tick(self) -> float:
         """Until the subscribers are there, re-check them every 10 ms for the measurements
         that wait for them (one may arrive at any time); report silent peers; the time until
         the next tick (s)."""
@@ -262,9 +283,9 @@ class ControllerNode(common.InboxOwner, Node):
         if dropped is not None:
             self._drop(dropped, 'a measurement', stamp_ns, f'{len(positions)} positions')
             return
-        if self._wants_priority:  # the run has started: the first measurement
-            self._wants_priority = False
-            common.apply_realtime_priority(self, self._params['realtime_priority'])
+        if self._lock_at_start:  # the run has started: the first measurement
+            self._lock_at_start = False
+            common.lock_for_the_run(self)
         if self._answers.notices:
             self._faults.notices(self._answers.notices)
         self._answer(now_s)
@@ -329,8 +350,12 @@ class ControllerNode(common.InboxOwner, Node):
         while (answer := answers.next_answer(self._subscribers_ready, now_s)) is not None:
             sec, nanosec, positions = answer.measurement
             if answer.reference_m is not None:  # an update instant with its r(k)
+                started_s = time.perf_counter()
                 self._update(answer.k, positions, answer.reference_m)
+                self._update_times.add(time.perf_counter() - started_s)
             self._publish(answer.k, sec, nanosec)
+            self._answered += 1
+            self._last_answered_k = answer.k
 
     # ------------------------------------------------------------------------ the update
 
@@ -385,6 +410,43 @@ class ControllerNode(common.InboxOwner, Node):
             self._limit_n = limit_n
         for warning in self._misuse.update(self._force_n, limit_n):  # after the force
             self._faults.report(warning.code, k, warning.message)
+
+    # ----------------------------------------------------------------------- diagnostics
+
+    def _fault_count(self, *faults: str) -> int:
+        counts = self._faults.counts
+        return sum(counts.get(fault, 0) for fault in faults)
+
+    def _diagnostics_reading(self) -> Reading:
+        """The counters for /diagnostics (interface/diagnostics.py), read once a period."""
+        return reading_now(
+            self._answered, dropped=self._fault_count(*events.DROP_REASONS), errors=self._errors
+        )
+
+    def _diagnostics_status(self, before: Reading, now: Reading) -> Status:
+        """The controller's status of the period from ``before`` to ``now``: the updates'
+        durations of the period, the misuse quantities and the force limit now."""
+        update_s = self._update_times.summary()
+        self._update_times.clear()
+        misuse = self._misuse
+        saturated = misuse.saturated_samples
+        rms_n = misuse.rms_u_n
+        limit_n = getattr(self._controller, 'force_limit_now_n', None)
+        config = self._scenario.controller
+        if limit_n is None and config.saturation_enabled:
+            limit_n = config.force_limit_n
+        state = ControllerState(
+            started=self._answered > 0,
+            finished=self._last_answered_k == self._n - 1,
+            silent_peers=self._fault_count(events.PEER_SILENT)
+            - self._fault_count(events.PEER_RESUMED),
+            update_s=update_s,
+            force_limit_now_n=limit_n,
+            saturated_fraction=None if saturated is None else saturated / self._misuse_window,
+            peak_to_rms=misuse.peak_abs_u_n / rms_n if rms_n else None,
+            misuse_events=self._fault_count(*events.MISUSE),
+        )
+        return controller_status(before, now, state)
 
     # ------------------------------------------------------------------------- services
 

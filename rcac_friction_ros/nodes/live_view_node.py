@@ -44,6 +44,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from ..interface import exit_codes
 from ..interface.cdr import STAMP_FIRST_TYPES, leading_time_ns
 from ..interface.topics import (
+    DIAGNOSTICS,
     EVENTS,
     TopicSpec,
     message_definition,
@@ -58,7 +59,8 @@ DEFAULT_PORT = 8765
 DEFAULT_MAX_RATE_HZ = 50.0
 MAX_RATE_HZ = 1000.0  # the loop's own rate: beyond it nothing is left to decimate
 TOPICS_PARAMETER = 'topics'
-UNDECIMATED = frozenset((EVENTS,))  # fault events: rare, every one forwarded
+# fault events (rare) and node health (one per node and second): every one forwarded
+UNDECIMATED = frozenset((EVENTS, DIAGNOSTICS))
 LINGER_S = 2.0  # keep a topic's subscription this long after its last client left (no churn)
 IDLE_POLL_S = common.MAX_SPIN_WAIT_S  # no channel watched: look for a client this often
 STAMPED_TYPES = STAMP_FIRST_TYPES | {'rosgraph_msgs/msg/Clock'}

@@ -18,7 +18,9 @@ from . import (
     common,
     controller_node,
     live_view_node,
+    loop_container,
     plant_node,
+    realtime,
     recorder_node,
     replay_node,
 )
@@ -138,6 +140,12 @@ _SCENARIO_NODES = (  # the nodes that declare every scenario key (common.declare
     command_node.NODE_NAME,
     recorder_node.NODE_NAME,
 )
+_LOOP_NODES = (plant_node.NODE_NAME, controller_node.NODE_NAME, command_node.NODE_NAME)
+_RT_PRIORITY_HELP = (
+    f'{realtime.OPTION} N (1..99, before --ros-args): SCHED_FIFO N for the process before '
+    'the middleware starts its threads, and its memory locked at the start of the run; '
+    'refused (no CAP_SYS_NICE or rtprio limit): one warning, the normal scheduler.'
+)
 _SHORT_ROLE = re.compile(r':[a-z]+:`~(?:[^`]*\.)?([^`.]+)`')  # :func:`~a.b.name` -> name
 _ROLE = re.compile(r':[a-z]+:`([^`]+)`')  # :mod:`a.b` -> a.b
 _LITERAL = re.compile(r'``(.+?)``', re.S)  # ``code`` -> code
@@ -157,12 +165,18 @@ def node_help(name: str) -> str:
     """``<node> --help``: what the node does (its module docstring's first paragraph), its own
     parameters with type, default and allowed values, and where the scenario keys are; plain
     text of at most HELP_WIDTH columns. Printed by nodes/startup.py without starting ROS."""
+    if name == loop_container.NODE_NAME:
+        return _container_help()
     module = _MODULES[name]
     parameters = next(params for node, params, _ in NODES if node == name)
     summary = inspect.cleandoc(module.__doc__ or name).split('\n\n')[0]
-    out = [
-        f'usage: {name} [-h]',
-        f'       {name} [--ros-args [--params-file FILE] [-p NAME:=VALUE ...]]',
+    ros_args = '[--ros-args [--params-file FILE] [-p NAME:=VALUE ...]]'
+    out = [f'usage: {name} [-h]']
+    if name in _LOOP_NODES:  # the option on a line of its own: 79 columns at most
+        out += [f'       {name} [{realtime.OPTION} N]', ' ' * (8 + len(name)) + ros_args]
+    else:
+        out.append(f'       {name} {ros_args}')
+    out += [
         '',
         _wrapped(summary),
         '',
@@ -176,6 +190,8 @@ def node_help(name: str) -> str:
         out.append(_wrapped(meaning, ' ' * 6))
         out.append(_wrapped(f'allowed: {allowed}', ' ' * 6))
     out.append('')
+    if name in _LOOP_NODES:
+        out += [_wrapped(_RT_PRIORITY_HELP), '']
     if name in _SCENARIO_NODES:
         out.append(
             _wrapped(
@@ -193,6 +209,35 @@ def node_help(name: str) -> str:
             'scripts/run_experiment.sh starts a whole run.'
         )
     )
+    return '\n'.join(out) + '\n'
+
+
+def _container_help() -> str:
+    """``loop_container --help``: its purpose and where its nodes' parameters are."""
+    name = loop_container.NODE_NAME
+    paragraphs = inspect.cleandoc(loop_container.__doc__).split('\n\n')
+    nodes = ', '.join(_LOOP_NODES)
+    out = [
+        f'usage: {name} [-h]',
+        f'       {name} [{realtime.OPTION} N]',
+        ' ' * (8 + len(name)) + '[--ros-args [--params-file F] [-p [NODE:]NAME:=V ...]]',
+        '',
+        _wrapped(paragraphs[0]),
+        '',
+        _wrapped(
+            f'Parameters: those of {nodes} ({nodes.replace(", ", " --help, ")} --help, '
+            'docs/node_parameters.md), and every scenario key, from the same params file. '
+            'One node only: -p NODE:NAME:=VALUE, e.g. -p plant_simulator:on_silence:=wait. '
+            "Exit status: the plant's."
+        ),
+        '',
+        _wrapped(_RT_PRIORITY_HELP),
+        '',
+        _wrapped(
+            "Everything after --ros-args is ROS 2's own; scripts/run_experiment.sh --layout "
+            'composed starts a whole run with it.'
+        ),
+    ]
     return '\n'.join(out) + '\n'
 
 

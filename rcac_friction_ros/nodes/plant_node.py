@@ -47,9 +47,18 @@ from ..core import kernels, loop
 from ..core.plant import Plant
 from ..core.sensor import is_ideal
 from ..interface import cdr, events, summary
+from ..interface.diagnostics import (
+    PlantState,
+    Reading,
+    Status,
+    budget_used,
+    plant_status,
+    realtime_window_counts,
+)
 from ..interface.layouts import FIELD_DIMENSION, TIMING_FIELDS, mass_names
 from ..interface.protocol import ON_SILENCE, LockstepPlant, PlantLimits, RealtimePlant
-from . import common, messages
+from . import common, messages, realtime
+from .diagnostics import DiagnosticsPublisher, diagnostics_parameters, reading_now
 
 NODE_NAME = 'plant_simulator'
 ACK_TIMEOUT_S = 2.0  # at the end: wait this long in all for the last samples to be acked
@@ -156,7 +165,6 @@ PARAMETERS = (
         'a number >= 0 (finite; 0: no progress lines)',
         lambda value: math.isfinite(value) and value >= 0.0,
     ),
-    common.realtime_priority_parameter(),
     common.NodeParameter(
         'wake_spin_s',
         0.0,
@@ -182,6 +190,7 @@ PARAMETERS = (
     common.topic_parameter('force_topic', common.FORCE_TOPIC, 'the control force (input)'),
     common.topic_parameter('timing_topic', common.TIMING_TOPIC, 'realtime timing statistics'),
     common.topic_parameter('events_topic', common.EVENTS_TOPIC, 'fault events (in and out)'),
+    *diagnostics_parameters(),
     common.frame_id_parameter(
         'measurement_frame_id', 'the measurement (the positions are along its x axis)'
     ),
@@ -251,7 +260,7 @@ class PlantNode(common.InboxOwner, Node):
         # rather than through a subscription to itself (common.own_sim_clock)
         self._set_sim_time = common.own_sim_clock(self) if self._mode == common.LOCKSTEP else None
         if self._mode == common.REALTIME:
-            common.request_fine_timer_slack()  # deadlines to the microsecond, not 50 us late
+            realtime.request_fine_timer_slack()  # deadlines to the microsecond, not 50 us late
 
         self._started = False
         self._first_published = False  # sample 0 is out (realtime: its force awaited)
@@ -264,6 +273,7 @@ class PlantNode(common.InboxOwner, Node):
             params['max_force_n'],
             params['max_position_m'],
         )
+        delay = self._scenario.loop.actuation_delay_samples  # force(k) acts over [k + delay, ..]
         if self._mode == common.LOCKSTEP:
             self._protocol = LockstepPlant(
                 self._n,
@@ -271,6 +281,7 @@ class PlantNode(common.InboxOwner, Node):
                 params['force_timeout_s'],
                 params['discovery_timeout_s'],
                 limits,
+                actuation_delay=delay,
             )
         else:
             self._protocol = RealtimePlant(
@@ -282,6 +293,7 @@ class PlantNode(common.InboxOwner, Node):
                 params['overload_budget'],
                 max(1, int(round(params['budget_window_s'] / self._h))),
                 limits,
+                actuation_delay=delay,
             )
         self._counts = self._protocol.counts
         self._new_subscribers = None  # lockstep, while silent: a new one triggers a re-send
@@ -297,6 +309,11 @@ class PlantNode(common.InboxOwner, Node):
             f'{self._scenario.name}: {n_masses}-DOF, {self._n} samples of {self._h * 1e3:g} ms, '
             f'{self._mode}'
         )
+        # /diagnostics once a second from tick (nodes/diagnostics.py); nothing per sample
+        self._diagnostics_from = 1  # the first sample whose period is not in a status yet
+        self._diagnostics = DiagnosticsPublisher(
+            self, params, self._scenario.name, self._diagnostics_reading, self._diagnostics_status
+        )
         common.report_ready(self, kernels_s)  # discovery_timeout_s counts from about here
 
     # ------------------------------------------------------------------------------- run
@@ -309,7 +326,7 @@ class PlantNode(common.InboxOwner, Node):
                 common.spin_until_shutdown(self, until=self.done, tick=self.tick)
             else:
                 spin_s = self._params['wake_spin_s']
-                common.spin_polled(self, self._polled_tick, until=self.done, spin_s=spin_s)
+                common.spin_polled(self, self.polled_tick, until=self.done, spin_s=spin_s)
         except ExternalShutdownException:
             pass  # a signal: the summary of what was run
         return self.finish()
@@ -321,6 +338,7 @@ class PlantNode(common.InboxOwner, Node):
         (:func:`~rcac_friction_ros.nodes.common.spin_nodes_until` until :meth:`done`).
         """
         fault = self._protocol.fault
+        self._diagnostics.publish()  # the run's last status (a fault: ERROR), before the acks
         self._flush_ground_truth()
         if not self._protocol.finished:
             if not self._started and self._discovery.expired():
@@ -352,6 +370,11 @@ class PlantNode(common.InboxOwner, Node):
         return self._protocol.finished or (not self._started and self._discovery.expired())
 
     def tick(self) -> float:
+        """:meth:`_run_tick`, and /diagnostics when due; the time to the next (s)."""
+        timeout_s = self._run_tick()
+        return min(timeout_s, self._diagnostics.tick())
+
+    def _run_tick(self) -> float:
         """Discovery, then lockstep timeouts or realtime deadlines; the time to the next (s)."""
         if not self._started:
             return self._wait_for_discovery()
@@ -400,7 +423,7 @@ class PlantNode(common.InboxOwner, Node):
             self._report_discovery_wait(self._discovery_missing)
             return min(FIRST_FORCE_POLL_S, max(0.0, self._discovery.remaining_s()))
         self._begin()
-        common.apply_realtime_priority(self, self._params['realtime_priority'])
+        common.lock_for_the_run(self, (self._publish_s,))  # --rt-priority
         self._publish_s[0] = time.monotonic()
         self._protocol.start(self._publish_s[0])
         return 0.0
@@ -455,8 +478,9 @@ class PlantNode(common.InboxOwner, Node):
         """Publish measurement(k), /clock (lockstep: after the measurement, off the critical
         path plant -> controller) and ground truth(k)."""
         sec, nanosec = loop.split_ns(loop.stamp_ns(k, self._period_ns))
+        held = None  # lockstep, k < the delay: the step's force(k - delay) = 0 is held
         if self._clock_pub is not None:
-            self._protocol.publish(k, time.monotonic())  # now waiting for force(k)
+            held = self._protocol.publish(k, time.monotonic())  # now waiting for force(k - d)
         else:
             self._protocol.published(k)
         plant = self._plant
@@ -481,6 +505,8 @@ class PlantNode(common.InboxOwner, Node):
             self._flush_ground_truth()
         if self._set_sim_time is not None:  # the plant's own clock: k h from now on
             self._set_sim_time(sec, nanosec)
+        if held is not None:
+            self._advance(held)
 
     def _measured(self, k: int, positions: list[float]) -> list[float]:
         """The positions of sample k as the sensor reports them (the true ones, as given,
@@ -498,12 +524,13 @@ class PlantNode(common.InboxOwner, Node):
 
     def _advance(self, force_n: float) -> None:
         """Apply ``force_n`` over the current sample, then publish the next one (unless the
-        protocol says the run is finished)."""
+        protocol says the run is finished, or this was the last step: in lockstep with a
+        delay the plant then still waits for the last force(s), which no step uses)."""
         self._plant.step(force_n)
         k = self._protocol.k
         if k == 0:
             self._first_step_s = time.monotonic()
-        if self._protocol.finished:
+        if self._protocol.finished or k + 1 >= self._n:
             self._run_end_s = time.monotonic()
             return
         if self._mode == common.REALTIME:
@@ -516,10 +543,12 @@ class PlantNode(common.InboxOwner, Node):
         while (data := take()) is not None:
             self._on_force(data)
 
-    def _polled_tick(self) -> float:
-        """Realtime (common.spin_polled): :meth:`tick`; before the clock starts, with the
-        forces received (then :meth:`_realtime_tick` takes them before each step)."""
-        if not self._started:
+    def polled_tick(self) -> float:
+        """:meth:`tick` for a loop that does not deliver the forces itself (realtime: they
+        wait in an inbox): before the clock starts, with the forces received (then
+        :meth:`_realtime_tick` takes them before each step). The tick of
+        ``common.spin_polled`` and of a composed loop (nodes/loop_container.py)."""
+        if not self._started and self._mode == common.REALTIME:
             self._take_forces()
         return self.tick()
 
@@ -642,7 +671,9 @@ class PlantNode(common.InboxOwner, Node):
             if protocol.notices:
                 self._report_notices()
             if applied is None:
-                if protocol.finished:  # a fault ended the run
+                if protocol.finished:  # a fault ended the run: its timing so far goes out too
+                    if protocol.k - self._timing_from + 1 > 0:
+                        self._publish_timing()
                     break
                 return protocol.due_s() - now
             self._advance(applied)
@@ -676,8 +707,49 @@ class PlantNode(common.InboxOwner, Node):
         msg = Float64MultiArray()
         size = len(TIMING_FIELDS)  # one dimension over the fields (interface/layouts.py)
         msg.layout.dim = [MultiArrayDimension(label=FIELD_DIMENSION, size=size, stride=size)]
-        msg.data = values
+        counts = self._counts  # the trailing fields of TIMING_FIELDS: -1 while there is none
+        msg.data = values + [float(counts.first_missing_sample), float(counts.first_late_sample)]
         self._timing_pub.publish(msg)
+
+    # ----------------------------------------------------------------------- diagnostics
+
+    def _diagnostics_reading(self) -> Reading:
+        """The counters for /diagnostics (interface/diagnostics.py), read once a period."""
+        counts = self._counts
+        return reading_now(
+            max(self._protocol.k + 1, 0),
+            misses=counts.deadline_misses,
+            late=counts.late,
+            missing=counts.missing,
+            dropped=counts.dropped.total,
+        )
+
+    def _diagnostics_status(self, before: Reading, now: Reading) -> Status:
+        """The plant's status of the period from ``before`` to ``now``; realtime with the
+        periods of the samples published meanwhile and the current budget window."""
+        protocol = self._protocol
+        fault = protocol.fault
+        periods_ms = used = None
+        realtime = self._mode == common.REALTIME
+        if realtime:
+            k = protocol.k
+            periods = self._periods_ms(self._diagnostics_from, k)
+            self._diagnostics_from = max(k + 1, 1)
+            if periods.size:
+                p50, p99 = np.percentile(periods, [50.0, 99.0])
+                periods_ms = (float(p50), float(p99), float(periods.max()))
+            misses, missing, _ = realtime_window_counts(protocol)
+            used = budget_used(misses, missing, protocol.overload_budget, protocol.budget_window)
+        state = PlantState(
+            realtime,
+            started=self._started,
+            finished=protocol.finished,
+            fault=None if fault is None else f'{fault.fault}: {fault.detail}',
+            controller_silent=protocol.silent if realtime else protocol.silent_since_s is not None,
+            periods_ms=periods_ms,
+            budget_used=used,
+        )
+        return plant_status(before, now, state)
 
     # --------------------------------------------------------------------------- summary
 

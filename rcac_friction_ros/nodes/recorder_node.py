@@ -20,7 +20,8 @@ never sized from). The file survives a SIGKILL: the writer closes the chunk bein
 least every ``flush_period_s`` (default 0.5 s) and writes through to the OS, so after a kill at
 any moment the file holds what was received until about ``flush_period_s`` before it, and
 ``rcac-recover`` rewrites it as a complete bag (``fsync``: on disk as well, for power loss).
-/rcac/events (fault events) is recorded but not waited for: nodes publish there only on a fault.
+/rcac/events (fault events) is recorded but not waited for: nodes publish there only on a fault;
+nor is /diagnostics (node health, once a second, recorded like events).
 
 SIGINT / SIGTERM / SIGHUP stop the loop: the messages already received are taken and written,
 the file is finished (summary, index, metadata.yaml) and the drops are reported. Exit 0, or
@@ -57,6 +58,7 @@ from ..interface.cdr import STAMP_FIRST_TYPES, leading_time_ns
 from ..interface.topics import (
     CLOCK,
     DATA_QOS_DEPTH,
+    DIAGNOSTICS,
     EVENTS,
     MEASUREMENT,
     TopicSpec,
@@ -150,7 +152,9 @@ PARAMETERS = (
     ),
 )
 TOPICS_PARAMETER = 'topics'
-NOT_AWAITED = frozenset((EVENTS,))  # recorded, but published only on a fault
+# recorded, not waited for: events come only on a fault; /diagnostics may be off
+# (diagnostics_period_s 0) or come from other nodes
+NOT_AWAITED = frozenset((EVENTS, DIAGNOSTICS))
 PUBLISHER_CHECK_S = 0.1  # while waiting for publishers, look this often
 DRAIN_EMPTY_TAKES = 2  # draining ends after this many takes in a row without a message
 

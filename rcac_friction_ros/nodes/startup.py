@@ -188,3 +188,9 @@ def mcap_replay() -> int:
 def live_view() -> int:
     """Console script ``live_view`` (nodes/live_view_node.py)."""
     return _start('live_view_node', 'live_view')
+
+
+def loop_container() -> int:
+    """Console script ``loop_container`` (nodes/loop_container.py: plant, controller and
+    command composed in one process)."""
+    return _start('loop_container', 'loop_container')

@@ -24,6 +24,10 @@ keeps the messages on the engine's record grid (k a multiple of round(theta_reco
 h); all messages if none is), the final
 record is that of the message with the largest k. A sample without a message is NaN and
 reported; of duplicates the first is kept. Fault events (/rcac/events) are counted.
+
+timing (a realtime run): the last valid /plant/timing message (the most samples), its fields
+by the names of the ``array_fields`` record, else interface/layouts.py ``TIMING_FIELDS`` (a
+recording from before ``first_missing_sample`` / ``first_late_sample`` has the first seven).
 """
 
 from __future__ import annotations
@@ -46,7 +50,13 @@ from ..interface.cdr import (
     POINT_STAMPED_MSGTYPE,
     WRENCH_STAMPED_MSGTYPE,
 )
-from ..interface.layouts import adaptation_fields, adaptation_size, describe_fields
+from ..interface.layouts import (
+    TIMING_FIELDS,
+    TIMING_FIELDS_BEFORE_FIRST_SAMPLES,
+    adaptation_fields,
+    adaptation_size,
+    describe_fields,
+)
 from ..interface.topics import (
     ADAPTATION,
     CLOCK,
@@ -56,11 +66,13 @@ from ..interface.topics import (
     MEASUREMENT,
     REFERENCE,
     RUN_TOPICS,
+    TIMING,
 )
 from .fault_events import EventSummary, summarise_events
 from .integrity import TopicIntegrity, topic_integrity
 from .mcap_file import COMPLETE, McapScan
 from .metadata import (
+    ARRAY_FIELDS_RECORD,
     INFO_RECORD,
     RECOVERY_RECORD,
     RESULT_RECORD,
@@ -70,7 +82,7 @@ from .metadata import (
     scenario_from_record,
 )
 from .reader import RawRecording, RawTopic, read_raw
-from .screen import Screened, screen_indexed, screen_stamped
+from .screen import Screened, decode_valid, screen_indexed, screen_stamped
 
 EXPECTED_TYPES = {
     CLOCK: CLOCK_MSGTYPE,
@@ -99,6 +111,8 @@ class LoadedRun:
     events : the fault events on /rcac/events.
     recovery : the ``recovery`` record of a bag rcac-recover wrote, if any.
     scans : how each file was found (complete, unfinished, summary damaged).
+    timing : a realtime run's last /plant/timing values by field name (``late_forces``,
+        ``missing_forces``, ``first_missing_sample``, ...); None without the topic.
     """
 
     result: SimulationResult
@@ -110,6 +124,7 @@ class LoadedRun:
     events: EventSummary = field(default_factory=EventSummary)
     recovery: dict[str, str] | None = None
     scans: list[McapScan] = field(default_factory=list)
+    timing: dict[str, float] | None = None
 
     @property
     def cut_short(self) -> list[Path]:
@@ -158,6 +173,7 @@ class LoadedRun:
             'dropped_total': self.dropped_total,
             'events': self.events.as_dict(),
             'recovery': self.recovery,
+            'timing': self.timing,
         }
 
     def drops_line(self) -> str:
@@ -247,6 +263,35 @@ def _adaptation(raw: RawRecording, scenario: Scenario, n: int) -> tuple[tuple, S
     return (samples * h, rows[:, 1:].copy(), final_record), screened
 
 
+def _timing_names(raw: RawRecording) -> list[tuple[str, ...]]:
+    """The field lists a /plant/timing message may have: the recording's own (its
+    ``array_fields`` record), else today's and the one before the first_* samples."""
+    recorded = raw.metadata.get(ARRAY_FIELDS_RECORD, {}).get(TIMING)
+    names = _json_or_text(recorded) if recorded else None
+    if isinstance(names, list) and names and all(isinstance(n, str) for n in names):
+        return [tuple(names)]
+    return [TIMING_FIELDS, TIMING_FIELDS[:TIMING_FIELDS_BEFORE_FIRST_SAMPLES]]
+
+
+def _timing(raw: RawRecording) -> dict[str, float] | None:
+    """The last /plant/timing values (of the message with the most samples) by field name;
+    None without valid messages."""
+    topic = raw.topics.get(TIMING)
+    if topic is None or topic.msgtype != FLOAT64_MULTI_ARRAY_MSGTYPE or not topic.data:
+        return None
+    for names in _timing_names(raw):
+        _, columns, _ = decode_valid(FLOAT64_MULTI_ARRAY_MSGTYPE, topic.data, {'data': len(names)})
+        data = columns.get('data')
+        if data is None or not data.size:
+            continue
+        data = data[np.isfinite(data).all(axis=1)]
+        if data.size:
+            index = names.index('samples') if 'samples' in names else -1
+            last = data[int(np.argmax(data[:, index]))]
+            return {name: float(value) for name, value in zip(names, last, strict=True)}
+    return None
+
+
 def _reasons(screened: Screened) -> str:
     found = ', '.join(f'{reason} {count}' for reason, count in screened.dropped.items() if count)
     return f'{screened.messages} messages' + (f', dropped: {found}' if found else '')
@@ -334,6 +379,7 @@ def reconstruct(raw: RawRecording) -> LoadedRun:
         events=events,
         recovery=raw.metadata.get(RECOVERY_RECORD),
         scans=list(raw.scans),
+        timing=_timing(raw),
     )
 
 
@@ -346,7 +392,7 @@ def load_run(path: str | os.PathLike) -> LoadedRun:
         On a missing, unreadable or damaged file, no scenario record, missing topics, no valid
         measurement or adaptation message, or topic types that are not the run's.
     """
-    return reconstruct(read_raw(path, topics=RUN_TOPICS + (CLOCK, EVENTS)))
+    return reconstruct(read_raw(path, topics=RUN_TOPICS + (CLOCK, EVENTS, TIMING)))
 
 
 def read_run(path: str | os.PathLike) -> SimulationResult:

@@ -11,6 +11,7 @@ A scenario file is an ordinary ROS 2 parameter file, so the offline tools and th
           mass_1:   {model, <the settings of that model>}
           mass_2:   {...}    # one block per mass
         command:    {kind, amplitudes_m, frequencies_rad_s, phases_rad, ...}
+        loop:       {actuation_delay_samples}   # 0 (default): u(k) acts over [k, k+1]
         controller: {type, <the settings of that controller type>}   # type: rcac (default)
 
 Parameter names are the dotted paths (``controller.alpha``); :func:`~.schema.parameter_schema`
@@ -48,6 +49,7 @@ from ..core.config import CONTROLLER_CLASSES, Scenario
 from ..core.controllers import auto_settings, pid_rule
 from ..core.controllers.registry import build_controller
 from ..core.friction import CONFIG_CLASSES as FRICTION_CLASSES
+from ..core.loop import LoopConfig
 from ..core.plant import PlantConfig
 from ..core.spec import ConfigError, construct, field_specs, setting_value
 from ..output_files import write_output
@@ -310,7 +312,7 @@ class _SettingsRule(NamedTuple):
     scenario that gives none of the keys gets it."""
 
     keys: Callable  # (plant) -> tuple of config fields
-    derive: Callable  # (plant, command, config, given) -> DerivedSettings
+    derive: Callable  # (plant, command, config, given, actuation_delay_samples) -> Derived...
     by_default: Callable  # (plant) -> bool
 
 
@@ -335,17 +337,23 @@ def rule_by_default(controller, plant, explicit) -> bool:
     return not any(f'controller.{key}' in explicit for key in rule.keys(plant))
 
 
-def _with_derived_settings(source: str, controller, plant, command, explicit) -> object:
+def _with_derived_settings(
+    source: str, controller, plant, command, loop: LoopConfig, explicit
+) -> object:
     """``controller`` with the settings rule's values (controller.auto_settings) for every
     derived key not in ``explicit`` (the keys the scenario gives itself); a scenario that gives
-    neither auto_settings nor any derived key gets the rule too (:func:`rule_by_default`)."""
+    neither auto_settings nor any derived key gets the rule too (:func:`rule_by_default`).
+    The rule sees the loop's computation delay (``loop.actuation_delay_samples``)."""
     if rule_by_default(controller, plant, explicit):
         controller = dataclasses.replace(controller, auto_settings=True)
     if not getattr(controller, 'auto_settings', False):
         return controller
     rule = SETTINGS_RULES[controller.controller_type]
     given = frozenset(k.removeprefix('controller.') for k in explicit)
-    derived = _build(source, 'controller', lambda: rule.derive(plant, command, controller, given))
+    delay = loop.actuation_delay_samples
+    derived = _build(
+        source, 'controller', lambda: rule.derive(plant, command, controller, given, delay)
+    )
     fields = {k: v for k, v in derived.values.items() if k not in given}
     return _build(
         source,
@@ -381,8 +389,9 @@ def scenario_from_parameters(
     plant = _plant_config(source, typed)
     command = _command_config(source, typed)
     controller = _controller_config(source, typed)
+    loop = _build(source, 'loop', LoopConfig, **_section(typed, 'loop'))
     explicit = typed.keys() if explicit is None else explicit
-    controller = _with_derived_settings(source, controller, plant, command, explicit)
+    controller = _with_derived_settings(source, controller, plant, command, loop, explicit)
     scenario = _build(
         source,
         'scenario',
@@ -390,11 +399,13 @@ def scenario_from_parameters(
         plant=plant,
         command=command,
         controller=controller,
+        loop=loop,
         **_section(typed, 'scenario'),
     )
-    # the controller must exist for this plant (G_f from its nominal model): fail at load,
-    # naming the key, not when a run starts
-    _build(source, 'controller', lambda: build_controller(controller, plant))
+    # the controller must exist for this plant (G_f from its nominal model and the loop's
+    # delay): fail at load, naming the key, not when a run starts
+    delay = loop.actuation_delay_samples
+    _build(source, 'controller', lambda: build_controller(controller, plant, delay))
     return scenario
 
 
@@ -420,7 +431,11 @@ def scenario_to_parameters(scenario: Scenario) -> dict[str, object]:
     sections = [('scenario', scenario), ('plant', scenario.plant)]
     for index, friction in enumerate(scenario.plant.friction, start=1):
         sections.append((f'friction.mass_{index}', friction))
-    sections += [('command', scenario.command), ('controller', scenario.controller)]
+    sections += [
+        ('command', scenario.command),
+        ('loop', scenario.loop),
+        ('controller', scenario.controller),
+    ]
     params: dict[str, object] = {}
     for prefix, config in sections:
         if prefix.startswith('friction.'):

@@ -7,6 +7,7 @@ Sections and the config types whose declared settings they hold:
 - ``friction.mass_<i>``: ``model``, then the settings of every friction model (a block may
   only hold those of its ``model``)
 - ``command``: :class:`~rcac_friction_ros.core.commands.CommandConfig`
+- ``loop``: :class:`~rcac_friction_ros.core.loop.LoopConfig` (the computation delay)
 - ``controller``: ``type``, then the settings of every controller (a block may only hold
   those of its ``type``)
 
@@ -22,6 +23,7 @@ import functools
 from ..core.commands import CommandConfig
 from ..core.config import CONTROLLER_CLASSES, Scenario
 from ..core.friction import CONFIG_CLASSES as FRICTION_CLASSES
+from ..core.loop import LoopConfig
 from ..core.plant import PlantConfig
 from ..core.spec import Spec, field_specs
 
@@ -164,6 +166,7 @@ def _schema(n_masses: int) -> dict[str, ParameterSpec]:
         *_plain_section('plant', PlantConfig),
         *(spec for i in range(1, n_masses + 1) for spec in friction_section(i)),
         *_plain_section('command', CommandConfig),
+        *_plain_section('loop', LoopConfig),
         *_variant_section(
             'controller',
             'type',

@@ -37,6 +37,13 @@ sets the structure too. With omega_top the highest natural frequency of the nomi
 
 Given keys win in both rules, and the derived ones follow them (a given decimation sets the
 h_c that alpha and R_u are computed for).
+
+A computation delay (``loop.actuation_delay_samples`` delta, core/loop.py: u(k) acts over
+[k + delta, k + delta + 1]) enters both rules through G_f, which is then that of the delayed
+path the controller sees (:func:`~.rcac.nominal_filter`: at decimation 1 q^-delta times the
+plant's, Eq. (21) with d + delta). The one-mass rule's |H_d| is the leading coefficient of that
+G_f (at decimation 1 the plant's H_d, so R_u and alpha do not change; the filter's delay is
+what changes); the chain rule's |G_f| at the tones is that of the delayed G_f.
 """
 
 from __future__ import annotations
@@ -173,22 +180,29 @@ def rule_keys(plant: PlantConfig) -> tuple[str, ...]:
 
 
 def derived_settings(
-    plant: PlantConfig, command: CommandConfig, config, given=frozenset()
+    plant: PlantConfig,
+    command: CommandConfig,
+    config,
+    given=frozenset(),
+    actuation_delay_samples: int = 0,
 ) -> DerivedSettings:
     """The rule's settings (module docstring) for ``config`` (an RcacConfig) on ``plant``;
-    ``given`` names the RcacConfig fields the scenario gives itself (they are kept)."""
+    ``given`` names the RcacConfig fields the scenario gives itself (they are kept);
+    ``actuation_delay_samples`` is the loop's computation delay (G_f of the delayed path)."""
     if is_chain(plant):
-        return _chain_settings(plant, command, config, frozenset(given))
-    return _one_mass_settings(plant, command, config)
+        return _chain_settings(plant, command, config, frozenset(given), actuation_delay_samples)
+    return _one_mass_settings(plant, command, config, actuation_delay_samples)
 
 
-def _one_mass_settings(plant: PlantConfig, command: CommandConfig, config) -> DerivedSettings:
+def _one_mass_settings(
+    plant: PlantConfig, command: CommandConfig, config, delay: int
+) -> DerivedSettings:
     from .rcac import nominal_filter, paper_to_standard  # rcac imports this module's users
 
     model = nominal_plant(plant, config.nominal_model)
     peak_n, rms_n = feedforward_force(model, command)
     friction_n = config.nominal_model.friction_force_n
-    numerator = nominal_filter(plant, config)
+    numerator = nominal_filter(plant, config, delay)
     leading = abs(float(numerator[np.flatnonzero(numerator)[0]]))
     gain = (rms_n + friction_n) / (config.auto_accuracy * command.amplitude_m)
     control_weight = max(1.0 / (leading * gain) - 1.0, 0.0)
@@ -240,11 +254,14 @@ def _bound_settings(limit_n: float, ceiling_factor: float = RULE_CEILING_FACTOR)
     }
 
 
-def filter_gain(plant: PlantConfig, command: CommandConfig, config) -> float:
-    """|G_f|: the RMS over the command's tones of |G_f(e^(j omega_i h_c))| (m/N)."""
+def filter_gain(
+    plant: PlantConfig, command: CommandConfig, config, actuation_delay_samples: int = 0
+) -> float:
+    """|G_f|: the RMS over the command's tones of |G_f(e^(j omega_i h_c))| (m/N), G_f of the
+    path delayed by ``actuation_delay_samples`` (:func:`~.rcac.nominal_filter`)."""
     from .rcac import filter_denominator, nominal_filter
 
-    numerator = nominal_filter(plant, config)
+    numerator = nominal_filter(plant, config, actuation_delay_samples)
     control_period_s = config.decimation * plant.sample_period_s
     denominator = filter_denominator(config, numerator.size, control_period_s)
     gains = []
@@ -257,7 +274,9 @@ def filter_gain(plant: PlantConfig, command: CommandConfig, config) -> float:
     return float(np.sqrt(np.mean(np.square(gains))))
 
 
-def _chain_settings(plant: PlantConfig, command: CommandConfig, config, given) -> DerivedSettings:
+def _chain_settings(
+    plant: PlantConfig, command: CommandConfig, config, given, delay: int
+) -> DerivedSettings:
     if command.kind != 'harmonic':
         raise ConfigError(
             'auto_settings', True, 'a harmonic command for a chain (the rule uses its tones)'
@@ -279,7 +298,7 @@ def _chain_settings(plant: PlantConfig, command: CommandConfig, config, given) -
         raise ConfigError(
             'auto_settings', True, 'a model whose derived settings are valid', str(error)
         ) from error
-    gain = filter_gain(plant, command, structured)
+    gain = filter_gain(plant, command, structured, delay)
     amplitude_m = command.amplitude_m
     impedance = (
         math.sqrt(

@@ -384,8 +384,11 @@ class PidController:
         return apply_nonfinite_policy(self, control, status, PidNumericalError, inputs)
 
 
-def build(config: PidConfig, plant: PlantConfig) -> PidController:
-    """PID at the control period decimation h (the plant model is not used)."""
+def build(
+    config: PidConfig, plant: PlantConfig, actuation_delay_samples: int = 0
+) -> PidController:
+    """PID at the control period decimation h (neither the plant model nor the computation
+    delay is used; the settings rule, :mod:`.pid_rule`, accounts for the delay)."""
     return PidController(config, config.decimation * plant.sample_period_s)
 
 

@@ -23,6 +23,14 @@ with p = clip(PLACEMENT_FACTOR omega, P_MIN, P_MAX) rad/s and omega the command'
 (a step: the nominal natural frequency sqrt(K / M), at least 1 rad/s). A clipped K_d or K_p
 (a heavily damped or very stiff model) leaves the pole off -p: the plant is already faster there.
 
+A computation delay (``loop.actuation_delay_samples`` delta, core/loop.py) adds delta h to the
+dead time the loop already has, h_c / 2 of the zero-order hold: the phase lag at the loop's
+bandwidth (about p) grows from p h_c / 2 to p (h_c / 2 + delta h). The rule keeps the lag at
+its clip what it is without a delay: P_MAX shrinks by the same factor,
+p <= P_MAX h_c / (h_c + 2 delta h) (:func:`delay_pole_limit_rad_s`; 33 rad/s at h = h_c =
+1 ms with delta = 1, where p = P_MAX gave 0.05 rad of lag). Below the clip (p = 16 omega: 5 rad/s
+for Example 5.1) nothing changes: the lag there is small either way (0.008 rad).
+
 - ``derivative_filter_time_s`` T_f = 1 / (10 p): the rate filter a decade above the poles;
 - ``derivative_source`` measurement for a step command (no derivative kick), error for a
   harmonic one (:data:`HARMONIC_DERIVATIVE_SOURCE`);
@@ -114,9 +122,19 @@ def tone_rad_s(model: PlantConfig, command: CommandConfig) -> float:
     return max(command.frequencies_rad_s)
 
 
-def placement_pole_rad_s(omega_rad_s: float) -> float:
-    """p = clip(PLACEMENT_FACTOR omega, P_MIN_RAD_S, P_MAX_RAD_S) (rad/s)."""
-    return min(max(PLACEMENT_FACTOR * omega_rad_s, P_MIN_RAD_S), P_MAX_RAD_S)
+def placement_pole_rad_s(omega_rad_s: float, p_max_rad_s: float = P_MAX_RAD_S) -> float:
+    """p = clip(PLACEMENT_FACTOR omega, P_MIN_RAD_S, p_max) (rad/s); p_max below P_MIN_RAD_S
+    wins."""
+    return min(max(PLACEMENT_FACTOR * omega_rad_s, P_MIN_RAD_S), p_max_rad_s)
+
+
+def delay_pole_limit_rad_s(
+    sample_period_s: float, decimation: int, actuation_delay_samples: int
+) -> float:
+    """The clip of p with a computation delay (module docstring): P_MAX_RAD_S times the dead
+    time without it over the dead time with it, h_c / 2 over h_c / 2 + delta h (rad/s)."""
+    hold_s = 0.5 * decimation * sample_period_s  # the zero-order hold's h_c / 2
+    return P_MAX_RAD_S * hold_s / (hold_s + actuation_delay_samples * sample_period_s)
 
 
 def placement_gains(
@@ -135,11 +153,16 @@ def placement_gains(
 
 
 def derived_settings(
-    plant: PlantConfig, command: CommandConfig, config, given=frozenset()
+    plant: PlantConfig,
+    command: CommandConfig,
+    config,
+    given=frozenset(),
+    actuation_delay_samples: int = 0,
 ) -> DerivedSettings:
     """The rule's settings (module docstring) for ``config`` (a PidConfig) on ``plant``;
     ``given`` names the PidConfig fields the scenario gives itself (a given force_limit_n sets
-    the integral clamp).
+    the integral clamp); ``actuation_delay_samples`` the loop's computation delay (it lowers
+    the clip of p).
 
     Raises
     ------
@@ -160,7 +183,12 @@ def derived_settings(
     damping = model.damping_n_s_per_m
     stiffness = model.spring_stiffness_n_per_m
     omega = tone_rad_s(model, command)
-    pole = placement_pole_rad_s(omega)
+    p_max = P_MAX_RAD_S
+    if actuation_delay_samples:
+        p_max = delay_pole_limit_rad_s(
+            plant.sample_period_s, config.decimation, actuation_delay_samples
+        )
+    pole = placement_pole_rad_s(omega, p_max)
     proportional, integral, derivative = placement_gains(mass_kg, damping, stiffness, pole)
     peak_n, _ = feedforward_force(model, command)
     given_limit = 'force_limit_n' in given
@@ -184,7 +212,8 @@ def derived_settings(
     }
     derivation = (
         f'M = {mass_kg:.6g} kg, C = {damping:.6g} N s/m, K = {stiffness:.6g} N/m (nominal model)',
-        f'omega = {omega:.6g} rad/s, p = {pole:.6g} rad/s (triple pole at -p)',
+        f'omega = {omega:.6g} rad/s, p = {pole:.6g} rad/s (triple pole at -p)'
+        + (f', at most {p_max:.6g} rad/s (the delay)' if actuation_delay_samples else ''),
         f'max |F_ff| = {peak_n:.6g} N, F_f = {config.nominal_model.friction_force_n:.6g} N '
         '(nominal_model.friction_force_n)',
     )
@@ -194,6 +223,7 @@ def derived_settings(
 __all__ = [
     'DERIVED_KEYS',
     'applies_by_default',
+    'delay_pole_limit_rad_s',
     'derived_settings',
     'placement_gains',
     'placement_pole_rad_s',

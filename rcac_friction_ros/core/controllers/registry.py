@@ -20,9 +20,13 @@ CONFIG_CLASSES = {name: module.CONFIG for name, module in CONTROLLERS.items()}
 CONTROLLER_TYPES = tuple(CONTROLLERS)
 
 
-def build_controller(controller_config, plant_config: PlantConfig):
-    """The controller of ``controller_config`` for the nominal model ``plant_config``."""
-    return CONTROLLERS[controller_config.controller_type].build(controller_config, plant_config)
+def build_controller(
+    controller_config, plant_config: PlantConfig, actuation_delay_samples: int = 0
+):
+    """The controller of ``controller_config`` for the nominal model ``plant_config`` in a loop
+    whose force acts ``actuation_delay_samples`` samples after it is computed (core/loop.py)."""
+    module = CONTROLLERS[controller_config.controller_type]
+    return module.build(controller_config, plant_config, actuation_delay_samples)
 
 
 def controller_step(arrays, performance, exogenous, reference):

@@ -1,0 +1,84 @@
+"""``loop_container``: plant, controller and command composed in one process on one executor.
+
+The ROS 2 composition pattern in rclpy: the three nodes of the loop (``plant_simulator``,
+``rcac_controller``, ``command_generator``) are built in one process, on one context, and spun by
+ONE EventsExecutor from one thread (:func:`~rcac_friction_ros.nodes.common.spin_nodes_until`
+with each node's ``tick``). They keep their names, topics, parameters, services and fault
+events; their messages still go through the middleware (Fast DDS delivers between the nodes of
+one process without a transport or a receive thread), so the recorder, the live view or a
+hardware plant elsewhere see the same graph. The recorder stays its own process.
+
+Why: on a 2-core machine the four-process layout spends most of its CPU on waking processes
+and middleware threads per message (docs/ros_interface.md, "Layouts"); composed, a sample
+costs one thread a few function calls.
+
+Parameters: those of the three nodes (docs/node_parameters.md; the same params file). A
+parameter meant for one node only is given with its node name, ``-p plant_simulator:
+on_silence:=wait``. The process runs until the plant's run is over and exits with the
+plant's status (interface/exit_codes.py); SIGINT / SIGTERM / SIGHUP end it cleanly (0) with
+the plant's summary; a bad parameter of any node ends it with 1 before the run.
+``--rt-priority N`` (before ``--ros-args``): SCHED_FIFO N for the whole process, memory locked
+(nodes/realtime.py).
+"""
+
+from __future__ import annotations
+
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from . import common
+from .command_node import CommandNode
+from .controller_node import ControllerNode
+from .plant_node import PlantNode
+
+NODE_NAME = 'loop_container'  # the process; its nodes keep their own names
+
+
+class LoopContainer:
+    """The three loop nodes of one process; :meth:`run` spins them until the plant is done.
+
+    Built in dependency order (command, controller, plant): the plant, which waits for its
+    subscribers before the first sample, is the last to show itself.
+    """
+
+    def __init__(self):
+        self.nodes: list[Node] = []
+        try:
+            self.command = self._add(CommandNode())
+            self.controller = self._add(ControllerNode())
+            self.plant = self._add(PlantNode())
+        except BaseException:
+            self.destroy_node()
+            raise
+
+    def _add(self, node: Node) -> Node:
+        self.nodes.append(node)
+        return node
+
+    def get_name(self) -> str:
+        return NODE_NAME
+
+    def run(self) -> int:
+        """Spin the nodes until the plant's last sample, a fault or a stop signal; the
+        plant's exit status (its summary logged)."""
+        plant = self.plant
+        ticks = (plant.polled_tick, self.controller.tick, self.command.tick)
+        try:
+            common.spin_nodes_until(self.nodes, until=plant.done, ticks=ticks)
+        except ExternalShutdownException:
+            pass  # a signal: the summary of what was run
+        return plant.finish()
+
+    def destroy_node(self) -> None:
+        """Destroy every node built (in reverse order)."""
+        while self.nodes:
+            self.nodes.pop().destroy_node()
+
+
+def main(args=None) -> int:
+    """Console script ``loop_container``: run the composed loop; the exit code."""
+    return common.run_node(NODE_NAME, LoopContainer, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
