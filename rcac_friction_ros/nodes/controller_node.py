@@ -247,10 +247,15 @@ class ControllerNode(common.InboxOwner, Node):
         return common.EXIT_OK
 
     def tick(self) -> float:
-        """:meth:`_answer_tick`, and /diagnostics when due; the time to the next (s)."""
-        return min(self._answer_tick(), self._diagnostics.tick())
+        """:meth:`answer_tick`, and /diagnostics when due; the time to the next (s)."""
+        return min(self.answer_tick(), self.housekeeping_tick())
 
-    def _answer_tick(self) -> float:
+    def housekeeping_tick(self) -> float:
+        """/diagnostics when due (0.5-0.9 ms on the 2-core VM: a composed loop runs it
+        right after a sample's answer, nodes/loop_container.py); the time to the next (s)."""
+        return self._diagnostics.tick()
+
+    def answer_tick(self) -> float:
         """Until the subscribers are there, re-check them every 10 ms for the measurements
         that wait for them (one may arrive at any time); report silent peers; the time until
         the next tick (s)."""

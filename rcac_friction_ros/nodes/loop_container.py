@@ -23,6 +23,8 @@ the plant's summary; a bad parameter of any node ends it with 1 before the run.
 
 from __future__ import annotations
 
+import time
+
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
@@ -43,6 +45,7 @@ class LoopContainer:
 
     def __init__(self):
         self.nodes: list[Node] = []
+        self._next_step_s = 0.0  # when the plant's step tick is due next (monotonic s)
         try:
             self.command = self._add(CommandNode())
             self.controller = self._add(ControllerNode())
@@ -60,14 +63,34 @@ class LoopContainer:
 
     def run(self) -> int:
         """Spin the nodes until the plant's last sample, a fault or a stop signal; the
-        plant's exit status (its summary logged)."""
+        plant's exit status (its summary logged).
+
+        One pass of the loop runs the ticks in this order, delivering what one published
+        before the next runs (``common.spin_nodes_until``): the plant's step (realtime: every
+        sample due), the controller's and the command's ticks, then the housekeeping of plant
+        and controller (timing statistics, progress line, /diagnostics: up to 0.9 ms each on
+        the 2-core VM). In realtime the housekeeping is due with each step, so it runs after
+        the controller has answered the sample just published, never just before a deadline.
+        """
         plant = self.plant
-        ticks = (plant.polled_tick, self.controller.tick, self.command.tick)
+        ticks = (self._step_tick, self.controller.answer_tick, self.command.tick)
+        ticks += (self._housekeeping_tick,)
         try:
             common.spin_nodes_until(self.nodes, until=plant.done, ticks=ticks)
         except ExternalShutdownException:
             pass  # a signal: the summary of what was run
         return plant.finish()
+
+    def _step_tick(self) -> float:
+        wait_s = self.plant.step_tick()
+        self._next_step_s = time.monotonic() + wait_s
+        return wait_s
+
+    def _housekeeping_tick(self) -> float:
+        wait_s = min(self.plant.housekeeping_tick(), self.controller.housekeeping_tick())
+        if self.plant.realtime:  # due with the next step, after it in the pass
+            return max(0.0, self._next_step_s - time.monotonic())
+        return wait_s
 
     def destroy_node(self) -> None:
         """Destroy every node built (in reverse order)."""

@@ -299,6 +299,7 @@ class PlantNode(common.InboxOwner, Node):
         self._new_subscribers = None  # lockstep, while silent: a new one triggers a re-send
         self._publish_s = np.zeros(max(self._n, 1))  # realtime: when each sample went out
         self._timing_from = 1
+        self._timing_due = False  # a window's statistics wait for housekeeping_tick
         self._timing_every = max(1, int(round(params['timing_period_s'] / self._h)))
         self._progress = None  # Deadline of the next progress line, from the start
         self._progress_k = 0  # samples done at the last progress line
@@ -370,21 +371,43 @@ class PlantNode(common.InboxOwner, Node):
         return self._protocol.finished or (not self._started and self._discovery.expired())
 
     def tick(self) -> float:
-        """:meth:`_run_tick`, and /diagnostics when due; the time to the next (s)."""
+        """:meth:`_run_tick`, then :meth:`housekeeping_tick`; the time to the next (s)."""
         timeout_s = self._run_tick()
-        return min(timeout_s, self._diagnostics.tick())
+        return min(timeout_s, self.housekeeping_tick())
 
     def _run_tick(self) -> float:
         """Discovery, then lockstep timeouts or realtime deadlines; the time to the next (s)."""
         if not self._started:
             return self._wait_for_discovery()
         lockstep = self._mode == common.LOCKSTEP
-        timeout_s = self._lockstep_tick() if lockstep else self._realtime_tick()
+        return self._lockstep_tick() if lockstep else self._realtime_tick()
+
+    @property
+    def realtime(self) -> bool:
+        """Whether this plant steps on the wall clock (``mode: realtime``)."""
+        return self._mode == common.REALTIME
+
+    def step_tick(self) -> float:
+        """The loop's part of :meth:`polled_tick` alone, for a composed loop
+        (nodes/loop_container.py), which runs :meth:`housekeeping_tick` after its other
+        nodes' ticks: the controller's answer to the sample just published goes first."""
+        if not self._started and self._mode == common.REALTIME:
+            self._take_forces()
+        return self._run_tick()
+
+    def housekeeping_tick(self) -> float:
+        """What is due once a second or so and has no deadline of its own (0.5-0.9 ms each
+        on the 2-core VM): the timing statistics of the last window, the progress line,
+        /diagnostics; the time until the next is due (s)."""
+        if self._timing_due:
+            self._timing_due = False
+            self._publish_timing()
+        wait_s = self._diagnostics.tick()
         if self._progress is None or self._protocol.finished:
-            return timeout_s
+            return wait_s
         if self._progress.expired():
             self._report_progress()
-        return min(timeout_s, self._progress.remaining_s())
+        return min(wait_s, self._progress.remaining_s())
 
     def _report_progress(self) -> None:
         """One log line: samples done, the rate since the last line (realtime: the counts)."""
@@ -678,8 +701,10 @@ class PlantNode(common.InboxOwner, Node):
                 return protocol.due_s() - now
             self._advance(applied)
             in_window = protocol.k - self._timing_from + 1
-            if in_window >= self._timing_every or (protocol.finished and in_window > 0):
+            if protocol.finished and in_window > 0:
                 self._publish_timing()
+            elif in_window >= self._timing_every:
+                self._timing_due = True  # housekeeping_tick, off the sample's path
         return 0.0
 
     def _periods_ms(self, first: int, last: int) -> np.ndarray:
