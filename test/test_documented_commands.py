@@ -186,13 +186,20 @@ def _node_parameters_are_declared(command: DocCommand, scratch: Path) -> None:
         params_file = words[words.index('--params-file') + 1]
         assert (REPO / params_file).is_file(), f'{command.where}: no {params_file}'
     names = [words[i + 1].split(':=')[0] for i, word in enumerate(words) if word == '-p']
-    done = _run([words[0], '--help'], scratch)
-    assert done.returncode == 0, done.stderr
-    undeclared = [
-        name
-        for name in names
-        if name not in ROS_OWN_PARAMETERS and not re.search(rf'^\s+{name} \(', done.stdout, re.M)
-    ]
+    helps = {}
+
+    def declared(node: str, name: str) -> bool:
+        if node not in helps:
+            done = _run([node, '--help'], scratch)
+            assert done.returncode == 0, done.stderr
+            helps[node] = done.stdout
+        return bool(re.search(rf'^\s+{name} \(', helps[node], re.M))
+
+    undeclared = []
+    for name in names:
+        node, _, leaf = name.rpartition(':')  # NODE:NAME: one node of loop_container
+        if leaf not in ROS_OWN_PARAMETERS and not declared(node or words[0], leaf):
+            undeclared.append(name)
     assert not undeclared, f'{command.where}: {words[0]} declares no {undeclared}'
 
 
