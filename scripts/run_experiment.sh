@@ -2,8 +2,8 @@
 # Usage: scripts/run_experiment.sh [SCENARIO] [OPTIONS]
 #
 # Run one scenario as ROS 2 nodes (plant, controller, command, MCAP recorder),
-# record it, then analyse the recording (rcac-analyze; in lockstep also against
-# the offline simulator).
+# record it, then analyse the recording (rcac-analyze, also against the offline
+# simulator: lockstep is bit-identical, realtime shows its late forces).
 #
 # Arguments:
 #   SCENARIO              a bundled example name (default example_5_1) or a
@@ -345,7 +345,9 @@ fi
 [ "$status" -eq 0 ] || [ "$status" -eq 6 ] || exit "$status"
 
 compare=()
-[ "$mode" = lockstep ] && [ "$status" -eq 0 ] && compare=(--compare-offline)  # lockstep: to the last bit
+# lockstep: equal to the last bit; realtime: what its timing cost (late or missing forces, the
+# divergence from the offline run with the same loop.actuation_delay_samples)
+[ "$status" -eq 0 ] && compare=(--compare-offline)
 "$venv/bin/rcac-analyze" "$out/recording" --json "$out/$name.json" --plot "$out/$name.png" \
   "${compare[@]}"
 echo "[run] recording $out/recording, metrics $out/$name.json, figure $out/$name.png" >&2

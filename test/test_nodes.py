@@ -84,7 +84,8 @@ def _lockstep_run(ros, name: str, duration_s: float, path: Path | None = None):
     shared = (f'duration_s:={duration_s}', 'use_sim_time:=true', 'mode:=lockstep')
     launcher.start('command_node', path, *shared)
     launcher.start('controller_node', path, *shared)
-    plant = launcher.start('plant_node', path, *shared, 'progress_period_s:=0.2')
+    # a line every 20 ms: 500 samples with a one-sample delay take 0.19 s here
+    plant = launcher.start('plant_node', path, *shared, 'progress_period_s:=0.02')
     graph.spin_until(lambda: plant.poll() is not None, START_TIMEOUT_S + 30.0, 'the plant')
     output = launcher.output(plant)
     assert plant.returncode == 0, output
