@@ -220,6 +220,19 @@ def test_realtime_overload_beyond_the_budget_ends_the_run():
     _run_realtime(plant, lambda k: k % 10 != 0, 1000)  # 10 % missing
     assert plant.fault.exit_code == exit_codes.OVERLOAD and 1999 <= plant.k <= 2000
     assert '100 missing forces in the last 1000 samples' in plant.fault.detail
+    # the window the overload closed is what the counts show now (the final /diagnostics)
+    assert plant.window_counts()[1:] == (100, 1000)
+
+
+def test_the_window_counts_are_the_current_window_s_then_the_closed_one_s():
+    plant = _realtime(n=10_000, overload_budget=1.0, budget_window=1000)
+    plant.start(0.0)
+    _run_realtime(plant, lambda k: k % 100 != 0, 500)  # k = 0 has no force before it: 4
+    assert plant.window_counts()[1:] == (4, 500)
+    _run_realtime(plant, lambda k: True, 500)  # the window closes: none open yet
+    assert plant.window_counts()[1:] == (4, 1000)
+    _run_realtime(plant, lambda k: True, 10)
+    assert plant.window_counts()[1:] == (0, 10)
 
 
 # ------------------------------------------------------- computation delay (loop, delta)

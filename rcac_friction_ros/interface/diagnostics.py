@@ -140,12 +140,9 @@ def budget_used(misses: int, missing: int, overload_budget: float, window_sample
 
 def realtime_window_counts(plant) -> tuple[int, int, int]:
     """(deadline misses, missing forces, samples) of a
-    :class:`~rcac_friction_ros.interface.protocol.RealtimePlant`'s current budget window.
-
-    Read-only. The protocol keeps these as private fields; a public accessor there
-    (``RealtimePlant.window_counts``) would replace this function.
-    """
-    return (plant._window_misses, plant._window_missing, plant._window_steps)
+    :class:`~rcac_friction_ros.interface.protocol.RealtimePlant`'s current budget window (the
+    one just closed while the current one is empty: :meth:`RealtimePlant.window_counts`)."""
+    return plant.window_counts()
 
 
 @dataclass(frozen=True)

@@ -342,6 +342,7 @@ class RealtimePlant(_PlantChecks):
     _window_misses: int = 0
     _window_missing: int = 0
     _window_steps: int = 0
+    _closed_window: tuple[int, int, int] = (0, 0, 0)  # the last window's counts
 
     @property
     def sample_period_s(self) -> float:
@@ -462,10 +463,19 @@ class RealtimePlant(_PlantChecks):
             )
         )
 
+    def window_counts(self) -> tuple[int, int, int]:
+        """(deadline misses, missing forces, samples) of the current budget window, or of the
+        window just closed while the current one has no sample yet (a fault that ended the
+        run closed it)."""
+        if self._window_steps:
+            return (self._window_misses, self._window_missing, self._window_steps)
+        return self._closed_window
+
     def _check_budget(self) -> None:
         """At the end of a budget window: more misses than the budget allows end the run."""
         allowed = self.overload_budget * self._window_steps
         misses, missing, steps = self._window_misses, self._window_missing, self._window_steps
+        self._closed_window = (misses, missing, steps)
         self._window_misses = self._window_missing = self._window_steps = 0
         if misses <= allowed and missing <= allowed:
             return
