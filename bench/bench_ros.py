@@ -63,7 +63,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import LoadWatch, cpu_name, print_load  # noqa: E402
 
 from rcac_friction_ros.interface import summary  # noqa: E402
-from rcac_friction_ros.interface.topics import CLOCK, DEFAULT_TOPICS, MEASUREMENT  # noqa: E402
+from rcac_friction_ros.interface.topics import CLOCK, DEFAULT_TOPICS  # noqa: E402
 
 SCENARIO = 'example_5_1'
 TARGET_LOCKSTEP_PROCESSES = 3_000.0  # steps/s
@@ -621,13 +621,6 @@ class _StandIn:
             node.create_subscription(
                 common.run_topic_class(topic), topic, buffer.append, common.DATA_QOS, raw=True
             )
-
-    def complete(self) -> bool:
-        """Every per-sample topic has as many messages as /plant/measurement (at least 1)."""
-        samples = len(self.received[MEASUREMENT])
-        return samples > 0 and all(
-            len(self.received[topic]) >= samples for topic, per_sample in _RECORDED if per_sample
-        )
 
     def counts(self) -> dict:
         from rcac_friction_ros.interface.cdr import leading_time_ns

@@ -76,14 +76,19 @@ def _driven_controller(ros, path):
     return controller, publish, forces, fault_events
 
 
+def _forces_at_rest(graph, publish, forces, samples: int) -> list[float]:
+    """Samples 0 .. ``samples`` - 1 with y = 0, each answered before the next; the forces (N)."""
+    for k in range(samples):
+        publish(k, [0.0])
+        graph.spin_until(lambda n=k + 1: len(forces) >= n, 10.0, f'the force of sample {k}')
+    return [deserialize_message(data, WrenchStamped).wrench.force.x for data in forces]
+
+
 def test_the_controller_publishes_one_saturated_event_when_the_check_first_trips(ros, tmp_path):
     launcher, graph = ros
     path = _saturating_pid(tmp_path)
     controller, publish, forces, fault_events = _driven_controller(ros, path)
-    for k in range(20):
-        publish(k, [0.0])
-        graph.spin_until(lambda n=k + 1: len(forces) >= n, 10.0, f'the force of sample {k}')
-    values = [deserialize_message(data, WrenchStamped).wrench.force.x for data in forces]
+    values = _forces_at_rest(graph, publish, forces, 20)
     assert values == [LIMIT_N] * 20  # at the limit from the first sample
     publish(20, [])  # dropped (wrong_length): an event after any the samples above caused
 
@@ -133,10 +138,7 @@ def test_the_controller_reports_each_growth_of_its_force_limit(ros, tmp_path):
     launcher, graph = ros
     path = _stuck_rcac(tmp_path)
     _, publish, forces, fault_events = _driven_controller(ros, path)
-    for k in range(70):
-        publish(k, [0.0])
-        graph.spin_until(lambda n=k + 1: len(forces) >= n, 10.0, f'the force of sample {k}')
-    values = [abs(deserialize_message(data, WrenchStamped).wrench.force.x) for data in forces]
+    values = [abs(force_n) for force_n in _forces_at_rest(graph, publish, forces, 70)]
     limits = [LIMIT_N] * 40 + [2 * LIMIT_N] * 10 + [4 * LIMIT_N] * 20  # in force at sample k
     assert all(value <= limit * (1 + 1e-12) for value, limit in zip(values, limits, strict=True))
     assert max(values[50:]) == 4 * LIMIT_N  # it uses the grown limit

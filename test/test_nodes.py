@@ -245,6 +245,33 @@ def test_lockstep_run_with_a_noisy_quantised_sensor_equals_the_offline_engine_to
     assert np.std(measured - truth) > 1e-3  # sqrt(2^2 + 1^2 / 12) mm
 
 
+def _realtime_plant_answered_once(ros, path, duration_s, measurements, force_n, *extra):
+    """A realtime plant alone (``extra``: its expected subscribers), its sample 0 answered by
+    this test with ``force_n`` and no later one; the plant and the force publisher."""
+    launcher, graph = ros
+    force_pub = graph.node.create_publisher(WrenchStamped, common.FORCE_TOPIC, common.DATA_QOS)
+    plant = launcher.start(
+        'plant_node',
+        path,
+        'mode:=realtime',
+        f'duration_s:={duration_s}',
+        'overload_budget:=1.0',  # a loaded test machine may miss deadlines: not the point here
+        'realtime_force_timeout_s:=100.0',  # only sample 0 is answered: held, no silence
+        'expected_measurement_subscribers:=1',
+        *extra,
+    )
+    graph.spin_until(
+        lambda: measurements and force_pub.get_subscription_count() >= 1,
+        START_TIMEOUT_S,
+        'sample 0 and the plant subscribing to our force',
+    )
+    first = WrenchStamped()
+    first.header.stamp = deserialize_message(measurements[0], JointState).header.stamp
+    first.wrench.force.x = force_n
+    force_pub.publish(first)
+    return plant, force_pub
+
+
 def test_realtime_plant_measures_through_the_sensor_and_keeps_the_ground_truth_clean(
     ros, tmp_path
 ):
@@ -254,26 +281,10 @@ def test_realtime_plant_measures_through_the_sensor_and_keeps_the_ground_truth_c
     period_ns = common.sample_period_ns(scenario.plant.sample_period_s)
     measurements = graph.collect(common.MEASUREMENT_TOPIC)
     truths = graph.collect(common.GROUND_TRUTH_TOPIC)
-    force_pub = graph.node.create_publisher(WrenchStamped, common.FORCE_TOPIC, common.DATA_QOS)
-    plant = launcher.start(
-        'plant_node',
-        path,
-        'mode:=realtime',
-        'duration_s:=0.5',
-        'overload_budget:=1.0',  # a loaded test machine may miss deadlines: not the point here
-        'realtime_force_timeout_s:=100.0',  # only sample 0 is answered: its force is held
-        'expected_measurement_subscribers:=1',
-        'expected_timing_subscribers:=0',
+    # 1 N for sample 0, held over the run (zero-order hold of the latest force)
+    plant, _ = _realtime_plant_answered_once(
+        ros, path, 0.5, measurements, 1.0, 'expected_timing_subscribers:=0'
     )
-    graph.spin_until(
-        lambda: measurements and force_pub.get_subscription_count() >= 1,
-        START_TIMEOUT_S,
-        'sample 0 and the plant subscribing to our force',
-    )
-    first = WrenchStamped()
-    first.header.stamp = deserialize_message(measurements[0], JointState).header.stamp
-    first.wrench.force.x = 1.0  # held over the run (zero-order hold of the latest force)
-    force_pub.publish(first)
     graph.spin_until(lambda: plant.poll() is not None, 30.0, 'the plant to finish')
     assert plant.returncode == 0, launcher.output(plant)
     graph.spin_until(lambda: len(measurements) >= 500 and len(truths) >= 500, 5.0, 'every sample')
@@ -464,26 +475,10 @@ def test_realtime_plant_rejects_a_nan_force_and_keeps_running(ros):
     path = resolve_scenario('example_5_1')
     measurements = graph.collect(common.MEASUREMENT_TOPIC)
     timing = graph.collect(common.TIMING_TOPIC)
-    force_pub = graph.node.create_publisher(WrenchStamped, common.FORCE_TOPIC, common.DATA_QOS)
-    plant = launcher.start(
-        'plant_node',
-        path,
-        'mode:=realtime',
-        'duration_s:=1.5',
-        'overload_budget:=1.0',  # a loaded test machine may miss deadlines: not the point here
-        'realtime_force_timeout_s:=100.0',  # only sample 0 is answered: no silence here
-        'expected_measurement_subscribers:=1',
-        'expected_ground_truth_subscribers:=0',
-    )
     # the clock starts once sample 0 is answered: answer it (0 N), then no more
-    graph.spin_until(
-        lambda: measurements and force_pub.get_subscription_count() >= 1,
-        START_TIMEOUT_S,
-        'sample 0 and the plant subscribing to our force',
+    plant, force_pub = _realtime_plant_answered_once(
+        ros, path, 1.5, measurements, 0.0, 'expected_ground_truth_subscribers:=0'
     )
-    first = WrenchStamped()
-    first.header.stamp = deserialize_message(measurements[0], JointState).header.stamp
-    force_pub.publish(first)
     graph.spin_until(lambda: len(measurements) >= 100, 10.0, 'the clock to start')
     nan_force = WrenchStamped()
     nan_force.header.stamp = deserialize_message(measurements[-1], JointState).header.stamp

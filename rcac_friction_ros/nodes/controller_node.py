@@ -204,12 +204,11 @@ class ControllerNode(common.InboxOwner, Node):
         # the misuse checks on the forces published (core/misuse.py); the saturation window is
         # the steady-metric window of the whole run, as rcac-analyze takes it
         window, _ = metric_window(self._n, scenario)
+        window_samples = None if window is None else window.stop - window.start
         self._misuse = MisuseMonitor(
-            scenario.controller,
-            None if window is None else window.stop - window.start,
-            metric_window_label(scenario),
+            scenario.controller, window_samples, metric_window_label(scenario)
         )
-        self._misuse_window = 0 if window is None else window.stop - window.start
+        self._misuse_window = window_samples or 0
         self._limit_n = getattr(self._controller, 'force_limit_now_n', None)
         self._restarts = 0
         self._ceiling_n = max(

@@ -73,8 +73,12 @@ class LoopContainer:
         the controller has answered the sample just published, never just before a deadline.
         """
         plant = self.plant
-        ticks = (self._step_tick, self.controller.answer_tick, self.command.tick)
-        ticks += (self._housekeeping_tick,)
+        ticks = (
+            self._step_tick,
+            self.controller.answer_tick,
+            self.command.tick,
+            self._housekeeping_tick,
+        )
         try:
             common.spin_nodes_until(self.nodes, until=plant.done, ticks=ticks)
         except ExternalShutdownException:

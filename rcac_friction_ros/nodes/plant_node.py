@@ -391,7 +391,7 @@ class PlantNode(common.InboxOwner, Node):
         """The loop's part of :meth:`polled_tick` alone, for a composed loop
         (nodes/loop_container.py), which runs :meth:`housekeeping_tick` after its other
         nodes' ticks: the controller's answer to the sample just published goes first."""
-        if not self._started and self._mode == common.REALTIME:
+        if not self._started and self.realtime:
             self._take_forces()
         return self._run_tick()
 
@@ -570,10 +570,8 @@ class PlantNode(common.InboxOwner, Node):
         """:meth:`tick` for a loop that does not deliver the forces itself (realtime: they
         wait in an inbox): before the clock starts, with the forces received (then
         :meth:`_realtime_tick` takes them before each step). The tick of
-        ``common.spin_polled`` and of a composed loop (nodes/loop_container.py)."""
-        if not self._started and self._mode == common.REALTIME:
-            self._take_forces()
-        return self.tick()
+        ``common.spin_polled``."""
+        return min(self.step_tick(), self.housekeeping_tick())
 
     def _on_force(self, data: bytes) -> None:
         """A geometry_msgs/WrenchStamped as CDR bytes (raw subscription)."""
@@ -714,16 +712,20 @@ class PlantNode(common.InboxOwner, Node):
             return np.zeros(0)
         return np.diff(self._publish_s[first - 1 : last + 1]) * 1e3
 
+    @staticmethod
+    def _period_stats_ms(periods_ms: np.ndarray) -> tuple[float, float, float] | None:
+        """(p50, p99, max) of the periods (ms); None without any."""
+        if not periods_ms.size:
+            return None
+        p50, p99 = np.percentile(periods_ms, [50.0, 99.0])
+        return float(p50), float(p99), float(periods_ms.max())
+
     def _timing_values(self, periods_ms: np.ndarray) -> list[float]:
-        if periods_ms.size:
-            p50, p99 = np.percentile(periods_ms, [50.0, 99.0])
-            peak = periods_ms.max()
-        else:
-            p50 = p99 = peak = 0.0
+        p50, p99, peak = self._period_stats_ms(periods_ms) or (0.0, 0.0, 0.0)
         samples = self._protocol.k + 1
         c = self._counts
         counts = (c.deadline_misses, c.late, c.missing, samples)
-        return [float(p50), float(p99), float(peak), *map(float, counts)]
+        return [p50, p99, peak, *map(float, counts)]
 
     def _publish_timing(self) -> None:
         k = self._protocol.k
@@ -755,14 +757,11 @@ class PlantNode(common.InboxOwner, Node):
         protocol = self._protocol
         fault = protocol.fault
         periods_ms = used = None
-        realtime = self._mode == common.REALTIME
+        realtime = self.realtime
         if realtime:
             k = protocol.k
-            periods = self._periods_ms(self._diagnostics_from, k)
+            periods_ms = self._period_stats_ms(self._periods_ms(self._diagnostics_from, k))
             self._diagnostics_from = max(k + 1, 1)
-            if periods.size:
-                p50, p99 = np.percentile(periods, [50.0, 99.0])
-                periods_ms = (float(p50), float(p99), float(periods.max()))
             misses, missing, _ = realtime_window_counts(protocol)
             used = budget_used(misses, missing, protocol.overload_budget, protocol.budget_window)
         state = PlantState(
