@@ -245,6 +245,11 @@ class ControllerNode(common.InboxOwner, Node):
         common.spin_until_shutdown(self, tick=self.tick)
         return common.EXIT_OK
 
+    @property
+    def last_answered_sample(self) -> int:
+        """The sample of the last measurement answered (-1 before the first)."""
+        return self._last_answered_k
+
     def tick(self) -> float:
         """:meth:`answer_tick`, and /diagnostics when due; the time to the next (s)."""
         return min(self.answer_tick(), self.housekeeping_tick())

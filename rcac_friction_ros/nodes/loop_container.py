@@ -34,6 +34,8 @@ from .controller_node import ControllerNode
 from .plant_node import PlantNode
 
 NODE_NAME = 'loop_container'  # the process; its nodes keep their own names
+LAST_ANSWER_GRACE_S = 1.0  # after the plant's end: how long its last sample may wait for a force
+LAST_ANSWER_POLL_S = 0.01  # meanwhile the ticks run this often (the answer itself wakes the loop)
 
 
 class LoopContainer:
@@ -46,6 +48,7 @@ class LoopContainer:
     def __init__(self):
         self.nodes: list[Node] = []
         self._next_step_s = 0.0  # when the plant's step tick is due next (monotonic s)
+        self._plant_done_s: float | None = None  # when the plant's run ended (monotonic s)
         try:
             self.command = self._add(CommandNode())
             self.controller = self._add(ControllerNode())
@@ -80,13 +83,26 @@ class LoopContainer:
             self._housekeeping_tick,
         )
         try:
-            common.spin_nodes_until(self.nodes, until=plant.done, ticks=ticks)
+            common.spin_nodes_until(self.nodes, until=self._done, ticks=ticks)
         except ExternalShutdownException:
             pass  # a signal: the summary of what was run
         return plant.finish()
 
+    def _done(self) -> bool:
+        """The plant is done, and the controller has answered the last sample it published
+        or LAST_ANSWER_GRACE_S have passed since: in the processes layout the controller
+        lives on until the script stops it, so a realtime plant's last measurement, published
+        within a sample of the end, is answered and recorded in both layouts."""
+        if not self.plant.done():
+            return False
+        if self._plant_done_s is None:
+            self._plant_done_s = time.monotonic()
+        answered = self.controller.last_answered_sample >= self.plant.last_published_sample
+        return answered or time.monotonic() - self._plant_done_s > LAST_ANSWER_GRACE_S
+
     def _step_tick(self) -> float:
-        wait_s = self.plant.step_tick()
+        # the plant's run is over: nothing to step, only the last answer may still come
+        wait_s = LAST_ANSWER_POLL_S if self.plant.done() else self.plant.step_tick()
         self._next_step_s = time.monotonic() + wait_s
         return wait_s
 

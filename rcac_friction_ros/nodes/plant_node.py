@@ -365,6 +365,11 @@ class PlantNode(common.InboxOwner, Node):
         self.get_logger().info(summary.summary_line(values))  # the same, for tools
         return common.EXIT_OK if fault is None else fault.exit_code
 
+    @property
+    def last_published_sample(self) -> int:
+        """The sample of the last measurement published (-1 before the first)."""
+        return self._protocol.k
+
     def done(self) -> bool:
         """The last sample is published and stepped, a fault ended the run, or discovery timed
         out."""
