@@ -98,6 +98,21 @@ def test_run_main_help(flag):
         ('run_experiment.sh', ['--mode'], 'run_experiment: --mode needs lockstep or realtime'),
         ('run_experiment.sh', ['--out'], 'run_experiment: --out needs a directory'),
         ('run_experiment.sh', ['--node-param', 'plant'], 'run_experiment: --node-param needs'),
+        (
+            'run_experiment.sh',
+            ['--layout', 'threads'],
+            'run_experiment: --layout threads: allowed composed, processes',
+        ),
+        (
+            'run_experiment.sh',
+            ['--rt-priority', '100'],
+            'run_experiment: --rt-priority 100: allowed an integer 1..99',
+        ),
+        (
+            'run_experiment.sh',
+            ['--rt-priority', '0'],
+            'run_experiment: --rt-priority 0: allowed an integer 1..99',
+        ),
         ('run_main.sh', ['--bogus'], 'run_main: unknown option --bogus'),
         ('run_main.sh', ['a', 'b'], 'run_main: one OUT_DIR at most'),
     ],
