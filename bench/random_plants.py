@@ -7,8 +7,9 @@ envelope (``rcac_friction_ros/sweep/envelope.py``), friction unknown to them.
 
 Every plant of every family runs under every variant (``VARIANTS``: the rule by default,
 told the true break-away force, with the nominal mass and stiffness off by 0.7-1.3, with a
-1 um encoder and 0.5 um noise; the same for the PID's rule; the RCAC defaults without any
-rule). A run works when RMS z / A over the last period is at most 1e-2 and peak |u| at most
+1 um encoder and 0.5 um noise, with a one-sample computation delay
+(``loop.actuation_delay_samples: 1``); the same for the PID's rule; the RCAC defaults without
+any rule). A run works when RMS z / A over the last period is at most 1e-2 and peak |u| at most
 10 F_need. Progress goes to stderr; the table (markdown) to stdout or ``--markdown``.
 The runs are the sweep's points: 2 local worker processes, or a Dask cluster.
 """

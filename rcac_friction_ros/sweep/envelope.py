@@ -301,11 +301,13 @@ VARIANTS = {
     'pid_rule': {'controller.type': 'pid'},
     'pid_rule_model_error': {'controller.type': 'pid', 'model_error': True},
     'pid_rule_sensor': {'controller.type': 'pid', 'sensor': True},
+    'rule_delay': {'loop.actuation_delay_samples': 1},  # a one-sample computation delay
+    'pid_rule_delay': {'controller.type': 'pid', 'loop.actuation_delay_samples': 1},
     'unbounded': {'controller.auto_settings': False},  # the RCAC defaults, no rule
 }
 """Controller variants: keys added to every plant's parameters ('breakaway': the plant's
 break-away force; 'model_error': the nominal mass and stiffness off by MODEL_ERROR; 'sensor':
-the SENSOR keys)."""
+the SENSOR keys; the delay variants: u(k) over [k + 1, k + 2], which the rules model)."""
 
 
 def variant_parameters(plant: EnvelopePlant, variant: str, seed: int) -> dict:
@@ -323,12 +325,7 @@ def variant_parameters(plant: EnvelopePlant, variant: str, seed: int) -> dict:
         parameters |= SENSOR
     for key, value in overlay.items():
         parameters[key] = plant.breakaway_n if value == 'breakaway' else value
-    if (
-        parameters.get('controller.type') == 'pid'
-        and 'controller.nominal_model.mass_scale' in parameters
-    ):
-        pass  # the PID rule reads the same nominal model
-    return parameters
+    return parameters  # the PID's rule reads the same nominal model as RCAC's
 
 
 @dataclass(frozen=True)
