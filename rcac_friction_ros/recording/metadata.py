@@ -32,7 +32,10 @@ Records (MCAP metadata records, string -> string maps):
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from datetime import UTC, datetime
+
+import yaml
 
 from .. import __version__
 from ..core.config import Scenario
@@ -66,6 +69,20 @@ ROS_DISTRO = 'jazzy'
 
 class RecordingError(ValueError):
     """A file or directory that is not a readable run recording; the message says why."""
+
+
+OFFERED_QOS_KEY = 'offered_qos_profiles'  # a channel's metadata: its publishers' QoS, YAML
+
+
+def offered_qos_profiles(channel_metadata: Mapping[str, str]) -> tuple[dict, ...]:
+    """The QoS profiles a channel's metadata offers; none when the YAML is unreadable."""
+    try:
+        profiles = yaml.safe_load(channel_metadata.get(OFFERED_QOS_KEY, '') or '[]')
+    except (yaml.YAMLError, RecursionError, ValueError):
+        return ()
+    if not isinstance(profiles, list):
+        return ()
+    return tuple(profile for profile in profiles if isinstance(profile, dict))
 
 
 def scenario_record(scenario: Scenario) -> dict[str, str]:

@@ -18,7 +18,13 @@ import yaml
 
 from . import mcap_file
 from .mcap_file import McapScan
-from .metadata import LOG_TIME_RECORD, PROFILE, RecordingError, log_time_offset_ns
+from .metadata import (
+    LOG_TIME_RECORD,
+    PROFILE,
+    RecordingError,
+    log_time_offset_ns,
+    offered_qos_profiles,
+)
 from .writer import METADATA_FILE
 
 MCAP_MAGIC = mcap_file.MAGIC
@@ -220,16 +226,6 @@ class TopicInfo:
     message_count: int
 
 
-def _offered_qos(text: str) -> tuple[dict, ...]:
-    try:
-        profiles = yaml.safe_load(text)
-    except (yaml.YAMLError, RecursionError, ValueError):
-        return ()
-    if not isinstance(profiles, list):
-        return ()
-    return tuple(profile for profile in profiles if isinstance(profile, dict))
-
-
 def scan_recording(path: str | os.PathLike) -> list[McapScan]:
     """Every file of a recording checked and indexed (no message kept): the player's first
     pass. Raises RecordingError as :func:`read_raw`."""
@@ -252,7 +248,7 @@ def recording_topics(scans: list[McapScan]) -> dict[str, TopicInfo]:
             topics[channel.topic] = TopicInfo(
                 name=channel.topic,
                 msgtype=schema.name if schema is not None else '',
-                offered_qos=_offered_qos(channel.metadata.get('offered_qos_profiles', '')),
+                offered_qos=offered_qos_profiles(channel.metadata),
                 message_count=count + (previous.message_count if previous else 0),
             )
     return topics

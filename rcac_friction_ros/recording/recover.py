@@ -19,8 +19,6 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
-
 from .. import __version__
 from ..output_files import write_output
 from . import mcap_file
@@ -33,6 +31,7 @@ from .metadata import (
     ROSBAG2_RECORD,
     RecordingError,
     log_time_offset_ns,
+    offered_qos_profiles,
 )
 from .reader import mcap_files
 from .writer import METADATA_FILE, RunWriter
@@ -92,16 +91,6 @@ def default_output(path: Path) -> Path:
     return path.with_name(name + RECOVERED_SUFFIX)
 
 
-def _offered_qos(channel: ChannelInfo) -> list[dict]:
-    try:
-        profiles = yaml.safe_load(channel.metadata.get('offered_qos_profiles', '') or '[]')
-    except (yaml.YAMLError, RecursionError, ValueError):
-        return []
-    if not isinstance(profiles, list):
-        return []
-    return [profile for profile in profiles if isinstance(profile, dict)]
-
-
 def _needs_recovery(path: Path, survey: McapScan) -> bool:
     return survey.state != mcap_file.COMPLETE or (
         path.is_dir() and not (path / METADATA_FILE).is_file()
@@ -128,7 +117,7 @@ class _Copier:
                 schema_data=schema.data if schema is not None else b'',
                 message_encoding=channel.message_encoding,
                 channel_metadata=channel.metadata,
-                offered_qos=_offered_qos(channel),
+                offered_qos=list(offered_qos_profiles(channel.metadata)),
             )
             self.per_topic[topic] = 0
         self.channels[channel.id] = topic

@@ -52,6 +52,7 @@ from .metadata import (
     LOG_TIME_OFFSET_KEY,
     LOG_TIME_RECORD,
     MESSAGE_ENCODING,
+    OFFERED_QOS_KEY,
     PROFILE,
     ROS_DISTRO,
     ROSBAG2_RECORD,
@@ -330,7 +331,7 @@ class RunWriter:
         profiles = list(offered_qos) if offered_qos else [default_qos(spec)]
         definition = message_definition(spec.msgtype).encode()
         metadata = {
-            'offered_qos_profiles': _qos_yaml(profiles),
+            OFFERED_QOS_KEY: _qos_yaml(profiles),
             'topic_type_hash': type_hash(spec.msgtype),
         }
         return self._register(
