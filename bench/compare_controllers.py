@@ -23,6 +23,9 @@ from rcac_friction_ros.core.analysis import analyse
 from rcac_friction_ros.core.engine import simulate
 from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import log  # noqa: E402
+
 EXAMPLES = ('example_5_1', 'example_5_2', 'example_5_3', 'example_5_4_dahl', 'example_5_4_lugre')
 COLUMNS = (  # (analyse key, header, format)
     ('rms_z_over_amplitude_last_period', 'RMS z / A (last period)', '{:.3e}'),
@@ -31,10 +34,6 @@ COLUMNS = (  # (analyse key, header, format)
     ('peak_abs_u_after_1s_n', 'peak abs(u) after 1 s (N)', '{:.2f}'),
     ('rms_u_last_period_n', 'RMS u (last period) (N)', '{:.3f}'),
 )
-
-
-def log(message: str) -> None:
-    print(message, file=sys.stderr, flush=True)
 
 
 def run(name: str) -> dict:

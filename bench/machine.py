@@ -7,8 +7,14 @@ import json
 import os
 import platform
 import resource
+import sys
 import time
 from pathlib import Path
+
+
+def log(message: str) -> None:
+    """A progress line on stderr (stdout keeps the results)."""
+    print(message, file=sys.stderr, flush=True)
 
 
 def cpu_seconds() -> tuple[float, float] | None:

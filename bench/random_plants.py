@@ -39,13 +39,12 @@ from rcac_friction_ros.sweep.envelope import (  # noqa: E402
 )
 from rcac_friction_ros.sweep.runners import DaskRunner, Job, LocalRunner  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import log  # noqa: E402
+
 DEFAULT_COUNTS = {'one_tone': 40, 'two_tone': 20, 'step': 20, 'chain': 20}
 CHAIN_VARIANTS = ('rule', 'rule_known_friction', 'rule_model_error', 'unbounded')
 """The chain has no PID rule (the PID rule is for one mass)."""
-
-
-def log(message: str) -> None:
-    print(message, file=sys.stderr, flush=True)
 
 
 def _jobs(families, variants, count, seed):

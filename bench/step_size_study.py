@@ -29,6 +29,7 @@ import dataclasses
 import json
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -41,15 +42,14 @@ from rcac_friction_ros.core.friction import friction_config
 from rcac_friction_ros.core.plant import Plant, PlantConfig, continuous_model, markov_parameters
 from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import log  # noqa: E402
+
 EXAMPLES = ('example_5_1', 'example_5_2')
 DISCRETISATIONS = ('euler', 'zoh')
 SUBSTEPS = (1, 4, 16)
 OPEN_LOOP_SAMPLE_PERIODS_S = (1.0e-3, 1.0e-4)
 OPEN_LOOP_DURATION_S = 20.0
-
-
-def log(message: str) -> None:
-    print(message, file=sys.stderr, flush=True)
 
 
 ZOH_FILTER_MARKOV_COUNT = 8  # H_1..H_8 of the ZOH model: enough for d + filter_terms - 1

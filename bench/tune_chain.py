@@ -61,6 +61,9 @@ from rcac_friction_ros.core.config import Scenario
 from rcac_friction_ros.core.engine import simulate
 from rcac_friction_ros.scenarios import load_scenario
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import log  # noqa: E402
+
 CONFIG_DIR = Path(__file__).resolve().parents[1] / 'config'
 SCENARIO_PATH = CONFIG_DIR / 'chain_3_gms.yaml'
 START_PATH = CONFIG_DIR / 'example_6_1.yaml'  # the tuned 2-DOF controller: the start point
@@ -140,10 +143,6 @@ METRIC_KEYS = (
     'peak_abs_u_after_1s_n',
     'rms_u_last_period_n',
 )
-
-
-def log(message: str) -> None:
-    print(message, file=sys.stderr, flush=True)
 
 
 def _fmt(value, pattern: str) -> str:

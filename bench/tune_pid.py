@@ -58,6 +58,9 @@ from rcac_friction_ros.scenarios import (
     scenario_to_parameters,
 )
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import log  # noqa: E402
+
 EXAMPLES = ('example_5_1', 'example_5_2', 'example_5_3', 'example_5_4_dahl', 'example_5_4_lugre')
 BANDWIDTHS_RAD_S = (2.0, 3.0, 5.0, 7.0, 10.0, 15.0, 20.0, 30.0, 50.0, 70.0, 100.0, 150.0)
 FILTER_TIMES_S = (1.0e-3, 2.0e-3, 5.0e-3, 10.0e-3)
@@ -75,10 +78,6 @@ METRIC_KEYS = (
     'peak_abs_u_after_1s_n',
     'rms_u_last_period_n',
 )
-
-
-def log(message: str) -> None:
-    print(message, file=sys.stderr, flush=True)
 
 
 def pole_placement_config(
