@@ -47,7 +47,7 @@ import numpy as np
 from numba import njit
 
 from rcac_friction_ros.core.commands import command_sample
-from rcac_friction_ros.core.controllers.rcac import rcac_step
+from rcac_friction_ros.core.controllers.rcac.kernel import rcac_step
 from rcac_friction_ros.core.engine import build_controller, simulate
 from rcac_friction_ros.core.plant import Plant
 from rcac_friction_ros.scenarios import load_scenario, resolve_scenario

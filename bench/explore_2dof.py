@@ -12,7 +12,7 @@ import sys
 
 import numpy as np
 
-from rcac_friction_ros.core.controllers.rcac import nominal_filter
+from rcac_friction_ros.core.controllers.rcac.filter_design import nominal_filter
 from rcac_friction_ros.core.engine import simulate
 from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 

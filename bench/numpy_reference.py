@@ -30,7 +30,7 @@ import math
 import numpy as np
 
 from rcac_friction_ros.core.config import Scenario
-from rcac_friction_ros.core.controllers.rcac import nominal_filter
+from rcac_friction_ros.core.controllers.rcac.filter_design import nominal_filter
 from rcac_friction_ros.core.plant import Plant
 
 

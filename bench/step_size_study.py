@@ -35,7 +35,7 @@ from scipy.integrate import solve_ivp
 
 from rcac_friction_ros.core.analysis import analyse
 from rcac_friction_ros.core.config import Scenario
-from rcac_friction_ros.core.controllers.rcac import nominal_filter
+from rcac_friction_ros.core.controllers.rcac.filter_design import nominal_filter
 from rcac_friction_ros.core.engine import simulate
 from rcac_friction_ros.core.friction import friction_config
 from rcac_friction_ros.core.plant import Plant, PlantConfig, continuous_model, markov_parameters

@@ -13,13 +13,10 @@ import numpy as np
 import pytest
 import scipy.optimize
 
+from rcac_friction_ros.cli.report import format_table
 from rcac_friction_ros.core.analysis import (
-    INTERNAL_MODEL_THRESHOLD,
     analyse,
-    controller_denominator_abs,
-    controller_response,
     dominant_frequency_rad_s,
-    format_table,
     measured_tone,
     settling_time_s,
     tone_phasor,
@@ -28,7 +25,12 @@ from rcac_friction_ros.core.analysis import (
 )
 from rcac_friction_ros.core.commands import CommandConfig
 from rcac_friction_ros.core.config import Scenario
-from rcac_friction_ros.core.controllers.rcac import RcacConfig
+from rcac_friction_ros.core.controllers.rcac.config import RcacConfig
+from rcac_friction_ros.core.controllers.rcac.response import (
+    INTERNAL_MODEL_THRESHOLD,
+    controller_denominator_abs,
+    controller_response,
+)
 from rcac_friction_ros.core.engine import SimulationResult, simulate
 from rcac_friction_ros.core.friction import friction_config
 from rcac_friction_ros.core.plant import PlantConfig

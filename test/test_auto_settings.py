@@ -26,7 +26,8 @@ from rcac_friction_ros.core.controllers.auto_settings import (
     derived_settings,
     feedforward_force,
 )
-from rcac_friction_ros.core.controllers.rcac import nominal_filter, paper_to_standard
+from rcac_friction_ros.core.controllers.rcac.config import paper_to_standard
+from rcac_friction_ros.core.controllers.rcac.filter_design import nominal_filter
 from rcac_friction_ros.core.engine import simulate, simulate_metrics
 from rcac_friction_ros.core.friction import friction_config
 from rcac_friction_ros.core.plant import PlantConfig

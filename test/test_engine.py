@@ -8,7 +8,7 @@ import pytest
 
 from rcac_friction_ros.core.analysis import analyse
 from rcac_friction_ros.core.commands import command_sample
-from rcac_friction_ros.core.controllers.rcac import RcacNumericalError
+from rcac_friction_ros.core.controllers.rcac.controller import RcacNumericalError
 from rcac_friction_ros.core.engine import build_controller, simulate, simulate_metrics
 from rcac_friction_ros.core.loop import LoopConfig
 from rcac_friction_ros.core.plant import Plant
@@ -70,17 +70,17 @@ def test_engine_equals_stepwise_objects_to_the_last_bit(name, sensor):
 
 
 def test_decimated_controller_holds_its_output_between_updates():
+    # example_6_1 runs its controller every 36 samples: u may change only at an update instant
+    # k % 36 == 0, and does at most of them (a controller stepped every sample, decimation
+    # ignored, changes u in between; the first instants give u = 0 while theta is theta0)
     scenario = load_scenario(resolve_scenario('example_6_1'))
-    result = simulate(scenario, duration_s=0.5)
     decimation = scenario.controller.decimation
-    held = (
-        result.control_n.reshape(-1, decimation)
-        if result.control_n.size % decimation == 0
-        else result.control_n[: result.control_n.size // decimation * decimation].reshape(
-            -1, decimation
-        )
-    )
-    assert np.all(held == held[:, :1])
+    assert decimation > 1
+    result = simulate(scenario, duration_s=0.5)
+    changes = np.flatnonzero(np.diff(result.control_n) != 0.0) + 1
+    instants = np.arange(decimation, result.control_n.size, decimation)
+    assert np.all(np.isin(changes, instants))
+    assert changes.size >= instants.size - 2
 
 
 def _overflowing(scenario, policy):

@@ -18,7 +18,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rcac_friction_ros.core.controllers.rcac import RcacConfig
+from rcac_friction_ros.core.controllers.rcac.config import RcacConfig
 from rcac_friction_ros.core.engine import simulate
 from rcac_friction_ros.core.friction import CONFIG_CLASSES, FrictionModel, friction_config
 from rcac_friction_ros.core.plant import PlantConfig

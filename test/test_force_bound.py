@@ -1,4 +1,4 @@
-"""The force bound that grows (RcacConfig.force_limit_growth; rcac._bounded_limit).
+"""The force bound that grows (RcacConfig.force_limit_growth; rcac/force_bound.py).
 
 A window of force_limit_window_s trips when more than half its samples saturated while
 sum z^2 > 0.5 sum r^2 (the output barely moves); after BOUND_STUCK_WINDOWS such windows in a row
@@ -14,12 +14,12 @@ import math
 import numpy as np
 import pytest
 
-from rcac_friction_ros.core.controllers.rcac import (
+from rcac_friction_ros.core.controllers.rcac.config import RcacConfig
+from rcac_friction_ros.core.controllers.rcac.controller import RcacController
+from rcac_friction_ros.core.controllers.rcac.force_bound import (
     BOUND_HEADROOM,
     BOUND_SQRT_WEIGHT,
     BOUND_STUCK_WINDOWS,
-    RcacConfig,
-    RcacController,
 )
 from rcac_friction_ros.scenarios import ScenarioError, load_scenario, resolve_scenario
 

@@ -18,7 +18,7 @@ import pytest
 from rcac_friction_ros.core import misuse
 from rcac_friction_ros.core.analysis import analyse
 from rcac_friction_ros.core.controllers.pid import PidConfig
-from rcac_friction_ros.core.controllers.rcac import RcacConfig
+from rcac_friction_ros.core.controllers.rcac.config import RcacConfig
 from rcac_friction_ros.core.engine import simulate, simulate_metrics
 from rcac_friction_ros.core.metric_fold import metric_window
 from rcac_friction_ros.core.misuse import (

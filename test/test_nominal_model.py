@@ -12,7 +12,9 @@ import rclpy.exceptions
 import rclpy.node
 
 from rcac_friction_ros.core.controllers.nominal import NominalModelConfig, nominal_plant
-from rcac_friction_ros.core.controllers.rcac import RcacConfig, build, nominal_filter
+from rcac_friction_ros.core.controllers.rcac.config import RcacConfig
+from rcac_friction_ros.core.controllers.rcac.controller import build
+from rcac_friction_ros.core.controllers.rcac.filter_design import nominal_filter
 from rcac_friction_ros.core.engine import simulate
 from rcac_friction_ros.core.friction import friction_config
 from rcac_friction_ros.core.plant import PlantConfig

@@ -8,18 +8,24 @@ import scipy.signal
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rcac_friction_ros.core.controllers.rcac import (
-    RcacConfig,
-    RcacController,
-    RcacNumericalError,
+from rcac_friction_ros.core.controllers.rcac.config import RcacConfig, paper_to_standard
+from rcac_friction_ros.core.controllers.rcac.controller import RcacController, RcacNumericalError
+from rcac_friction_ros.core.controllers.rcac.filter_design import (
     filter_coefficients,
     filter_denominator,
-    paper_to_standard,
     relative_degree,
 )
+from rcac_friction_ros.core.controllers.rcac.kernel import RcacArrays, rcac_step
 from rcac_friction_ros.core.spec import ConfigError
 
 pytestmark = pytest.mark.numerical
+
+
+def _assert_transpose_kept(controller):
+    """The kernel keeps S twice, p_sqrt and p_sqrt_t; the second must be the first transposed
+    to the bit (both are written by the same products, commuted), or S' a and S f disagree."""
+    arrays = controller.kernel_arrays
+    assert np.array_equal(arrays.p_sqrt_t, arrays.p_sqrt.T)
 
 
 def _drive(controller, performance, exogenous):
@@ -28,6 +34,7 @@ def _drive(controller, performance, exogenous):
     for z, w in zip(performance, exogenous, strict=True):
         regressors.append(controller.kernel_arrays.regressor.copy())
         controls.append(controller.step(z, w))
+        _assert_transpose_kept(controller)
     return np.array(regressors), np.array(controls)
 
 
@@ -122,6 +129,7 @@ def test_covariance_stays_symmetric_positive_definite(seed, alpha, forgetting, w
     controller = RcacController(config, np.array([0.0, 0.5]))
     for z, w in rng.normal(scale=scale, size=(150, 2)):
         controller.step(z, w)
+        _assert_transpose_kept(controller)
     # P = S S' is symmetric positive definite exactly when its factor S is nonsingular;
     # forming S S' and taking eigenvalues would add rounding of order 1e-16 max(eig).
     singular_values = np.linalg.svd(controller.covariance_sqrt, compute_uv=False)
@@ -154,6 +162,7 @@ def test_hold_policy_restores_theta_and_covariance_after_overflowing_update():
         theta, p = controller.theta.copy(), controller.covariance_sqrt.copy()
         held = controller.held_samples
         control = controller.step(z, z)
+        _assert_transpose_kept(controller)  # written together, or (held) neither
         assert math.isfinite(control)
         assert np.all(np.isfinite(controller.theta))
         assert np.all(np.isfinite(controller.covariance_sqrt))
@@ -190,6 +199,7 @@ def test_disabled_adaptation_freezes_theta_and_reset_restores_initial_state():
         controller.step(z, 1.0)
     assert np.array_equal(controller.theta, theta)
     controller.reset()
+    _assert_transpose_kept(controller)
     assert controller.adaptation_enabled
     assert np.array_equal(controller.theta, np.full(6, 0.25))
     np.testing.assert_allclose(controller.covariance, 0.1 * np.eye(6), rtol=1e-15)
@@ -248,19 +258,19 @@ def test_config_rejects_bad_values_naming_key_and_range(key, value, allowed):
     assert allowed in str(info.value)
 
 
-def test_the_python_entry_views_the_buffer_where_the_kernel_arrays_are():
-    # _rcac_step_from_python rebuilds RcacArrays from one buffer and the layout's offsets
-    from rcac_friction_ros.core.controllers.rcac import _BUFFER_FIELDS, _FLOAT_SETTINGS
-
-    controller = RcacController(RcacConfig(order=2), np.array([0.0, 1.0e-6]))
-    buffer, layout = controller._buffer, controller._layout
-    offsets = layout[5:]
-    base = buffer.__array_interface__['data'][0]
-    for index, name in enumerate(_BUFFER_FIELDS):
-        field = getattr(controller.kernel_arrays, name)
-        assert field.__array_interface__['data'][0] == base + 8 * offsets[index], name
-        assert offsets[index + 1] - offsets[index] == field.size, name
-    settings = controller.kernel_arrays.settings
-    floats = buffer[offsets[len(_BUFFER_FIELDS)] :]
-    assert list(floats) == [getattr(settings, name) for name in _FLOAT_SETTINGS]
-    assert list(layout[:5]) == [6, 2, settings.order, settings.use_current_sample, 2]
+def test_step_from_python_is_the_kernel_on_the_kernel_arrays():
+    # RcacController.step calls rcac_step's compiled code on kernel_arrays without numba's
+    # dispatch (core/kernel_call.py); a twin stepped through the dispatcher stays identical
+    config = RcacConfig(order=2, control_weight=0.5)
+    stepped = RcacController(config, np.array([0.0, 1.0e-3]))
+    twin = RcacController(config, np.array([0.0, 1.0e-3]))
+    rng = np.random.default_rng(5)
+    for z, w in rng.normal(scale=1e-2, size=(40, 2)):
+        control, status = rcac_step(twin.kernel_arrays, z, w, 0.0)
+        assert status == 0 and stepped.step(z, w) == control
+    for name in RcacArrays._fields[1:]:
+        assert np.array_equal(
+            getattr(stepped.kernel_arrays, name), getattr(twin.kernel_arrays, name)
+        ), name
+    assert not np.array_equal(stepped.theta, np.zeros(6))  # it learnt something
+    assert np.array_equal(stepped.record(), np.r_[twin.covariance_trace(), twin.theta])

@@ -19,7 +19,7 @@ from rclpy.parameter import Parameter
 from rcac_friction_ros.core.commands import CommandConfig
 from rcac_friction_ros.core.config import CONTROLLER_CLASSES, Scenario
 from rcac_friction_ros.core.controllers.auto_settings import derived_settings
-from rcac_friction_ros.core.controllers.rcac import RcacConfig
+from rcac_friction_ros.core.controllers.rcac.config import RcacConfig
 from rcac_friction_ros.core.engine import simulate
 from rcac_friction_ros.core.friction import CONFIG_CLASSES as FRICTION_CLASSES
 from rcac_friction_ros.core.friction import friction_config

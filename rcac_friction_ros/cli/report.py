@@ -1,4 +1,5 @@
-"""What rcac-sim and rcac-analyze share: checking output paths, writing the table, JSON, figure."""
+"""What rcac-sim and rcac-analyze share: checking output paths, writing the table (the text
+form of the analysis), JSON, figure."""
 
 from __future__ import annotations
 
@@ -6,7 +7,8 @@ import json
 import sys
 from pathlib import Path
 
-from ..core.analysis import analyse, format_table
+from ..core.analysis import analyse
+from ..core.controllers.registry import tone_response_title
 from ..core.engine import SimulationResult
 from ..output_files import OutputPathError, check_output_path, staged_output, write_output
 from ..scenarios import ScenarioError
@@ -71,3 +73,88 @@ def report(
         print(f'{program}: the run stopped early: {result.stopped_early}', file=sys.stderr)
         return EXIT_STOPPED
     return 0
+
+
+_SCALAR_ROWS = (
+    ('scenario', 'scenario', '', '{}'),
+    ('duration_s', 'simulated duration', 's', '{:.3f}'),
+    ('period_s', 'command period', 's', '{:.3f}'),
+    ('metric_window_s', 'steady-metric window', 's', '{:.3f}'),
+    ('amplitude_m', 'command amplitude', 'm', '{:.4g}'),
+    ('rms_z_over_amplitude_last_period', 'RMS z / amplitude (last period)', '', '{:.3e}'),
+    ('max_abs_z_over_amplitude_last_period', 'max |z| / amplitude (last period)', '', '{:.3e}'),
+    ('t_5pct_s', 'settled to 5 % of amplitude', 's', '{:.3f}'),
+    ('t_1pct_s', 'settled to 1 % of amplitude', 's', '{:.3f}'),
+    ('settling_hold_s', 'settled means: inside for at least', 's', '{:.3f}'),
+    ('peak_abs_u_n', 'peak |u|', 'N', '{:.4g}'),
+    ('peak_abs_u_after_1s_n', 'peak |u| after 1 s', 'N', '{:.4g}'),
+    ('rms_u_last_period_n', 'RMS u (last period)', 'N', '{:.4g}'),
+    ('rms_u_n', 'RMS u (whole run)', 'N', '{:.4g}'),
+    ('dominant_frequency_rad_s', 'dominant frequency of y', 'rad/s', '{:.4f}'),
+    ('theta_relative_change_last_period', 'theta change over last period', '', '{:.2e}'),
+    ('held_samples', 'held samples', '', '{}'),
+    ('stopped_early', 'stopped early', '', '{}'),
+)
+
+_MEASURED_COLUMNS = (
+    ('omega_rad_s', 'Omega rad/s', '{:.4f}'),
+    ('gain_ur', '|U/R| N/m', '{:.4g}'),
+    ('phase_ur_deg', '<U/R deg', '{:+.3f}'),
+    ('gain_uy', '|Y/U| m/N', '{:.4g}'),
+    ('phase_uy_deg', '<Y/U deg', '{:+.3f}'),
+    ('phase_sum_deg', 'sum deg', '{:+.2e}'),
+    ('gain_product', 'gain prod', '{:.6f}'),
+    ('error_gain', '|Z/R|', '{:.2e}'),
+)
+
+_CONTROLLER_COLUMNS = (
+    ('omega_rad_s', 'Omega rad/s', '{:.4f}'),
+    ('controller_denominator_abs', '|1-M|', '{:.3g}'),
+    ('controller_nearest_pole_distance', 'pole dist', '{:.3g}'),
+    ('controller_gain_uz', '|U/Z|', '{:.4g}'),
+    ('controller_phase_uz_deg', '<U/Z deg', '{:+.2f}'),
+    ('controller_gain_uw', '|U/W|', '{:.4g}'),
+    ('controller_phase_uw_deg', '<U/W deg', '{:+.2f}'),
+    ('controller_residual', 'residual', '{:.1e}'),
+    ('internal_model', 'int. model', '{}'),
+)
+
+
+def _format_value(value, pattern: str) -> str:
+    if value is None or value == '':
+        return '-'
+    if isinstance(value, bool):
+        return 'yes' if value else 'no'
+    return pattern.format(value)
+
+
+def _format_rows(rows: list[dict], columns: tuple) -> list[str]:
+    """Right-aligned columns, each as wide as its widest cell."""
+    cells = [[title for _, title, _ in columns]]
+    cells += [
+        [_format_value(row.get(key), pattern) for key, _, pattern in columns] for row in rows
+    ]
+    widths = [max(len(line[i]) for line in cells) for i in range(len(columns))]
+    return [
+        '  '.join(f'{cell:>{w}}' for cell, w in zip(line, widths, strict=True)) for line in cells
+    ]
+
+
+def format_table(analysis: dict) -> str:
+    """Fixed-width text table of :func:`~..core.analysis.analyse`'s output: scalars, then one
+    row per tone (measured, then the controller's own response)."""
+    label_width = max(len(label) + len(unit) + 3 for _, label, unit, _ in _SCALAR_ROWS)
+    lines = []
+    for key, label, unit, pattern in _SCALAR_ROWS:
+        name = f'{label} ({unit})' if unit else label
+        lines.append(f'{name:<{label_width}} {_format_value(analysis.get(key), pattern)}')
+    tones = analysis.get('tones') or []
+    if tones:
+        lines += [
+            '',
+            'Measured at each tone, last period (Eqs. (23)-(30); tracking: sum 0, gain prod 1)',
+        ]
+        lines += _format_rows(tones, _MEASURED_COLUMNS)
+        lines += ['', tone_response_title(analysis.get('controller', 'rcac'))]
+        lines += _format_rows(tones, _CONTROLLER_COLUMNS)
+    return '\n'.join(lines)

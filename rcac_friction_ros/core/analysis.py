@@ -12,11 +12,10 @@ so that, by Eqs. (25)-(28), Y / R = G_ur G_uy and z = r - y vanishes at the tone
 |G_ur| |G_uy| = 1, Eq. (29), and angle(G_ur) + angle(G_uy) = 0, Eq. (30).
 
 The paper takes these conditions as evidence of an internal model. They hold whenever y tracks
-r, whatever the controller. The controller's own frequency response is therefore also reported,
-from the final theta = [M_1..M_nc, N_1..N_nc, Q_1..Q_nc] of Eq. (19)/(34):
-U = (N(e^{jW}) Z + Q(e^{jW}) W_exo) / (1 - M(e^{jW})), with W = Omega h_c the tone in rad per
-controller sample (h_c = decimation h), M(e^{jW}) = sum_i M_i e^{-j i W} and likewise N, Q.
-An internal model of the tone is a controller pole at exp(+-j W), i.e. 1 - M(e^{jW}) = 0.
+r, whatever the controller. The controller's own frequency response at each tone is therefore
+also reported, as the controller gives it (``tone_response`` of the controller registry: RCAC's
+from its final theta, controllers/rcac/response.py, with the internal-model test; PID's from
+its gains).
 """
 
 from __future__ import annotations
@@ -25,7 +24,8 @@ import math
 
 import numpy as np
 
-from .controllers import pid
+from .controllers.rcac.response import INTERNAL_MODEL_THRESHOLD
+from .controllers.registry import tone_response
 from .engine import MetricsResult, SimulationResult
 from .metric_fold import (
     SETTLING_BANDS,
@@ -37,16 +37,7 @@ from .metric_fold import (
     whole_periods_window,
 )
 from .misuse import at_limit_n, misuse_warnings
-
-INTERNAL_MODEL_THRESHOLD = 1.0e-2
-"""|1 - M(e^{jW})| below this counts as a controller pole at exp(+-j W) (dimensionless).
-
-For a generic controller |1 - M| is of order 1 (0.6 .. 1.2 in the converged 1-DOF runs); an
-exact resonator gives 0 to rounding. Caveat: at W ~ 3e-4 rad/sample (Examples 5.x) a pole at
-z = 1 lies only W from exp(j W), so an integrator with |sum_i i M_i| < 30 also passes this test;
-``controller_nearest_pole_distance`` tells the two apart (a resonator's pole is much closer
-than W).
-"""
+from .phasor import angle_deg, ratio_or_none, sum_of_products
 
 
 def tone_phasor(signal: np.ndarray, times_s: np.ndarray, omega_rad_s: float) -> complex:
@@ -77,18 +68,7 @@ def tone_phasor(signal: np.ndarray, times_s: np.ndarray, omega_rad_s: float) -> 
     t = np.asarray(times_s, dtype=np.float64)
     if x.shape != t.shape or x.ndim != 1 or x.size == 0:
         raise ValueError(f'signal {x.shape} and times_s {t.shape} must be equal non-empty 1-D')
-    return complex(2.0 / x.size * _sum_of_products(x, np.exp(-1j * omega_rad_s * t)))
-
-
-def _sum_of_products(a: np.ndarray, b: np.ndarray) -> complex | float:
-    """sum_k a_k b_k without BLAS: correctly rounded products, then numpy's pairwise sum.
-
-    BLAS dot kernels peel to the data's alignment, so their bits depend on where an array lies
-    in memory (seen with OpenBLAS's SSE3 kernels on a row view of the theta records); this is
-    the same for the same values wherever they are, so a full run and a metrics-only run,
-    whose buffers differ, give the same metrics.
-    """
-    return np.sum(a * b)
+    return complex(2.0 / x.size * sum_of_products(x, np.exp(-1j * omega_rad_s * t)))
 
 
 def dominant_frequency_rad_s(
@@ -154,89 +134,6 @@ def settling_time_s(
     return band_exit.settling_time_s(min_hold_s)
 
 
-def controller_polynomials(
-    theta: np.ndarray, omega_per_sample_rad: float
-) -> tuple[complex, complex, complex]:
-    """(M, N, Q)(e^{jW}) = sum_i (M_i, N_i, Q_i) e^{-j i W} of theta, Eq. (19)/(34).
-
-    Parameters
-    ----------
-    theta : (3 n_c,) [M_1..M_nc, N_1..N_nc, Q_1..Q_nc] (M dimensionless, N in N/m, Q in the
-        unit of u per unit of the exogenous signal).
-    omega_per_sample_rad : W = Omega h_c (rad per controller sample).
-    """
-    theta = np.asarray(theta, dtype=np.float64)
-    if theta.ndim != 1 or theta.size == 0 or theta.size % 3:
-        raise ValueError(f'theta has shape {theta.shape}: allowed (3 n_c,)')
-    blocks = theta.reshape(3, -1)
-    delays = np.exp(-1j * omega_per_sample_rad * np.arange(1, blocks.shape[1] + 1))
-    m_value, n_value, q_value = (complex(_sum_of_products(block, delays)) for block in blocks)
-    return m_value, n_value, q_value
-
-
-def controller_denominator_abs(theta: np.ndarray, omega_per_sample_rad: float) -> float:
-    """|1 - sum_i M_i e^{-j i W}|: zero iff the controller has a pole at exp(+-j W)."""
-    m_value, _, _ = controller_polynomials(theta, omega_per_sample_rad)
-    return abs(1.0 - m_value)
-
-
-def controller_poles(theta: np.ndarray) -> np.ndarray:
-    """Roots of z^nc - M_1 z^(nc-1) - ... - M_nc, the poles of the controller of Eq. (19)."""
-    m_block = np.asarray(theta, dtype=np.float64).reshape(3, -1)[0]
-    if not np.any(m_block):
-        return np.zeros(m_block.size, dtype=complex)
-    return np.roots(np.concatenate(([1.0], -m_block)))
-
-
-def _angle_deg(value: complex) -> float:
-    return math.degrees(math.atan2(value.imag, value.real))
-
-
-def _ratio_or_none(numerator: complex, denominator: complex) -> complex | None:
-    return numerator / denominator if denominator != 0.0 else None
-
-
-CONTROLLER_RESPONSE_KEYS = (
-    'controller_denominator_abs',
-    'controller_nearest_pole_distance',
-    'internal_model',
-    'controller_gain_uz',
-    'controller_phase_uz_deg',
-    'controller_gain_uw',
-    'controller_phase_uw_deg',
-)
-
-
-def controller_response(theta: np.ndarray, omega_per_sample_rad: float) -> dict:
-    """The final-theta controller at one tone: denominator, U/Z, U/W, nearest pole.
-
-    Returns
-    -------
-    dict
-        ``controller_denominator_abs`` |1 - M|; ``controller_gain_uz`` |N / (1 - M)| (N/m) and
-        ``controller_phase_uz_deg``; ``controller_gain_uw`` |Q / (1 - M)| and
-        ``controller_phase_uw_deg``; ``controller_nearest_pole_distance`` min |p - e^{jW}|
-        over the poles p; ``internal_model`` (|1 - M| < INTERNAL_MODEL_THRESHOLD). Gains and
-        phases are None when 1 - M is exactly 0; everything is None for a non-finite theta.
-    """
-    if not np.all(np.isfinite(theta)):
-        return dict.fromkeys(CONTROLLER_RESPONSE_KEYS)
-    m_value, n_value, q_value = controller_polynomials(theta, omega_per_sample_rad)
-    denominator = 1.0 - m_value
-    poles = controller_poles(theta)
-    tone_point = np.exp(1j * omega_per_sample_rad)
-    response = {
-        'controller_denominator_abs': abs(denominator),
-        'controller_nearest_pole_distance': float(np.min(np.abs(poles - tone_point))),
-        'internal_model': bool(abs(denominator) < INTERNAL_MODEL_THRESHOLD),
-    }
-    for name, numerator in (('uz', n_value), ('uw', q_value)):
-        ratio = _ratio_or_none(numerator, denominator)
-        response[f'controller_gain_{name}'] = None if ratio is None else abs(ratio)
-        response[f'controller_phase_{name}_deg'] = None if ratio is None else _angle_deg(ratio)
-    return response
-
-
 def wrap_deg(angle_deg: float) -> float:
     """Angle wrapped to (-180, 180] (deg)."""
     wrapped = math.fmod(angle_deg, 360.0)
@@ -284,37 +181,18 @@ def measured_tone(
     r_phasor, u_phasor, y_phasor = (
         tone_phasor(signal, times_s, omega_rad_s) for signal in (command, control, output)
     )
-    g_ur = _ratio_or_none(u_phasor, r_phasor)
-    g_uy = _ratio_or_none(y_phasor, u_phasor)
+    g_ur = ratio_or_none(u_phasor, r_phasor)
+    g_uy = ratio_or_none(y_phasor, u_phasor)
     tone = dict.fromkeys(MEASURED_TONE_KEYS)
     if g_ur is not None:
-        tone.update(gain_ur=abs(g_ur), phase_ur_deg=_angle_deg(g_ur))
+        tone.update(gain_ur=abs(g_ur), phase_ur_deg=angle_deg(g_ur))
         tone['error_gain'] = abs((r_phasor - y_phasor) / r_phasor)
     if g_uy is not None:
-        tone.update(gain_uy=abs(g_uy), phase_uy_deg=_angle_deg(g_uy))
+        tone.update(gain_uy=abs(g_uy), phase_uy_deg=angle_deg(g_uy))
     if g_ur is not None and g_uy is not None:
         tone['phase_sum_deg'] = wrap_deg(tone['phase_ur_deg'] + tone['phase_uy_deg'])
         tone['gain_product'] = abs(g_ur) * abs(g_uy)
     return tone
-
-
-def controller_residual(
-    theta: np.ndarray,
-    omega_per_sample_rad: float,
-    u_phasor: complex,
-    z_phasor: complex,
-    w_phasor: complex,
-) -> float | None:
-    """How well the final-theta LTI controller explains the measured tone, in [0, 1].
-
-    |(1 - M) U - N Z - Q W| / (|(1 - M) U| + |N Z| + |Q W|) with phasors taken at the
-    controller's samples; 0 means Eq. (19)/(34) with the final theta reproduces the measured
-    steady state at the tone exactly. None when all three terms vanish.
-    """
-    m_value, n_value, q_value = controller_polynomials(theta, omega_per_sample_rad)
-    terms = ((1.0 - m_value) * u_phasor, n_value * z_phasor, q_value * w_phasor)
-    scale = sum(abs(term) for term in terms)
-    return abs(terms[0] - terms[1] - terms[2]) / scale if scale > 0.0 else None
 
 
 def _settling_hold_s(duration_s: float, period_s: float | None, window_s: float | None) -> float:
@@ -346,13 +224,15 @@ def _tone_entry(
     window: slice | None,
     omega_rad_s: float,
 ) -> dict:
-    """One row of ``tones``: measured G_ur, G_uy and the final-theta controller response."""
+    """One row of ``tones``: measured G_ur, G_uy and the controller's own response
+    (``tone_response`` of the controller registry)."""
     decimation = result.scenario.controller.decimation
     control_period_s = decimation * result.scenario.plant.sample_period_s
     omega_per_sample = omega_rad_s * control_period_s
     entry = {'omega_rad_s': omega_rad_s, 'omega_per_control_sample_rad': omega_per_sample}
+    phasors = None
     if window is None:
-        entry.update(dict.fromkeys(MEASURED_TONE_KEYS), controller_residual=None)
+        entry.update(dict.fromkeys(MEASURED_TONE_KEYS))
     else:
         rows = inputs.local(window)
         t = inputs.times_s[rows]
@@ -371,38 +251,21 @@ def _tone_entry(
             tone_phasor(signal[rows][instants], t[instants], omega_rad_s)
             for signal in (inputs.control_n, inputs.performance_m, _exogenous(result, inputs))
         )
-        if result.adapts:
-            entry['controller_residual'] = controller_residual(
-                result.final_theta, omega_per_sample, *phasors
-            )
-        else:
-            entry['controller_residual'] = None
-    entry.update(_controller_tone(result, omega_per_sample, control_period_s))
+    entry.update(
+        tone_response(
+            result.scenario.controller,
+            result.final_record,
+            control_period_s,
+            omega_per_sample,
+            phasors,
+        )
+    )
     return entry
 
 
-def _controller_tone(
-    result: SimulationResult | MetricsResult, omega_per_sample: float, period_s: float
-) -> dict:
-    """The controller's own response at the tone: RCAC's from its final theta, PID's from its
-    gains (its U/W is the direct path from r; it has no poles to report)."""
-    if result.adapts:
-        return controller_response(result.final_theta, omega_per_sample)
-    u_over_z, u_over_r = pid.frequency_response(
-        result.scenario.controller, period_s, omega_per_sample
-    )
-    response = dict.fromkeys(CONTROLLER_RESPONSE_KEYS)
-    response['controller_gain_uz'] = abs(u_over_z)
-    response['controller_phase_uz_deg'] = _angle_deg(u_over_z)
-    if u_over_r != 0.0:
-        response['controller_gain_uw'] = abs(u_over_r)
-        response['controller_phase_uw_deg'] = _angle_deg(u_over_r)
-    return response
-
-
 def _norm(values: np.ndarray) -> float:
-    """The Euclidean norm, BLAS-free (see :func:`_sum_of_products`)."""
-    return math.sqrt(float(_sum_of_products(values, values)))
+    """The Euclidean norm, BLAS-free (see :func:`~.phasor.sum_of_products`)."""
+    return math.sqrt(float(sum_of_products(values, values)))
 
 
 def _rms(values: np.ndarray) -> float:
@@ -562,109 +425,12 @@ def analyse(result: SimulationResult | MetricsResult) -> dict:
     return _json_safe(analysis)
 
 
-_SCALAR_ROWS = (
-    ('scenario', 'scenario', '', '{}'),
-    ('duration_s', 'simulated duration', 's', '{:.3f}'),
-    ('period_s', 'command period', 's', '{:.3f}'),
-    ('metric_window_s', 'steady-metric window', 's', '{:.3f}'),
-    ('amplitude_m', 'command amplitude', 'm', '{:.4g}'),
-    ('rms_z_over_amplitude_last_period', 'RMS z / amplitude (last period)', '', '{:.3e}'),
-    ('max_abs_z_over_amplitude_last_period', 'max |z| / amplitude (last period)', '', '{:.3e}'),
-    ('t_5pct_s', 'settled to 5 % of amplitude', 's', '{:.3f}'),
-    ('t_1pct_s', 'settled to 1 % of amplitude', 's', '{:.3f}'),
-    ('settling_hold_s', 'settled means: inside for at least', 's', '{:.3f}'),
-    ('peak_abs_u_n', 'peak |u|', 'N', '{:.4g}'),
-    ('peak_abs_u_after_1s_n', 'peak |u| after 1 s', 'N', '{:.4g}'),
-    ('rms_u_last_period_n', 'RMS u (last period)', 'N', '{:.4g}'),
-    ('rms_u_n', 'RMS u (whole run)', 'N', '{:.4g}'),
-    ('dominant_frequency_rad_s', 'dominant frequency of y', 'rad/s', '{:.4f}'),
-    ('theta_relative_change_last_period', 'theta change over last period', '', '{:.2e}'),
-    ('held_samples', 'held samples', '', '{}'),
-    ('stopped_early', 'stopped early', '', '{}'),
-)
-
-_MEASURED_COLUMNS = (
-    ('omega_rad_s', 'Omega rad/s', '{:.4f}'),
-    ('gain_ur', '|U/R| N/m', '{:.4g}'),
-    ('phase_ur_deg', '<U/R deg', '{:+.3f}'),
-    ('gain_uy', '|Y/U| m/N', '{:.4g}'),
-    ('phase_uy_deg', '<Y/U deg', '{:+.3f}'),
-    ('phase_sum_deg', 'sum deg', '{:+.2e}'),
-    ('gain_product', 'gain prod', '{:.6f}'),
-    ('error_gain', '|Z/R|', '{:.2e}'),
-)
-
-_CONTROLLER_COLUMNS = (
-    ('omega_rad_s', 'Omega rad/s', '{:.4f}'),
-    ('controller_denominator_abs', '|1-M|', '{:.3g}'),
-    ('controller_nearest_pole_distance', 'pole dist', '{:.3g}'),
-    ('controller_gain_uz', '|U/Z|', '{:.4g}'),
-    ('controller_phase_uz_deg', '<U/Z deg', '{:+.2f}'),
-    ('controller_gain_uw', '|U/W|', '{:.4g}'),
-    ('controller_phase_uw_deg', '<U/W deg', '{:+.2f}'),
-    ('controller_residual', 'residual', '{:.1e}'),
-    ('internal_model', 'int. model', '{}'),
-)
-
-
-def _format_value(value, pattern: str) -> str:
-    if value is None or value == '':
-        return '-'
-    if isinstance(value, bool):
-        return 'yes' if value else 'no'
-    return pattern.format(value)
-
-
-def _format_rows(rows: list[dict], columns: tuple) -> list[str]:
-    """Right-aligned columns, each as wide as its widest cell."""
-    cells = [[title for _, title, _ in columns]]
-    cells += [
-        [_format_value(row.get(key), pattern) for key, _, pattern in columns] for row in rows
-    ]
-    widths = [max(len(line[i]) for line in cells) for i in range(len(columns))]
-    return [
-        '  '.join(f'{cell:>{w}}' for cell, w in zip(line, widths, strict=True)) for line in cells
-    ]
-
-
-def format_table(analysis: dict) -> str:
-    """Fixed-width text table of :func:`analyse`'s output: scalars, then one row per tone."""
-    label_width = max(len(label) + len(unit) + 3 for _, label, unit, _ in _SCALAR_ROWS)
-    lines = []
-    for key, label, unit, pattern in _SCALAR_ROWS:
-        name = f'{label} ({unit})' if unit else label
-        lines.append(f'{name:<{label_width}} {_format_value(analysis.get(key), pattern)}')
-    tones = analysis.get('tones') or []
-    if tones:
-        lines += [
-            '',
-            'Measured at each tone, last period (Eqs. (23)-(30); tracking: sum 0, gain prod 1)',
-        ]
-        lines += _format_rows(tones, _MEASURED_COLUMNS)
-        if analysis.get('controller', 'rcac') == 'rcac':
-            heading = (
-                'Final-theta controller, U = (N Z + Q W) / (1 - M) (Eq. (19)/(34); '
-                f'internal model: |1-M| < {analysis.get("internal_model_threshold")})'
-            )
-        else:
-            heading = 'PID controller, U = C(q) Z + (direct path from r) W, W = r (its gains)'
-        lines += ['', heading]
-        lines += _format_rows(tones, _CONTROLLER_COLUMNS)
-    return '\n'.join(lines)
-
-
 __all__ = [
     'INTERNAL_MODEL_THRESHOLD',
     'SETTLING_BANDS',
     'STEP_WINDOW_FRACTION',
     'analyse',
-    'controller_denominator_abs',
-    'controller_poles',
-    'controller_polynomials',
-    'controller_residual',
-    'controller_response',
     'dominant_frequency_rad_s',
-    'format_table',
     'measured_tone',
     'settling_time_s',
     'tone_phasor',

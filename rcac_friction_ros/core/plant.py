@@ -25,6 +25,7 @@ from numba import njit
 
 from ._zoh_memo import matrix_exponential
 from .friction import FrictionConfigBase, friction_config, friction_update, kind_of
+from .kernel_call import compiled_for
 from .sensor import SensorSettings, measure_positions, sensor_settings
 from .spec import MAGNITUDE_LIMIT, ConfigError, setting, validate
 
@@ -354,13 +355,6 @@ def plant_step(arrays, control_force_n):
             friction_forces[j] = friction_update(kinds[j], params[j], states[j], dq, sub_step_s)
 
 
-@njit(cache=True)
-def _plant_step_from_python(fields, control_force_n):
-    """:func:`plant_step` for a call from Python, with the arrays as a plain tuple: numba
-    types a plain tuple argument in C, a NamedTuple in Python (about 2 us more per call)."""
-    plant_step(PlantArrays(*fields), control_force_n)
-
-
 def _pack_rows(rows: list[np.ndarray]) -> np.ndarray:
     width = max(1, max(row.size for row in rows))
     packed = np.zeros((len(rows), width))
@@ -380,7 +374,6 @@ class Plant:
 
     config: PlantConfig
     kernel_arrays: PlantArrays = field(init=False, repr=False)
-    _fields: tuple = field(init=False, repr=False)
 
     def __post_init__(self):
         self.reset()
@@ -409,7 +402,7 @@ class Plant:
             substeps=config.substeps,
             sub_step_s=self.sub_step_s,
         )
-        self._fields = tuple(self.kernel_arrays)
+        self._step = compiled_for(plant_step, self.kernel_arrays, 0.0)
 
     @property
     def state(self) -> np.ndarray:
@@ -450,5 +443,5 @@ class Plant:
 
     def step(self, control_force_n: float) -> np.ndarray:
         """Apply ``control_force_n`` (N) on the actuated mass for one sample; return positions."""
-        _plant_step_from_python(self._fields, float(control_force_n))
+        self._step(self.kernel_arrays, float(control_force_n))
         return self.positions_m

@@ -18,7 +18,7 @@ the nominal continuous u -> y (for one mass 1 / G(s) = M s^2 + C s + K).
   the measured 5,000 N/m), so RMS z / A settles near epsilon;
 - ``alpha`` = 1 (paper form): with the clip, the first learning is fast and bounded.
 
-The standard form gets the same controller (:func:`~.rcac.paper_to_standard`).
+The standard form gets the same controller (:func:`~.rcac.config.paper_to_standard`).
 
 A chain (force and performance on different masses, Sec. VI) has its own rule, fitted on the
 2-DOF Examples 6.1 / 6.2 over amplitude x{0.2, 1, 5} x frequency x{0.5, 1, 2} (README); it
@@ -40,10 +40,11 @@ h_c that alpha and R_u are computed for).
 
 A computation delay (``loop.actuation_delay_samples`` delta, core/loop.py: u(k) acts over
 [k + delta, k + delta + 1]) enters both rules through G_f, which is then that of the delayed
-path the controller sees (:func:`~.rcac.nominal_filter`: at decimation 1 q^-delta times the
-plant's, Eq. (21) with d + delta). The one-mass rule's |H_d| is the leading coefficient of that
-G_f (at decimation 1 the plant's H_d, so R_u and alpha do not change; the filter's delay is
-what changes); the chain rule's |G_f| at the tones is that of the delayed G_f.
+path the controller sees (:func:`~.rcac.filter_design.nominal_filter`: at decimation 1
+q^-delta times the plant's, Eq. (21) with d + delta). The one-mass rule's |H_d| is the
+leading coefficient of that G_f (at decimation 1 the plant's H_d, so R_u and alpha do not
+change; the filter's delay is what changes); the chain rule's |G_f| at the tones is that of
+the delayed G_f.
 """
 
 from __future__ import annotations
@@ -58,6 +59,8 @@ from ..commands import CommandConfig
 from ..plant import PlantConfig, continuous_model
 from ..spec import ConfigError
 from .nominal import nominal_plant
+from .rcac.config import paper_to_standard
+from .rcac.filter_design import filter_denominator, nominal_filter
 
 RULE_ALPHA = 1e8
 """alpha (paper form) of the rule: a fast first learning (1 gave 17 of 40 random plants,
@@ -197,8 +200,6 @@ def derived_settings(
 def _one_mass_settings(
     plant: PlantConfig, command: CommandConfig, config, delay: int
 ) -> DerivedSettings:
-    from .rcac import nominal_filter, paper_to_standard  # rcac imports this module's users
-
     model = nominal_plant(plant, config.nominal_model)
     peak_n, rms_n = feedforward_force(model, command)
     friction_n = config.nominal_model.friction_force_n
@@ -258,9 +259,7 @@ def filter_gain(
     plant: PlantConfig, command: CommandConfig, config, actuation_delay_samples: int = 0
 ) -> float:
     """|G_f|: the RMS over the command's tones of |G_f(e^(j omega_i h_c))| (m/N), G_f of the
-    path delayed by ``actuation_delay_samples`` (:func:`~.rcac.nominal_filter`)."""
-    from .rcac import filter_denominator, nominal_filter
-
+    path delayed by ``actuation_delay_samples`` (:func:`~.rcac.filter_design.nominal_filter`)."""
     numerator = nominal_filter(plant, config, actuation_delay_samples)
     control_period_s = config.decimation * plant.sample_period_s
     denominator = filter_denominator(config, numerator.size, control_period_s)

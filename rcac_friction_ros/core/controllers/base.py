@@ -10,7 +10,12 @@ class with
 - ``reset() -> message``, ``describe() -> one line``, ``record() -> ndarray`` (labels:
   ``record_labels()``),
 - ``adaptation_enabled`` and ``set_adaptation(enabled) -> message``,
-- ``kernel_arrays``, the named arrays its kernel works on (shared, not copies).
+- ``kernel_arrays``, the named arrays its kernel works on (shared, not copies);
+
+and a function ``tone_response(config, final_record, control_period_s, omega_per_sample_rad,
+phasors) -> dict`` with a one-line ``TONE_RESPONSE_TITLE``: its own response at a command tone
+(``controller_residual`` and :data:`CONTROLLER_RESPONSE_KEYS`), read by the analysis through
+:mod:`.registry`.
 
 The loop semantics (z = r - y, w, update instants, hold) are not the controller's: they live in
 :mod:`rcac_friction_ros.core.loop`.
@@ -34,6 +39,17 @@ STATUS_TEXT = {
     STATUS_NONFINITE_OUTPUT: 'non-finite control output',
 }
 NONFINITE_POLICIES = ('error', 'hold')
+CONTROLLER_RESPONSE_KEYS = (
+    'controller_denominator_abs',
+    'controller_nearest_pole_distance',
+    'internal_model',
+    'controller_gain_uz',
+    'controller_phase_uz_deg',
+    'controller_gain_uw',
+    'controller_phase_uw_deg',
+)
+"""A controller's own response at a command tone, after its ``controller_residual`` (the
+``tone_response`` of its registry entry; the analysis's ``tones``); None where it has none."""
 UPDATE_WORK_NS = 100.0
 """A controller step with a fixed number of operations (PID), rounded up (ns)."""
 

@@ -51,9 +51,12 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from ..kernel_call import compiled_for
+from ..phasor import angle_deg
 from ..plant import PlantConfig
 from ..spec import ConfigError, section, setting, validate
 from .base import (
+    CONTROLLER_RESPONSE_KEYS,
     STATUS_NONFINITE_INPUT,
     STATUS_NONFINITE_OUTPUT,
     STATUS_OK,
@@ -175,14 +178,6 @@ def pid_step(arrays, performance_m, exogenous, reference_m):
     arrays.feedforward_n[0] = feedforward
     arrays.unsaturated_control_n[0] = unsaturated
     return control, STATUS_OK
-
-
-@njit(cache=True)
-def _pid_step_from_python(settings_fields, array_fields, performance_m, exogenous, reference_m):
-    """:func:`pid_step` for a call from Python, with plain tuples: numba types a plain tuple
-    argument in C, a NamedTuple in Python (about 2 us more per call)."""
-    arrays = PidArrays(PidSettings(*settings_fields), *array_fields)
-    return pid_step(arrays, performance_m, exogenous, reference_m)
 
 
 @njit(cache=True)
@@ -330,7 +325,8 @@ class PidController:
         state = {name: np.zeros(1) for name in _STATE_FIELDS}
         state['has_previous_input'] = np.zeros(1, dtype=np.bool_)
         self.kernel_arrays = PidArrays(settings=settings, **state)
-        self._fields = (tuple(settings), tuple(self.kernel_arrays)[1:])
+        self._step = compiled_for(pid_step, self.kernel_arrays, 0.0, 0.0, 0.0)
+        self._record = compiled_for(pid_record, self.kernel_arrays, np.empty(RECORD_SIZE))
 
     def describe(self) -> str:
         """One line for a log: the controller and its gains."""
@@ -363,7 +359,7 @@ class PidController:
     def record(self) -> np.ndarray:
         """The :data:`RECORD_LABELS` values now (a new array)."""
         out = np.empty(RECORD_SIZE)
-        pid_record(self.kernel_arrays, out)
+        self._record(self.kernel_arrays, out)
         return out
 
     def step(self, performance_m: float, exogenous: float, reference_m: float) -> float:
@@ -375,8 +371,8 @@ class PidController:
             Under policy 'error', for a non-finite z or r or an overflowing output; the state
             is unchanged (under 'hold' the last output is returned and counted).
         """
-        control, status = _pid_step_from_python(
-            *self._fields, float(performance_m), float(exogenous), float(reference_m)
+        control, status = self._step(
+            self.kernel_arrays, float(performance_m), float(exogenous), float(reference_m)
         )
         if status == STATUS_OK:
             return control
@@ -414,6 +410,30 @@ def frequency_response(
     if config.derivative_source == 'measurement':
         u_over_r -= d_path
     return complex(u_over_z), u_over_r
+
+
+TONE_RESPONSE_TITLE = 'PID controller, U = C(q) Z + (direct path from r) W, W = r (its gains)'
+"""What :func:`tone_response` describes, in one line (the heading of rcac-sim's table)."""
+
+
+def tone_response(
+    config: PidConfig,
+    final_record: np.ndarray,
+    control_period_s: float,
+    omega_per_sample_rad: float,
+    phasors,
+) -> dict:
+    """The PID's own response at the tone W (rad per control sample), from its gains
+    (:func:`frequency_response`): U/Z and, when it has one, U/W, the direct path from r. It
+    has no poles to report and no residual (``final_record`` and ``phasors`` are not used)."""
+    u_over_z, u_over_r = frequency_response(config, control_period_s, omega_per_sample_rad)
+    response = dict.fromkeys(('controller_residual', *CONTROLLER_RESPONSE_KEYS))
+    response['controller_gain_uz'] = abs(u_over_z)
+    response['controller_phase_uz_deg'] = angle_deg(u_over_z)
+    if u_over_r != 0.0:
+        response['controller_gain_uw'] = abs(u_over_r)
+        response['controller_phase_uw_deg'] = angle_deg(u_over_r)
+    return response
 
 
 CONFIG = PidConfig

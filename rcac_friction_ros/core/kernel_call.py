@@ -1,0 +1,26 @@
+"""One way to call a compiled kernel from Python: its compiled code for the types of the
+arguments the caller always passes.
+
+A Python object with a kernel (``Plant``, ``RcacController``, ``PidController``) holds the
+kernel's arrays as one NamedTuple (``kernel_arrays``, the same arrays the offline engine's loop
+is given) and calls the kernel on it once a sample. Through numba's dispatcher every call
+types its arguments again, in Python for a NamedTuple: 2 to 4 us for the plant's or RCAC's
+arrays, as much as the step itself. :func:`compiled_for` types them once: it compiles the
+kernel for those types, or loads it from numba's cache (``cache=True`` kernels, once per
+process), and returns the compiled code's entry point, which only unboxes the arguments (about
+40 ns per array, 10 ns per scalar).
+
+The entry point does not check its arguments: call it with arguments of the types it was
+made for, i.e. the object's own ``kernel_arrays`` and Python floats, and make it again when
+the arrays are replaced (``reset``).
+"""
+
+from __future__ import annotations
+
+from numba import typeof
+
+
+def compiled_for(kernel, *arguments):
+    """The compiled entry point of the njit function ``kernel`` for the types of
+    ``arguments`` (compiled, or loaded from numba's cache, the first time)."""
+    return kernel.compile(tuple(typeof(argument) for argument in arguments))
