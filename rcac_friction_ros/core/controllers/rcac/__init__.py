@@ -21,7 +21,7 @@ Two parameterisations (README, "RCAC forms"):
   u(k-d) - z(k)/H_d, the target form of Eqs. (20)-(22) (their k-1/k-2 typo read as k-2 in
   both places); alpha and R_u are then dimensionless. The two are the same algorithm with
   alpha_standard = alpha_paper / H_d^2 and R_u,standard = R_u,paper H_d^2. For a G_f with
-  several terms (an extension), s = 1/g_lead, the leading nonzero coefficient of G
+  several terms (an extension), s = 1/g_lead, the leading nonzero coefficient of G_f.
 
 The package, one job per module:
 

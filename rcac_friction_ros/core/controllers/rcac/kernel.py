@@ -34,9 +34,9 @@ class RcacSettings(NamedTuple):
 
 
 class RcacScratch(NamedTuple):
-    """The kernel's (n,) scratch vectors, views of the rows of ``RcacArrays.scratch``: one
-    array for all of them keeps a call from Python to one argument per kernel array that
-    numba unboxes (about 40 ns each, core/kernel_call.py)."""
+    """The kernel's (n,) scratch vectors, views of the rows of ``RcacArrays.scratch``. One
+    array holds all nine because a call from Python unboxes every array of RcacArrays (about
+    40 ns each, core/kernel_call.py)."""
 
     f1: np.ndarray  # S' a1
     g: np.ndarray  # S' a2, then f2
