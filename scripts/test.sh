@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The whole test suite: lint and format check (ruff), then pytest on two workers (tests of one
+# The whole test suite: lint and format check (ruff), the docs build (Sphinx, warnings as
+# errors: scripts/build_docs.sh), then pytest on two workers (tests of one
 # xdist_group on one worker, so they share a module fixture), then the dispatch pass: the
 # numerical tests (marker `numerical`) again as on another CPU, with a fresh numba cache:
 #   NUMBA_CPU_NAME=generic            numba's kernels for a generic x86-64, not this CPU
@@ -14,6 +15,7 @@ repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$repo"
 .venv/bin/ruff check .
 .venv/bin/ruff format --check .
+bash scripts/build_docs.sh
 .venv/bin/python -m pytest -n 2 --dist loadgroup "$@"
 [ "${RCAC_DISPATCH_PASS:-1}" = 0 ] && exit 0
 

@@ -6,7 +6,7 @@
 
 Each process compiles its kernels at its first use, or loads them from numba's on-disk cache
 (core/_jit_cache.py, one directory per version of the core's sources). This compiles, for every
-bundled example (config/*.yaml), what the plant, controller and command nodes and the offline
+bundled example (``config/*.yaml``), what the plant, controller and command nodes and the offline
 engine (rcac-sim, rcac-analyze --compare-offline) call (core/kernels.py), so that the nodes of
 a run only load them: 13-34 s here once, by load, instead of nodes that wait for their own
 compile at their first start (with an empty cache the controller is ready 21-58 s after its
