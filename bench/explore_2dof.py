@@ -1,4 +1,4 @@
-"""The 2-DOF controller exploration behind the README's "2-DOF" section, re-runnable.
+"""The 2-DOF controller exploration behind docs/reproduction.md's "2-DOF", re-runnable.
 
 Runs families of RCAC settings on Examples 6.1 and 6.2 and prints one line per run: RMS z / A
 over the last period, peak |u| over the run and after 1 s, max |q1|, or when the run stopped.

@@ -1,5 +1,5 @@
 """The gentle start: bundled RCAC settings against the settings rule, on the 1-DOF examples and
-where a new user's first try failed (README, "A gentle start").
+where a new user's first try failed (docs/control.md, "A gentle start").
 
     python bench/gentle_start.py [--duration S] [--factors 2,3,5,7,10] [--plot FILE.png]
 

@@ -1,10 +1,10 @@
 """Reproduce the paper: run every bundled paper example offline, analyse and plot it.
 
-Prints the README's reproduction table (markdown) on stdout and the progress on stderr, and
+Prints the table of docs/reproduction.md (markdown) on stdout and the progress on stderr, and
 writes reproduction.json (the metrics of every example) and figures/<example>.png into the
 output directory: a new runs/reproduce_paper_<date>_<time>/ unless --out names one. With
---write-docs it writes docs/reproduction.json and docs/figures/ instead, the results the README
-and docs/ show: use that to update them after a change of the numerics.
+--write-docs it writes docs/reproduction.json and docs/figures/ instead, the results the docs
+show: use that to update them after a change of the numerics.
 
 The examples run one after the other with the offline engine of rcac-sim (the first run also
 compiles the numba kernels). Exit status: 0 done, 2 bad arguments.

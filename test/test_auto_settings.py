@@ -332,7 +332,8 @@ def _perturbed(name: str, **changes) -> dict:
     return {**params, **changes}
 
 
-PERTURBED = {  # where the bundled settings peaked at 0.16-3.4 kN (README, "A gentle start")
+# where the bundled settings peaked at 0.16-3.4 kN (docs/control.md, "A gentle start")
+PERTURBED = {
     'amplitude x0.1': _perturbed('example_5_2', **{'command.amplitudes_m': [0.5]}),
     'amplitude x10': _perturbed('example_5_2', **{'command.amplitudes_m': [50.0]}),
     'mass x0.2': _perturbed('example_5_1', **{'plant.masses_kg': [0.2]}),
@@ -360,8 +361,8 @@ def test_the_rule_keeps_the_start_gentle_off_the_bundled_point(case):
 
 
 def test_where_the_rule_settles_late_the_force_still_stays_bounded():
-    """A 5 m step and a 5 kg mass (README: the relay-like overshoot takes 3.3 s and 6.6 s into
-    the 1 % band); the force bound and the steady error hold."""
+    """A 5 m step and a 5 kg mass (docs/control.md: the relay-like overshoot takes 3.3 s and
+    6.6 s into the 1 % band); the force bound and the steady error hold."""
     base = _perturbed('example_5_1')
     step = {k: v for k, v in base.items() if not k.startswith('command.')}
     for params in (

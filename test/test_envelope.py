@@ -1,7 +1,7 @@
 """The envelope of random plants (sweep/envelope.py) and the rules on a seeded subset of it.
 
-The full benchmark is ``bench/random_plants.py`` (README, "Control out of the box"); here 12
-one-tone plants at 30 s, the suite's share of it.
+The full benchmark is ``bench/random_plants.py`` (docs/control.md, "Control out of the box");
+here 12 one-tone plants at 30 s, the suite's share of it.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
-"""Reproduction of every paper example: the targets of the README table, asserted.
+"""Reproduction of every paper example: the targets of docs/reproduction.md, asserted.
 
-Targets (README, "Reproduction"): 1-DOF, RMS z over the last period <= 1e-3 of the amplitude,
+Targets (docs/reproduction.md): 1-DOF, RMS z over the last period <= 1e-3 of the amplitude,
 |phase_sum| <= 0.05 deg, |gain_product - 1| <= 1e-3; 2-DOF, RMS z <= 1e-2 of the amplitude and
 peak |u| <= 1000 N after the first second, here over the whole run, with M1 within 20 m
 (the steady motion itself needs about 9.5 m in 6.1 and 5.9 m in 6.2). Each run uses its
@@ -50,8 +50,8 @@ def test_two_dof_example_meets_the_tracking_and_force_targets(name):
 
 @pytest.mark.parametrize('name', ONE_DOF)
 def test_the_update_as_printed_is_unstable(name):
-    # Finding (README): Eqs. (20)-(22) with the paper's alpha and no control weight drive
-    # |z| beyond ten times the command amplitude within 20 ms in every 1-DOF example.
+    # Finding (docs/reproduction.md): Eqs. (20)-(22) with the paper's alpha and no control
+    # weight drive |z| beyond ten times the command amplitude within 20 ms in every 1-DOF example.
     scenario = load_scenario(resolve_scenario(name))
     printed = dataclasses.replace(scenario.controller, control_weight=0.0)
     result = simulate(dataclasses.replace(scenario, controller=printed), duration_s=0.05)
@@ -62,8 +62,8 @@ def test_the_update_as_printed_is_unstable(name):
 
 @pytest.mark.parametrize('name', TWO_DOF)
 def test_two_dof_fir_filter_tracks_closer_but_with_a_violent_start(name):
-    # Finding (README, "2-DOF"): without the filter pole (a FIR G_f, the RCAC default) the
-    # controller tracks ten times closer but its start-up transient exceeds 1e6 N.
+    # Finding (docs/reproduction.md, "2-DOF"): without the filter pole (a FIR G_f, the RCAC
+    # default) the controller tracks ten times closer but its start-up transient exceeds 1e6 N.
     scenario = load_scenario(resolve_scenario(name))
     fir = dataclasses.replace(
         scenario.controller,
@@ -81,8 +81,9 @@ def test_two_dof_fir_filter_tracks_closer_but_with_a_violent_start(name):
 
 
 def test_converged_one_dof_controller_is_no_internal_model():
-    # Finding (README): the tracking holds (Eqs. (29)-(30)) but the controller's denominator
-    # 1 - M(e^{jW}) is far from zero at the command tone: no internal model of the command.
+    # Finding (docs/reproduction.md): the tracking holds (Eqs. (29)-(30)) but the controller's
+    # denominator 1 - M(e^{jW}) is far from zero at the command tone: no internal model of the
+    # command.
     _, metrics = _analysed('example_5_1')
     (tone,) = metrics['tones']
     assert tone['controller_denominator_abs'] > 0.5

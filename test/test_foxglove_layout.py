@@ -208,8 +208,8 @@ def test_the_layout_file_is_formatted_json():
 
 
 def test_the_preview_script_draws_every_panel_of_the_layout(recorded, tmp_path):
-    """scripts/render_layout_preview.py (the README figure): one line per panel, a PNG; bad
-    input is one line and exit 2."""
+    """scripts/render_layout_preview.py (the figure of docs/running.md): one line per panel, a
+    PNG; bad input is one line and exit 2."""
     bag, result = recorded
     script = REPO / 'scripts' / 'render_layout_preview.py'
     out = tmp_path / 'preview.png'

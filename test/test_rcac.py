@@ -83,7 +83,8 @@ def test_recursive_update_equals_batch_least_squares(forgetting, weight, denomin
 
 
 def test_paper_form_equals_standard_form_with_scaled_alpha_and_weight():
-    # README "RCAC forms": same algorithm with alpha_std = alpha / H^2, R_u,std = R_u H^2.
+    # docs/reproduction.md, "RCAC forms": same algorithm with alpha_std = alpha / H^2,
+    # R_u,std = R_u H^2.
     rng = np.random.default_rng(3)
     markov = -2.5e-3
     performance, exogenous = rng.normal(size=(2, 200)) * 1e-2

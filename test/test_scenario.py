@@ -50,7 +50,8 @@ PAPER_EXAMPLES = {
     'example_5_3': ([1.0], 1.0, 1.0, 8, 0.01, ('maxwell_slip',)),
     'example_5_4_dahl': ([1.0], 2.0, 1.0, 20, 0.1, ('dahl',)),
     'example_5_4_lugre': ([1.0], 2.0, 1.0, 20, 0.1, ('lugre',)),
-    # 6.x: standard-form alpha 1e10 instead of the printed 1, a documented deviation (README)
+    # 6.x: standard-form alpha 1e10 instead of the printed 1, a documented deviation
+    # (docs/reproduction.md)
     'example_6_1': ([1.0, 1.0], 1.0, 1.0, 5, 1.0e10, ('lugre', 'lugre')),
     'example_6_2': ([1.0, 1.0], 1.0, 1.0, 5, 1.0e10, ('lugre', 'maxwell_slip')),
 }

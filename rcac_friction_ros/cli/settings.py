@@ -4,8 +4,8 @@
 
     rcac-settings NAME|FILE
 
-Prints the settings of the scenario's controller type's rule (README, "Settings from the
-model"; ``core/controllers/auto_settings.py`` for RCAC, ``pid_rule.py`` for PID) for the
+Prints the settings of the scenario's controller type's rule (docs/control.md, "Settings
+from the model"; ``core/controllers/auto_settings.py`` for RCAC, ``pid_rule.py`` for PID) for the
 scenario's nominal model and command, with the numbers they come from, as YAML to paste into
 the scenario's ``controller`` block, or use
 ``controller.auto_settings: true`` to have them applied at load (keys the scenario gives win;

@@ -330,7 +330,8 @@ SETTINGS_RULES = {
 def rule_by_default(controller, plant, explicit) -> bool:
     """Whether the settings rule applies to a scenario that does not set
     ``controller.auto_settings``: it gives none of the settings the rule derives (a scenario
-    that tunes the controller by hand gets what it says; README, "Control out of the box")."""
+    that tunes the controller by hand gets what it says; docs/control.md, "Settings from the
+    model")."""
     rule = SETTINGS_RULES.get(controller.controller_type)
     if rule is None or 'controller.auto_settings' in explicit or not rule.by_default(plant):
         return False

@@ -1,4 +1,4 @@
-"""Dahl friction, Eq. (6) with sgn(qdot) restored (README, "Deviations from the paper")."""
+"""Dahl friction, Eq. (6) with sgn(qdot) restored (docs/reproduction.md, "Deviations")."""
 
 from __future__ import annotations
 
