@@ -1,8 +1,9 @@
 """The docs' shape: a short README, every docs/ page in the site's toctree, README links that land.
 
-The site itself is built by scripts/build_docs.sh (scripts/test.sh runs it) with warnings as
-errors, which also fails on a page outside every toctree and on a broken link between pages;
-README.md is not part of the site, so its links are checked here.
+The site is built by scripts/build_docs.sh (scripts/test.sh runs it) with warnings as errors,
+which also fails on a page outside every toctree and on a broken link, the README's too (it is
+the site's landing page, included by docs/index.md). These checks need no build: a pytest run
+alone catches a README that grew or a link that lost its page or heading.
 """
 
 from __future__ import annotations
