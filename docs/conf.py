@@ -29,6 +29,7 @@ suppress_warnings = ['ref.python']
 # GitHub's heading slugs, so that links such as ros_interface.md#faults work on GitHub and here.
 myst_heading_anchors = 3
 
+templates_path = ['_templates']  # autosummary/module.rst: the module, then its submodules
 autosummary_generate = True
 autodoc_default_options = {'members': True, 'ignore-module-all': True}
 autodoc_member_order = 'bysource'
