@@ -4,8 +4,8 @@ The chain is wall-(K, C)-M1-(K, C)-M2-...-(K, C)-MN: the control force acts on t
 mass (default M1), friction Ff_i on every mass M_i, every position is measured (by the
 sensor of :mod:`.sensor`: ideal by default, else with seeded noise and quantisation), and the
 performance position y is that of the performance mass (default MN). N = 1 is the plant of
-Section V, N = 2 the chain of Section VI (whose printed A matrix is garbled; see README,
-"Deviations"). The state is [q1, v1, q2, v2, ...] (m, m/s).
+Section V, N = 2 the chain of Section VI (whose printed A matrix is garbled; see
+docs/reproduction.md, "Deviations from the paper"). The state is [q1, v1, q2, v2, ...] (m, m/s).
 
 Two discretisations of the linear part over one sub-step hs = h / substeps:
 - ``euler``: the paper's forward Euler, Eqs. (12)-(17): A = I + hs Ac, B = hs Bc.

@@ -1,9 +1,9 @@
 """Settings from the model: RCAC settings derived from the nominal model and the command.
 
 With ``controller.auto_settings: true`` the scenario loader fills every setting below that the
-scenario does not give itself (README, "Settings from the model"). The inputs are the nominal
-model (:mod:`.nominal`, friction bound F_f = ``nominal_model.friction_force_n`` included) and
-the command; nothing is read from the true plant.
+scenario does not give itself (docs/control.md, "Settings from the model"). The inputs are
+the nominal model (:mod:`.nominal`, friction bound F_f = ``nominal_model.friction_force_n``
+included) and the command; nothing is read from the true plant.
 
 Feedforward force F_ff(t): what makes the nominal performance mass follow r exactly; each tone
 A_i sin(omega_i t + phi_i) through 1 / G(j omega_i), the offset and a step through 1 / G(0), G
@@ -21,7 +21,7 @@ the nominal continuous u -> y (for one mass 1 / G(s) = M s^2 + C s + K).
 The standard form gets the same controller (:func:`~.rcac.config.paper_to_standard`).
 
 A chain (force and performance on different masses, Sec. VI) has its own rule, fitted on the
-2-DOF Examples 6.1 / 6.2 over amplitude x{0.2, 1, 5} x frequency x{0.5, 1, 2} (README); it
+2-DOF Examples 6.1 / 6.2 over amplitude x{0.2, 1, 5} x frequency x{0.5, 1, 2} (docs/control.md); it
 sets the structure too. With omega_top the highest natural frequency of the nominal chain:
 
 - ``decimation`` = round(0.058 / (omega_top h)): the control period h_c with omega_top h_c =
@@ -64,7 +64,7 @@ from .rcac.filter_design import filter_denominator, nominal_filter
 
 RULE_ALPHA = 1e8
 """alpha (paper form) of the rule: a fast first learning (1 gave 17 of 40 random plants,
-1e8 31 of 40, 1e10-1e12 no more; README, "Control out of the box")."""
+1e8 31 of 40, 1e10-1e12 no more; docs/control.md, "Control out of the box")."""
 RULE_GROWTH = 2.0
 """force_limit_growth of the rule: the limit doubles after each stuck window."""
 RULE_GROWTH_WINDOW_S = 0.5
@@ -244,7 +244,7 @@ def unusable_force_limit(limit_n: float) -> ConfigError:
 
 def _bound_settings(limit_n: float, ceiling_factor: float = RULE_CEILING_FACTOR) -> dict:
     """The force bound of both rules: it starts at ``limit_n`` and grows while the output is
-    stuck (README, "A force bound that grows")."""
+    stuck (docs/control.md, "A force bound that grows")."""
     return {
         'saturation_enabled': True,
         'force_limit_n': limit_n,

@@ -30,6 +30,7 @@ response sampled). T_f = 0 gives a_f = 0, the raw difference v(k) exactly. The f
 after reset has no predecessor: v = 0 there.
 
 Where this differs from control_toolbox's Pid:
+
 - the derivative is filtered (T_f; 0 is its raw difference) and may act on the measurement,
   s = -y, instead of the error (no derivative kick on a command step);
 - no derivative kick after reset (control_toolbox takes e(-1) = 0, a first rate e(0) / dt);

@@ -15,7 +15,8 @@ theta(k) minimises, recursively,
 i.e. recursive least squares with two unit-weight rows per step, a1 = s Phi_f, b1 = s (u_f - z)
 and a2 = sqrt(R_u) Phi, b2 = 0, after P <- P / lambda (forgetting acts on every term).
 
-Two parameterisations (README, "RCAC forms"):
+Two parameterisations (docs/reproduction.md, "RCAC forms"):
+
 - ``standard``: s = 1; alpha and R_u carry the units of the plant (alpha ~ 1/H_d^2).
 - ``paper``: s = 1/H_d for G_f = H_d q^-d, so row 1 is Phi(k-d) theta -> U(k-d) =
   u(k-d) - z(k)/H_d, the target form of Eqs. (20)-(22) (their k-1/k-2 typo read as k-2 in

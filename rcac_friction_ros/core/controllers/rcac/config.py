@@ -46,7 +46,7 @@ class RcacConfig(ControllerConfigBase):
     form: str = setting(
         'paper',
         'paper: target form of Eqs. (20)-(22), alpha and R_u dimensionless; standard: plant '
-        'units (README, "RCAC forms")',
+        'units (docs/reproduction.md, "RCAC forms")',
         choices=FORMS,
     )
     alpha: float = setting(
@@ -108,8 +108,8 @@ class RcacConfig(ControllerConfigBase):
     force_limit_growth: float = setting(
         1.0,
         'Factor the force limit grows by after a window in which u saturated more than half '
-        'the time and sum z^2 did not fall by half (1: a fixed limit; README, "A force bound '
-        'that grows")',
+        'the time and sum z^2 did not fall by half (1: a fixed limit; docs/control.md, "A '
+        'force bound that grows")',
         low=1.0,
     )
     force_limit_window_s: float = setting(
@@ -135,8 +135,8 @@ class RcacConfig(ControllerConfigBase):
         'false: z and w enter the regressor from lag 1, Eq. (19); true: from lag 0',
     )
     auto_settings: bool = auto_settings_setting(
-        'the force bound, control_weight and alpha (a chain: the structure too) (README, '
-        '"Settings from the model")'
+        'the force bound, control_weight and alpha (a chain: the structure too) '
+        '(docs/control.md, "Settings from the model")'
     )
     auto_force_factor: float = auto_force_factor_setting()
     auto_accuracy: float = setting(

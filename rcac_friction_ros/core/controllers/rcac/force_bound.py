@@ -1,4 +1,4 @@
-"""The force bound that grows (README, "A force bound that grows"): the ``bound`` array of
+"""The force bound that grows (docs/control.md, "A force bound that grows"): the ``bound`` array of
 :class:`~.kernel.RcacArrays`, indexed by the BOUND_* constants, and :func:`bounded_limit`."""
 
 from __future__ import annotations
@@ -55,7 +55,7 @@ def bounded_limit(bound, control, performance, reference):
     window, up to BOUND_CEILING; the first window that is not stuck after a growth multiplies
     it by BOUND_HEADROOM and, with force_limit_restart, restarts the learning (theta0, P0) with
     (R_u + rho) / rho divided by the growth force_limit / force_limit_n: the stiffer loop the
-    friction the growth revealed asks for (README, "A force bound that grows")."""
+    friction the growth revealed asks for (docs/control.md, "A force bound that grows")."""
     limit = bound[BOUND_LIMIT]
     if bound[BOUND_GROWTH] == 1.0:
         return limit
