@@ -613,13 +613,17 @@ class _StandIn:
     at the end (the cost per message of the real recorder's callback, without the file)."""
 
     def __init__(self, node):
-        from rcac_friction_ros.nodes import common
+        from rcac_friction_ros.nodes import ros_topics
 
         self.received: dict[str, list[bytes]] = {}
         for topic, _ in _RECORDED:
             buffer = self.received.setdefault(topic, [])
             node.create_subscription(
-                common.run_topic_class(topic), topic, buffer.append, common.DATA_QOS, raw=True
+                ros_topics.run_topic_class(topic),
+                topic,
+                buffer.append,
+                ros_topics.DATA_QOS,
+                raw=True,
             )
 
     def counts(self) -> dict:
@@ -688,8 +692,9 @@ def worker_monitor(params_file: Path, overrides: list[str]) -> int:
     import rclpy
     from std_msgs.msg import Float64MultiArray
 
+    from rcac_friction_ros.interface import topics as run_topics
     from rcac_friction_ros.interface.layouts import TIMING_FIELDS
-    from rcac_friction_ros.nodes import common
+    from rcac_friction_ros.nodes import ros_topics
 
     stop = _worker_init(params_file, overrides)
     node = rclpy.create_node('bench_timing_monitor')
@@ -697,7 +702,7 @@ def worker_monitor(params_file: Path, overrides: list[str]) -> int:
     def on_timing(msg: Float64MultiArray) -> None:
         print(json.dumps(dict(zip(TIMING_FIELDS, msg.data, strict=False))), flush=True)
 
-    node.create_subscription(Float64MultiArray, common.TIMING_TOPIC, on_timing, common.DATA_QOS)
+    node.create_subscription(Float64MultiArray, run_topics.TIMING, on_timing, ros_topics.DATA_QOS)
     try:
         _spin_until_signal(node, stop)
     finally:
@@ -730,8 +735,9 @@ def worker_compute(params_file: Path, samples: int) -> int:
     from rclpy.serialization import deserialize_message, serialize_message
     from sensor_msgs.msg import JointState
 
+    from rcac_friction_ros.core import loop
     from rcac_friction_ros.core.engine import build_controller, simulate
-    from rcac_friction_ros.nodes import common
+    from rcac_friction_ros.nodes import sim_clock
     from rcac_friction_ros.nodes.controller_node import ControllerNode
     from rcac_friction_ros.scenarios import load_scenario
 
@@ -740,7 +746,7 @@ def worker_compute(params_file: Path, samples: int) -> int:
     offline = simulate(scenario, duration_s=samples * h)
     command = offline.command_m
     positions = offline.positions_m
-    period_ns = common.sample_period_ns(h)
+    period_ns = loop.sample_period_ns(h)
     clock = time.perf_counter_ns
 
     controller = build_controller(scenario)
@@ -766,7 +772,7 @@ def worker_compute(params_file: Path, samples: int) -> int:
             references, measurements = [], []
             for k in range(samples):
                 reference = PointStamped()
-                reference.header.stamp = common.stamp_at(k, period_ns)
+                reference.header.stamp = sim_clock.stamp_at(k, period_ns)
                 reference.point.x = float(command[k])
                 measurement = JointState(name=['mass_1'], position=[float(positions[k, 0])])
                 measurement.header.stamp = reference.header.stamp

@@ -23,7 +23,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from rcac_friction_ros.nodes import common
+from rcac_friction_ros.nodes import ros_topics, spinning
 
 REPO = Path(__file__).resolve().parents[1]
 SCRIPT = REPO / 'scripts' / 'run_experiment.sh'
@@ -122,7 +122,7 @@ class Graph:
     def collect(self, topic: str) -> list[bytes]:
         """Every message of ``topic`` as CDR bytes (cheap enough to keep up at 1 kHz)."""
         received: list[bytes] = []
-        message_type = common.run_topic_class(topic)
+        message_type = ros_topics.run_topic_class(topic)
         self.node.create_subscription(message_type, topic, received.append, COLLECT_QOS, raw=True)
         return received
 
@@ -130,7 +130,7 @@ class Graph:
         self, condition: Callable[[], bool], timeout_s: float, what: str | Callable[[], str]
     ) -> None:
         """Spin until ``condition()``; ``what`` (or what it returns at the timeout) names it."""
-        deadline = common.Deadline(timeout_s)
+        deadline = spinning.Deadline(timeout_s)
         while not condition():
             if deadline.expired():
                 waited_for = what() if callable(what) else what
@@ -184,7 +184,7 @@ class Experiment:
     def wait_for_progress(self, at_least_samples: int = 0) -> None:
         """Until the plant logs a progress line (every 5 s of the run) at sample
         ``at_least_samples`` or later: on a loaded machine the first may come early in it."""
-        deadline = common.Deadline(RUN_TIMEOUT_S)
+        deadline = spinning.Deadline(RUN_TIMEOUT_S)
         while not self._progress_at(self.plant_log, at_least_samples):
             assert self.process.poll() is None, self.output()
             assert not deadline.expired(), self.output()
@@ -251,7 +251,7 @@ def assert_nothing_left(run: Experiment) -> None:
     """No node process of the run alive, no segment of it leaked. Another test's process may
     be between releasing and removing its segment: a leak is what is still there after 5 s."""
     assert run.node_processes() == [], run.output()
-    deadline = common.Deadline(5.0)
+    deadline = spinning.Deadline(5.0)
     while (leaked := _leaked_segments(run.started_ns)) and not deadline.expired():
         time.sleep(0.1)  # polling a condition with a deadline
     assert leaked == [], f'leaked /dev/shm segments {leaked}\n{run.output()}'

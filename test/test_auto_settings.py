@@ -30,7 +30,7 @@ from rcac_friction_ros.core.controllers.rcac import nominal_filter, paper_to_sta
 from rcac_friction_ros.core.engine import simulate, simulate_metrics
 from rcac_friction_ros.core.friction import friction_config
 from rcac_friction_ros.core.plant import PlantConfig
-from rcac_friction_ros.nodes import common
+from rcac_friction_ros.nodes import parameters
 from rcac_friction_ros.scenarios import (
     ScenarioError,
     list_examples,
@@ -221,7 +221,7 @@ def test_the_nodes_apply_the_rule_as_offline(tmp_path):
     try:
         node = rclpy.node.Node('rcac_controller', context=context)
         try:
-            assert common.declare_scenario(node) == offline  # declared defaults are not given
+            assert parameters.declare_scenario(node) == offline  # declared defaults are not given
         finally:
             node.destroy_node()
     finally:

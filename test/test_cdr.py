@@ -40,7 +40,7 @@ from rcac_friction_ros.interface.layouts import (
     mass_names,
 )
 from rcac_friction_ros.interface.topics import typestore
-from rcac_friction_ros.nodes import common, messages
+from rcac_friction_ros.nodes import declarations, messages, sim_clock, spinning
 
 VALUES = [0.0, -0.0, 1.5, -2.25e-300, 1e300, math.pi, math.inf, -math.inf, math.nan]
 STAMPS = [(0, 0), (1, 2), (2_147_483_647, 999_999_999), (-5, 7)]
@@ -82,14 +82,14 @@ def wire_capture():
             received: list[bytes] = []
             node.create_subscription(message_type, topic, received.append, 10, raw=True)
             publisher = node.create_publisher(message_type, topic, 10)
-            deadline = common.Deadline(10.0)
+            deadline = spinning.Deadline(10.0)
             while publisher.get_subscription_count() < 1 and not deadline.expired():
                 executor.spin_once(timeout_sec=0.05)
             channels[message_type] = (publisher, received)
         publisher, received = channels[message_type]
         before = len(received)
         publisher.publish(msg)
-        deadline = common.Deadline(10.0)
+        deadline = spinning.Deadline(10.0)
         while len(received) == before and not deadline.expired():
             executor.spin_once(timeout_sec=0.05)
         assert len(received) == before + 1, 'no message captured'
@@ -237,13 +237,13 @@ def test_the_node_side_readers_equal_the_codec_on_xcdr1():
 
 
 def test_stamps_are_exact_integer_nanoseconds():
-    period_ns = common.sample_period_ns(0.001)
+    period_ns = loop.sample_period_ns(0.001)
     for k in (0, 1, 999, 1000, 123_456_789):
-        stamp = common.stamp_at(k, period_ns)
+        stamp = sim_clock.stamp_at(k, period_ns)
         assert loop.split_ns(loop.stamp_ns(k, period_ns)) == (stamp.sec, stamp.nanosec)
         encoded = cdr.ClockEncoder().encode(stamp.sec, stamp.nanosec)
         assert loop.sample_of_ns(cdr.leading_time_ns(encoded), period_ns) == k
-        assert common.sample_of(stamp, period_ns) == k
+        assert sim_clock.sample_of(stamp, period_ns) == k
 
 
 # ----------------------------------------------------------- templates, layouts, columns
@@ -445,7 +445,7 @@ def test_frame_ids_are_checked_as_ros_frame_ids():
         ('x' * (MAX_FRAME_ID_LENGTH + 1), f'{MAX_FRAME_ID_LENGTH + 1} characters long'),
     ):
         assert frame_id_problem(invalid) == problem, invalid
-    parameter = common.frame_id_parameter('force_frame_id', 'the force')
+    parameter = declarations.frame_id_parameter('force_frame_id', 'the force')
     assert parameter.default == WORLD_FRAME and parameter.valid(WORLD_FRAME)
     assert not parameter.valid('/world') and not parameter.valid('')
     assert "not starting with '/'" in parameter.allowed

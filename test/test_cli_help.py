@@ -19,7 +19,8 @@ from pathlib import Path
 
 import pytest
 
-from rcac_friction_ros.cli.arguments import docstring_help, help_text, plain_text
+from rcac_friction_ros.cli.arguments import docstring_help, help_text
+from rcac_friction_ros.interface.plain_text import plain_text
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent

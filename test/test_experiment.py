@@ -27,11 +27,13 @@ from ros_harness import (
     assert_nothing_left,
 )
 
+from rcac_friction_ros.core import loop
 from rcac_friction_ros.core.analysis import analyse
 from rcac_friction_ros.core.engine import simulate
+from rcac_friction_ros.interface import topics as run_topics
 from rcac_friction_ros.interface.cdr import leading_time_ns
 from rcac_friction_ros.interface.topics import typestore
-from rcac_friction_ros.nodes import common
+from rcac_friction_ros.nodes import sim_clock
 from rcac_friction_ros.recording import load_run
 from rcac_friction_ros.recording.message_paths import layout_plots, load_layout, path_series
 from rcac_friction_ros.recording.metadata import log_time_offset_ns
@@ -100,7 +102,7 @@ def test_replaying_the_recording_into_a_fresh_controller_reproduces_its_forces(
     launcher = Launcher(tmp_path, allocate_domain_id())
     graph = Graph(int(launcher.env['ROS_DOMAIN_ID']))
     try:
-        forces = graph.collect(common.FORCE_TOPIC)
+        forces = graph.collect(run_topics.FORCE)
         params = resolve_scenario(SCENARIO)
         launcher.start(
             'controller_node',
@@ -127,11 +129,11 @@ def test_replaying_the_recording_into_a_fresh_controller_reproduces_its_forces(
         launcher.report()
         launcher.stop_all()
         graph.close()
-    period_ns = common.sample_period_ns(offline.scenario.plant.sample_period_s)
+    period_ns = loop.sample_period_ns(offline.scenario.plant.sample_period_s)
     replayed = {}
     for data in forces:
         msg = deserialize_message(data, WrenchStamped)
-        replayed[common.sample_of(msg.header.stamp, period_ns)] = msg.wrench.force.x
+        replayed[sim_clock.sample_of(msg.header.stamp, period_ns)] = msg.wrench.force.x
     assert sorted(replayed) == list(range(n))
     assert np.array_equal([replayed[k] for k in range(n)], offline.control_n)
 
@@ -152,12 +154,12 @@ def test_the_lockstep_recording_opens_at_its_date_with_the_layouts_paths_on_ever
     custom = info['rosbag2_bagfile_information']['custom_data']
     assert custom['rcac_friction_ros.log_time_offset_ns'] == str(offset_ns)
     store = typestore()
-    for topic in (common.CLOCK_TOPIC, *PER_SAMPLE_TOPICS):
+    for topic in (run_topics.CLOCK, *PER_SAMPLE_TOPICS):
         recorded = raw.topics[topic]
         stamps = [leading_time_ns(data) for data in recorded.data]
         assert stamps == [k * 1_000_000 for k in range(3000)], topic
         assert [t - offset_ns for t in recorded.log_times_ns] == stamps, topic
-        if topic != common.CLOCK_TOPIC:
+        if topic != run_topics.CLOCK:
             frames = {
                 store.deserialize_cdr(d, recorded.msgtype).header.frame_id
                 for d in recorded.data[:5]

@@ -27,15 +27,17 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
+from rcac_friction_ros.core import loop
 from rcac_friction_ros.core.engine import simulate
 from rcac_friction_ros.interface import exit_codes, summary
-from rcac_friction_ros.nodes import common
+from rcac_friction_ros.interface import topics as run_topics
+from rcac_friction_ros.nodes import ros_topics, sim_clock, spinning
 from rcac_friction_ros.recording import load_run
 from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 
 PATH = resolve_scenario('example_5_1')
 SCENARIO = load_scenario(PATH)
-PERIOD_NS = common.sample_period_ns(SCENARIO.plant.sample_period_s)
+PERIOD_NS = loop.sample_period_ns(SCENARIO.plant.sample_period_s)
 EXIT_BOUND_S = 15.0  # from a fault to the plant's exit: the timeout, then the ack wait (2 s)
 # until a run is under way: three or four interpreters start, and with an empty numba cache each
 # compiles its kernels first (ros_harness.COLD_START_S: the controller ready after 58 s at load
@@ -59,11 +61,11 @@ REALTIME_PRIORITY = '--rt-priority=20'
 
 
 def _stamp(k: int):
-    return common.stamp_at(k, PERIOD_NS)
+    return sim_clock.stamp_at(k, PERIOD_NS)
 
 
 def _sample(stamp) -> int:
-    return common.sample_of(stamp, PERIOD_NS)
+    return sim_clock.sample_of(stamp, PERIOD_NS)
 
 
 def _shared(mode: str, duration_s: float) -> tuple[str, ...]:
@@ -124,7 +126,7 @@ def _kill_and_time_exit(graph: Graph, victim, plant, timeout_s: float = EXIT_BOU
 
 def test_a_killed_command_stops_the_lockstep_run_naming_the_command(ros):
     launcher, graph = ros
-    measurements = graph.collect(common.MEASUREMENT_TOPIC)
+    measurements = graph.collect(run_topics.MEASUREMENT)
     # the plant's force timeout (2 s) beyond the controller's reference timeout (1 s): the
     # controller's report is there when the plant names the silent peer
     command, _, plant = _loop(launcher, 'lockstep', 30.0)
@@ -140,7 +142,7 @@ def test_a_killed_command_stops_the_lockstep_run_naming_the_command(ros):
 
 def test_a_killed_controller_stops_the_realtime_run_within_its_timeout(ros):
     launcher, graph = ros
-    measurements = graph.collect(common.MEASUREMENT_TOPIC)
+    measurements = graph.collect(run_topics.MEASUREMENT)
     _, controller, plant = _loop(
         launcher,
         'realtime',
@@ -170,8 +172,8 @@ def test_a_killed_controller_stops_the_realtime_run_within_its_timeout(ros):
 
 def test_a_restarted_controller_resumes_a_lockstep_run_that_waits(ros):
     launcher, graph = ros
-    measurements = graph.collect(common.MEASUREMENT_TOPIC)
-    forces = graph.collect(common.FORCE_TOPIC)
+    measurements = graph.collect(run_topics.MEASUREMENT)
+    forces = graph.collect(run_topics.FORCE)
     plant_settings = ('force_timeout_s:=0.5', 'on_silence:=wait')
     _, controller, plant = _loop(launcher, 'lockstep', 5.0, *plant_settings)
     graph.spin_until(lambda: len(measurements) >= 300, RUN_START_S, 'the run')
@@ -202,7 +204,7 @@ def test_a_realtime_run_whose_command_comes_up_last_starts_when_it_is_there(ros)
     first reference, so the plant's clock (which waits for force(0)) does not start without it
     and the run is complete from sample 0."""
     launcher, graph = ros
-    measurements = graph.collect(common.MEASUREMENT_TOPIC)
+    measurements = graph.collect(run_topics.MEASUREMENT)
     shared = _shared('realtime', 2.0)
     _controller(launcher, 'realtime', 2.0)
     plant = launcher.start(
@@ -232,8 +234,8 @@ def test_a_realtime_run_whose_command_comes_up_last_starts_when_it_is_there(ros)
 
 def test_a_restarted_controller_resumes_a_realtime_run_after_the_fault_force(ros):
     launcher, graph = ros
-    measurements = graph.collect(common.MEASUREMENT_TOPIC)
-    fault_events = graph.collect(common.EVENTS_TOPIC)
+    measurements = graph.collect(run_topics.MEASUREMENT)
+    fault_events = graph.collect(run_topics.EVENTS)
     plant_settings = ('on_silence:=wait', 'fault_force_n:=0.0', *NOT_ABOUT_TIMING)
     _, controller, plant = _loop(
         launcher, 'realtime', 40.0, *plant_settings, controller=(REALTIME_PRIORITY,)
@@ -277,7 +279,7 @@ def _joint_state(k_stamp, positions) -> JointState:
 
 def _garbage(next_k: int, answered_k: int) -> dict[str, list[bytes]]:
     """Bad messages for each input topic of a lockstep run at sample ``next_k``."""
-    future = common.stamp_at(2_000_000_000_000, PERIOD_NS)  # 2e9 s
+    future = sim_clock.stamp_at(2_000_000_000_000, PERIOD_NS)  # 2e9 s
     off_grid = _stamp(next_k)
     off_grid.nanosec += 1
     reference, force, clock = PointStamped(), WrenchStamped(), Clock()
@@ -307,16 +309,18 @@ def test_garbage_on_every_input_topic_changes_nothing_in_a_lockstep_run(ros):
     on measurement, reference, force and /clock, mid-run: every one is dropped and counted,
     and the run equals the offline engine to the last bit."""
     launcher, graph = ros
-    measurements = graph.collect(common.MEASUREMENT_TOPIC)
-    fault_events = graph.collect(common.EVENTS_TOPIC)
+    measurements = graph.collect(run_topics.MEASUREMENT)
+    fault_events = graph.collect(run_topics.EVENTS)
     node = graph.node
     publishers = {
         'measurement': node.create_publisher(
-            JointState, common.MEASUREMENT_TOPIC, common.DATA_QOS
+            JointState, run_topics.MEASUREMENT, ros_topics.DATA_QOS
         ),
-        'reference': node.create_publisher(PointStamped, common.REFERENCE_TOPIC, common.DATA_QOS),
-        'force': node.create_publisher(WrenchStamped, common.FORCE_TOPIC, common.DATA_QOS),
-        'clock': node.create_publisher(Clock, common.CLOCK_TOPIC, common.CLOCK_QOS),
+        'reference': node.create_publisher(
+            PointStamped, run_topics.REFERENCE, ros_topics.DATA_QOS
+        ),
+        'force': node.create_publisher(WrenchStamped, run_topics.FORCE, ros_topics.DATA_QOS),
+        'clock': node.create_publisher(Clock, run_topics.CLOCK, ros_topics.CLOCK_QOS),
     }
     duration_s = 4.0
     _, controller, plant = _loop(
@@ -333,7 +337,7 @@ def test_garbage_on_every_input_topic_changes_nothing_in_a_lockstep_run(ros):
         'the garbage publishers to match',
     )
     assert measurements == []  # the run has not started
-    truth = graph.collect(common.GROUND_TRUTH_TOPIC)
+    truth = graph.collect(run_topics.GROUND_TRUTH)
     graph.spin_until(lambda: len(measurements) >= 200, RUN_START_S, 'the run')
     last = _sample(deserialize_message(measurements[-1], JointState).header.stamp)
     for topic, payloads in _garbage(last + 1, last - 1).items():
@@ -377,7 +381,7 @@ def test_garbage_on_every_input_topic_changes_nothing_in_a_lockstep_run(ros):
 def _answer_measurements(graph: Graph, force_n, samples: int | None = None):
     """This test as the controller: every measurement (the first ``samples``) answered with
     ``force_n()`` N; the force publisher and the samples answered."""
-    force_pub = graph.node.create_publisher(WrenchStamped, common.FORCE_TOPIC, common.DATA_QOS)
+    force_pub = graph.node.create_publisher(WrenchStamped, run_topics.FORCE, ros_topics.DATA_QOS)
     answered = []
 
     def answer(msg: JointState) -> None:
@@ -389,7 +393,7 @@ def _answer_measurements(graph: Graph, force_n, samples: int | None = None):
         force_pub.publish(force)
         answered.append(_sample(msg.header.stamp))
 
-    graph.node.create_subscription(JointState, common.MEASUREMENT_TOPIC, answer, common.DATA_QOS)
+    graph.node.create_subscription(JointState, run_topics.MEASUREMENT, answer, ros_topics.DATA_QOS)
     return force_pub, answered
 
 
@@ -410,7 +414,7 @@ def test_realtime_far_future_force_is_dropped_and_a_huge_force_stops_the_run(ros
     )
     graph.spin_until(lambda: len(answered) >= 500, RUN_START_S, 'the run')
     future = WrenchStamped()
-    future.header.stamp = common.stamp_at(2_000_000_000_000, PERIOD_NS)
+    future.header.stamp = sim_clock.stamp_at(2_000_000_000_000, PERIOD_NS)
     future.wrench.force.x = 5.0
     force_pub.publish(future)
     before = len(answered)
@@ -477,13 +481,13 @@ def test_sighup_stops_a_node_cleanly_and_a_vanished_supervisor_too(ros):
     supervisor = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(600)'])
     try:
         watched = launcher.start(
-            'command_node', PATH, env={common.SUPERVISOR_ENV: str(supervisor.pid)}
+            'command_node', PATH, env={spinning.SUPERVISOR_ENV: str(supervisor.pid)}
         )
         hung_up = launcher.start('controller_node', PATH)
         graph.spin_until(
             lambda: (
-                graph.node.count_publishers(common.FORCE_TOPIC) >= 1
-                and graph.node.count_publishers(common.REFERENCE_TOPIC) >= 1
+                graph.node.count_publishers(run_topics.FORCE) >= 1
+                and graph.node.count_publishers(run_topics.REFERENCE) >= 1
             ),
             RUN_START_S,
             'both nodes',
@@ -547,7 +551,7 @@ def test_sigkill_of_run_experiment_takes_every_node_with_it(tmp_path):
     run.process.kill()
     run.process.wait()
     gone = time.monotonic()
-    deadline = common.Deadline(15.0)
+    deadline = spinning.Deadline(15.0)
     while run.node_processes():
         assert not deadline.expired(), run.output()
         time.sleep(0.05)  # polling a condition with a deadline

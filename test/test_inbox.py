@@ -1,4 +1,4 @@
-"""common.RawInbox / common.take_raw: messages taken by the node, in batches, not by an executor.
+"""inboxes.RawInbox / inboxes.take_raw: messages taken by the node, in batches, not by an executor.
 
 ``take_raw`` is the package's one use of rclpy's subscription handle outside an executor
 (``Subscription.handle.take_message``); these tests fail when rclpy changes it.
@@ -11,7 +11,7 @@ from conftest import allocate_domain_id
 from geometry_msgs.msg import PointStamped
 from rclpy.serialization import deserialize_message, serialize_message
 
-from rcac_friction_ros.nodes import common
+from rcac_friction_ros.nodes import inboxes, ros_topics, spinning
 
 MATCH_TIMEOUT_S = 10.0  # discovery on one machine takes well under a second
 DELIVERY_TIMEOUT_S = 5.0
@@ -36,22 +36,22 @@ def _point(k: int) -> bytes:
 
 
 def test_an_inbox_takes_every_message_in_order_with_its_receive_time_and_sequence(graph):
-    inbox_node = common.inbox_node(graph.node)
+    inbox_node = inboxes.inbox_node(graph.node)
     try:
-        inbox = common.RawInbox(inbox_node, PointStamped, '/inbox_test', common.DATA_QOS)
-        publisher = graph.node.create_publisher(PointStamped, '/inbox_test', common.DATA_QOS)
+        inbox = inboxes.RawInbox(inbox_node, PointStamped, '/inbox_test', ros_topics.DATA_QOS)
+        publisher = graph.node.create_publisher(PointStamped, '/inbox_test', ros_topics.DATA_QOS)
         graph.spin_until(
             lambda: publisher.get_subscription_count() == 1 and inbox.get_publisher_count() == 1,
             MATCH_TIMEOUT_S,
             'the inbox to match',
         )
-        assert inbox_node.get_name() == 'test_graph' + common.INBOX_SUFFIX
+        assert inbox_node.get_name() == 'test_graph' + inboxes.INBOX_SUFFIX
         assert inbox.take() is None  # nothing yet
         before_ns = time.time_ns()
         for k in range(300):  # a burst: the reader history holds them until taken
             publisher.publish(_point(k))
         taken = []
-        deadline = common.Deadline(DELIVERY_TIMEOUT_S)
+        deadline = spinning.Deadline(DELIVERY_TIMEOUT_S)
         while len(taken) < 300 and not deadline.expired():
             item = inbox.take_with_info()
             if item is None:
@@ -75,10 +75,10 @@ def test_an_inbox_takes_every_message_in_order_with_its_receive_time_and_sequenc
 def test_sleep_until_waits_for_the_deadline_and_no_longer_than_asked():
     for spin_s in (0.0, 0.0002):
         start = time.monotonic()
-        common.sleep_until(start + 0.005, spin_s)
+        spinning.sleep_until(start + 0.005, spin_s)
         elapsed = time.monotonic() - start
         assert elapsed >= 0.005
         assert elapsed < 0.5  # a loaded machine may be late, never by the whole wait again
     start = time.monotonic()
-    common.sleep_until(start - 1.0)  # in the past: returns at once
+    spinning.sleep_until(start - 1.0)  # in the past: returns at once
     assert time.monotonic() - start < 0.5

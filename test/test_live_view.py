@@ -33,7 +33,13 @@ from websockets.sync.client import connect
 
 from rcac_friction_ros.interface import topics
 from rcac_friction_ros.interface.events import Event
-from rcac_friction_ros.nodes import common, live_view_node, parameter_docs
+from rcac_friction_ros.nodes import (
+    declarations,
+    live_view_node,
+    ros_topics,
+    sim_clock,
+    spinning,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 SUBPROTOCOL = 'foxglove.sdk.v1'
@@ -67,7 +73,7 @@ def _url_in(text: str) -> str | None:
 
 def _wait_for_url(output, running, timeout_s: float = START_TIMEOUT_S) -> str:
     """Poll ``output()`` for the URL while ``running()``, at most ``timeout_s``."""
-    deadline = common.Deadline(timeout_s)
+    deadline = spinning.Deadline(timeout_s)
     while (url := _url_in(output())) is None:
         assert running(), output()
         assert not deadline.expired(), f'no URL within {timeout_s} s:\n{output()}'
@@ -112,7 +118,7 @@ class FoxgloveClient:
 
     def op(self, name: str) -> dict:
         """The first op ``name`` received (waiting up to CLIENT_TIMEOUT_S)."""
-        deadline = common.Deadline(CLIENT_TIMEOUT_S)
+        deadline = spinning.Deadline(CLIENT_TIMEOUT_S)
         while not any(op['op'] == name for op in self.ops):
             assert not deadline.expired(), f'no {name} within {CLIENT_TIMEOUT_S} s: {self.ops}'
             self._receive(deadline.remaining_s())
@@ -132,7 +138,7 @@ class FoxgloveClient:
     def channels_by_topic(self) -> dict[str, dict]:
         """The advertised channels, once every default topic is (waiting up to
         CLIENT_TIMEOUT_S)."""
-        deadline = common.Deadline(CLIENT_TIMEOUT_S)
+        deadline = spinning.Deadline(CLIENT_TIMEOUT_S)
         while True:
             channels = {
                 channel['topic']: channel
@@ -148,7 +154,7 @@ class FoxgloveClient:
 
 def _stamped(message, k: int):
     """``message`` with header stamp k ms."""
-    message.header.stamp = common.stamp_at(k, 1_000_000)
+    message.header.stamp = sim_clock.stamp_at(k, 1_000_000)
     return message
 
 
@@ -173,10 +179,10 @@ def _messages() -> dict[str, object]:
 
 
 def _publishers(graph, names) -> dict:
-    qos = {topics.EVENTS: common.EVENT_QOS}
+    qos = {topics.EVENTS: ros_topics.EVENT_QOS}
     return {
         name: graph.node.create_publisher(
-            common.run_topic_class(name), name, qos.get(name, common.DATA_QOS)
+            ros_topics.run_topic_class(name), name, qos.get(name, ros_topics.DATA_QOS)
         )
         for name in names
     }
@@ -230,7 +236,7 @@ def test_live_view_serves_the_run_topics_to_a_foxglove_client(ros, tmp_path):
             ),
         )
         for name, message in messages.items():  # best effort: publish again until it is there
-            deadline = common.Deadline(CLIENT_TIMEOUT_S)
+            deadline = spinning.Deadline(CLIENT_TIMEOUT_S)
             while not client.frames.get(subscription_of[name]):
                 assert not deadline.expired(), f'{name}: nothing forwarded in {CLIENT_TIMEOUT_S} s'
                 publishers[name].publish(message)
@@ -273,7 +279,7 @@ def test_live_view_serves_the_run_topics_to_a_foxglove_client(ros, tmp_path):
         ]
         for text in sent:
             publishers[topics.EVENTS].publish(String(data=text))
-        deadline = common.Deadline(CLIENT_TIMEOUT_S)
+        deadline = spinning.Deadline(CLIENT_TIMEOUT_S)
         while len(client.frames.get(events_id, [])) < len(sent):
             assert not deadline.expired(), f'events: {client.frames.get(events_id)}'
             client.drain(0.1)
@@ -291,7 +297,7 @@ def test_live_view_serves_the_run_topics_to_a_foxglove_client(ros, tmp_path):
     # a second client is served as the first
     with FoxgloveClient(url) as second:
         force_id = second.subscribe(second.channels_by_topic()[topics.FORCE])
-        deadline = common.Deadline(MATCH_TIMEOUT_S + CLIENT_TIMEOUT_S)
+        deadline = spinning.Deadline(MATCH_TIMEOUT_S + CLIENT_TIMEOUT_S)
         while not second.frames.get(force_id):
             assert not deadline.expired(), 'the second client got no force'
             publishers[topics.FORCE].publish(messages[topics.FORCE])
@@ -306,7 +312,7 @@ def test_live_view_serves_the_run_topics_to_a_foxglove_client(ros, tmp_path):
         assert 'Traceback' not in output, output
         assert 'server stopped; messages forwarded:' in output
         with pytest.raises(ConnectionClosed):
-            deadline = common.Deadline(CLIENT_TIMEOUT_S)
+            deadline = spinning.Deadline(CLIENT_TIMEOUT_S)
             while not deadline.expired():
                 second.socket.recv(timeout=deadline.remaining_s())
 
@@ -323,7 +329,7 @@ def test_run_experiment_live_view_joins_the_run_and_changes_nothing_in_it(tmp_pa
     )
     with FoxgloveClient(url) as client:
         measurement_id = client.subscribe(client.channels_by_topic()[topics.MEASUREMENT])
-        deadline = common.Deadline(MATCH_TIMEOUT_S + CLIENT_TIMEOUT_S)
+        deadline = spinning.Deadline(MATCH_TIMEOUT_S + CLIENT_TIMEOUT_S)
         while not client.frames.get(measurement_id):
             assert run.process.poll() is None, f'the run ended first:\n{run.output()}'
             assert not deadline.expired(), f'no measurement forwarded:\n{run.output()}'
@@ -371,7 +377,7 @@ def test_without_foxglove_sdk_the_node_says_so_in_one_line_and_exits_1(ros, tmp_
 
 def test_nothing_else_imports_foxglove_and_the_node_only_in_a_function():
     """foxglove-sdk is optional: only nodes/live_view_node.py imports it, inside a function,
-    so importing the node (parameter_docs does) loads nothing of it."""
+    so importing the node module loads nothing of it."""
     importers = {}
     for path in sorted((REPO / 'rcac_friction_ros').rglob('*.py')):
         tree = ast.parse(path.read_text(encoding='utf-8'))
@@ -398,4 +404,4 @@ def test_nothing_else_imports_foxglove_and_the_node_only_in_a_function():
         check=True,
     )
     assert loaded.stdout.strip().splitlines()[-1] == 'False', loaded.stderr
-    assert live_view_node.NODE_NAME in [name for name, _, _ in parameter_docs.NODES]
+    assert live_view_node.NODE_NAME in [node.name for node in declarations.NODES]

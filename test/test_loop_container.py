@@ -15,7 +15,7 @@ from ros_harness import START_TIMEOUT_S, Experiment, Launcher, assert_nothing_le
 
 from rcac_friction_ros.core.engine import simulate
 from rcac_friction_ros.interface import exit_codes
-from rcac_friction_ros.nodes import common, realtime
+from rcac_friction_ros.nodes import realtime, spinning
 from rcac_friction_ros.recording import load_run
 from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 
@@ -137,7 +137,7 @@ def _locked_kb(pid: int) -> int:
 
 
 def _wait_for_line(launcher: Launcher, process, text: str) -> str:
-    deadline = common.Deadline(START_TIMEOUT_S)
+    deadline = spinning.Deadline(START_TIMEOUT_S)
     while text not in (output := launcher.output(process)):
         assert process.poll() is None, output
         assert not deadline.expired(), output

@@ -17,9 +17,11 @@ from ros_harness import START_TIMEOUT_S
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
+from rcac_friction_ros.core import loop
 from rcac_friction_ros.core.misuse import SATURATED
 from rcac_friction_ros.interface import events
-from rcac_friction_ros.nodes import common
+from rcac_friction_ros.interface import topics as run_topics
+from rcac_friction_ros.nodes import ros_topics, sim_clock
 from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 
 LIMIT_N = 0.01
@@ -42,12 +44,14 @@ def _driven_controller(ros, path):
     (its process, publish(k, positions) of r(k) = 1 m and the measurement, the forces and the
     events collected)."""
     launcher, graph = ros
-    period_ns = common.sample_period_ns(load_scenario(path).plant.sample_period_s)
+    period_ns = loop.sample_period_ns(load_scenario(path).plant.sample_period_s)
     node = graph.node
-    reference_pub = node.create_publisher(PointStamped, common.REFERENCE_TOPIC, common.DATA_QOS)
-    measurement_pub = node.create_publisher(JointState, common.MEASUREMENT_TOPIC, common.DATA_QOS)
-    forces = graph.collect(common.FORCE_TOPIC)
-    fault_events = graph.collect(common.EVENTS_TOPIC)
+    reference_pub = node.create_publisher(PointStamped, run_topics.REFERENCE, ros_topics.DATA_QOS)
+    measurement_pub = node.create_publisher(
+        JointState, run_topics.MEASUREMENT, ros_topics.DATA_QOS
+    )
+    forces = graph.collect(run_topics.FORCE)
+    fault_events = graph.collect(run_topics.EVENTS)
     controller = launcher.start(
         'controller_node',
         path,
@@ -66,7 +70,7 @@ def _driven_controller(ros, path):
 
     def publish(k: int, positions: list) -> None:
         reference = PointStamped()
-        reference.header.stamp = common.stamp_at(k, period_ns)
+        reference.header.stamp = sim_clock.stamp_at(k, period_ns)
         reference.point.x = 1.0
         reference_pub.publish(reference)
         measurement = JointState(name=['mass_1'] * len(positions), position=positions)

@@ -28,12 +28,14 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import SetBool, Trigger
 
+from rcac_friction_ros.core import loop
 from rcac_friction_ros.core.engine import build_controller, simulate
 from rcac_friction_ros.core.plant import Plant
 from rcac_friction_ros.core.sensor import measure_positions
 from rcac_friction_ros.interface import exit_codes
+from rcac_friction_ros.interface import topics as run_topics
 from rcac_friction_ros.interface.layouts import TIMING_FIELDS
-from rcac_friction_ros.nodes import common
+from rcac_friction_ros.nodes import node_main, parameters, realtime, ros_topics, sim_clock
 from rcac_friction_ros.scenarios import load_scenario, resolve_scenario
 
 
@@ -47,7 +49,7 @@ def _messages(raw: list[bytes], message_type) -> list:
 
 
 def _by_sample(messages: list, period_ns: int) -> dict[int, object]:
-    return {common.sample_of(msg.header.stamp, period_ns): msg for msg in messages}
+    return {sim_clock.sample_of(msg.header.stamp, period_ns): msg for msg in messages}
 
 
 def _write_params(tmp_path: Path, name: str, edit: Callable[[dict], None]) -> Path:
@@ -69,16 +71,16 @@ def _lockstep_run(ros, name: str, duration_s: float, path: Path | None = None):
     path = path or resolve_scenario(name)
     scenario = load_scenario(path)
     n = int(round(duration_s / scenario.plant.sample_period_s))
-    period_ns = common.sample_period_ns(scenario.plant.sample_period_s)
+    period_ns = loop.sample_period_ns(scenario.plant.sample_period_s)
     raw = {
         topic: graph.collect(topic)
         for topic in (
-            common.CLOCK_TOPIC,  # the recorder's /clock: the plant waits for it too
-            common.MEASUREMENT_TOPIC,
-            common.GROUND_TRUTH_TOPIC,
-            common.REFERENCE_TOPIC,
-            common.FORCE_TOPIC,
-            common.ADAPTATION_TOPIC,
+            run_topics.CLOCK,  # the recorder's /clock: the plant waits for it too
+            run_topics.MEASUREMENT,
+            run_topics.GROUND_TRUTH,
+            run_topics.REFERENCE,
+            run_topics.FORCE,
+            run_topics.ADAPTATION,
         )
     }
     shared = (f'duration_s:={duration_s}', 'use_sim_time:=true', 'mode:=lockstep')
@@ -91,7 +93,7 @@ def _lockstep_run(ros, name: str, duration_s: float, path: Path | None = None):
     assert plant.returncode == 0, output
 
     def last_adaptation_sample() -> float | None:
-        adaptation = raw[common.ADAPTATION_TOPIC]
+        adaptation = raw[run_topics.ADAPTATION]
         return (
             deserialize_message(adaptation[-1], Float64MultiArray).data[0] if adaptation else None
         )
@@ -99,8 +101,8 @@ def _lockstep_run(ros, name: str, duration_s: float, path: Path | None = None):
     # the adaptation of the last sample follows the last force: wait for it too
     graph.spin_until(
         lambda: (
-            len(raw[common.FORCE_TOPIC]) >= n
-            and len(raw[common.MEASUREMENT_TOPIC]) >= n
+            len(raw[run_topics.FORCE]) >= n
+            and len(raw[run_topics.MEASUREMENT]) >= n
             and last_adaptation_sample() == n - 1
         ),
         10.0,
@@ -116,11 +118,11 @@ def _lockstep_run(ros, name: str, duration_s: float, path: Path | None = None):
         f'\n{name}: lockstep {n} samples, first step after {summary.group(1)} s, then '
         f'{summary.group(2)} steps/s'
     )
-    forces = _by_sample(_messages(raw[common.FORCE_TOPIC], WrenchStamped), period_ns)
-    measurements = _by_sample(_messages(raw[common.MEASUREMENT_TOPIC], JointState), period_ns)
+    forces = _by_sample(_messages(raw[run_topics.FORCE], WrenchStamped), period_ns)
+    measurements = _by_sample(_messages(raw[run_topics.MEASUREMENT], JointState), period_ns)
     assert sorted(forces) == list(range(n)) and sorted(measurements) == list(range(n))
-    clock_messages = _messages(raw[common.CLOCK_TOPIC], Clock)
-    clocks = {common.sample_of(msg.clock, period_ns) for msg in clock_messages}
+    clock_messages = _messages(raw[run_topics.CLOCK], Clock)
+    clocks = {sim_clock.sample_of(msg.clock, period_ns) for msg in clock_messages}
     assert clocks == set(range(n))  # none lost at the start: the plant waited for us
     control = np.array([forces[k].wrench.force.x for k in range(n)])
     positions = np.array([list(measurements[k].position) for k in range(n)])
@@ -134,12 +136,12 @@ def test_lockstep_1dof_run_equals_the_offline_engine_to_the_last_bit(ros):
     offline = simulate(scenario, duration_s=2.0)
     assert np.array_equal(control, offline.control_n)
     assert np.array_equal(positions, offline.positions_m)
-    period_ns = common.sample_period_ns(scenario.plant.sample_period_s)
-    truth = _by_sample(_messages(raw[common.GROUND_TRUTH_TOPIC], JointState), period_ns)
+    period_ns = loop.sample_period_ns(scenario.plant.sample_period_s)
+    truth = _by_sample(_messages(raw[run_topics.GROUND_TRUTH], JointState), period_ns)
     assert np.array_equal([truth[k].effort[0] for k in range(2000)], offline.friction_n[:, 0])
-    references = _by_sample(_messages(raw[common.REFERENCE_TOPIC], PointStamped), period_ns)
+    references = _by_sample(_messages(raw[run_topics.REFERENCE], PointStamped), period_ns)
     assert np.array_equal([references[k].point.x for k in range(2000)], offline.command_m)
-    adaptation = _messages(raw[common.ADAPTATION_TOPIC], Float64MultiArray)
+    adaptation = _messages(raw[run_topics.ADAPTATION], Float64MultiArray)
     last = adaptation[-1]
     size = 2 + offline.final_theta.size  # [k, trace P, theta]: one dimension over all fields
     assert [(d.label, d.size, d.stride) for d in last.layout.dim] == [('field', size, size)]
@@ -147,10 +149,10 @@ def test_lockstep_1dof_run_equals_the_offline_engine_to_the_last_bit(ros):
     assert last.data[0] == 1999.0
     assert np.array_equal(last.data[2:], offline.final_theta)
     for topic, message_type in (
-        (common.MEASUREMENT_TOPIC, JointState),
-        (common.GROUND_TRUTH_TOPIC, JointState),
-        (common.REFERENCE_TOPIC, PointStamped),
-        (common.FORCE_TOPIC, WrenchStamped),
+        (run_topics.MEASUREMENT, JointState),
+        (run_topics.GROUND_TRUTH, JointState),
+        (run_topics.REFERENCE, PointStamped),
+        (run_topics.FORCE, WrenchStamped),
     ):  # the frame id parameters' default (REP 105)
         assert {m.header.frame_id for m in _messages(raw[topic], message_type)} == {'world'}
 
@@ -171,7 +173,7 @@ def test_lockstep_pid_run_equals_the_offline_engine_to_the_last_bit(ros):
     assert scenario.controller.controller_type == 'pid'
     assert np.array_equal(control, offline.control_n)
     assert np.array_equal(positions, offline.positions_m)
-    last = _messages(raw[common.ADAPTATION_TOPIC], Float64MultiArray)[-1]
+    last = _messages(raw[run_topics.ADAPTATION], Float64MultiArray)[-1]
     size = 1 + len(offline.record_labels)  # k, then p, i, d terms, ... (ros_interface.md)
     assert [(d.label, d.size, d.stride) for d in last.layout.dim] == [('field', size, size)]
     assert last.data[0] == 999.0
@@ -186,8 +188,8 @@ def test_lockstep_chain_of_three_gms_masses_equals_the_offline_engine_to_the_las
     assert {friction.model for friction in scenario.plant.friction} == {'gms'}
     assert np.array_equal(control, offline.control_n)
     assert np.array_equal(positions, offline.positions_m)
-    period_ns = common.sample_period_ns(scenario.plant.sample_period_s)
-    truth = _by_sample(_messages(raw[common.GROUND_TRUTH_TOPIC], JointState), period_ns)
+    period_ns = loop.sample_period_ns(scenario.plant.sample_period_s)
+    truth = _by_sample(_messages(raw[run_topics.GROUND_TRUTH], JointState), period_ns)
     assert list(truth[0].name) == ['mass_1', 'mass_2', 'mass_3']
     assert np.array_equal([list(truth[k].effort) for k in range(1000)], offline.friction_n)
 
@@ -237,8 +239,8 @@ def test_lockstep_run_with_a_noisy_quantised_sensor_equals_the_offline_engine_to
     assert tuple(scenario.plant.sensor) == (2e-3, 17, resolution_m)
     assert np.array_equal(control, offline.control_n)  # the controller saw what offline saw
     assert np.array_equal(measured, offline.measured_positions_m)
-    period_ns = common.sample_period_ns(scenario.plant.sample_period_s)
-    truth = _by_sample_positions(raw[common.GROUND_TRUTH_TOPIC], period_ns)
+    period_ns = loop.sample_period_ns(scenario.plant.sample_period_s)
+    truth = _by_sample_positions(raw[run_topics.GROUND_TRUTH], period_ns)
     assert np.array_equal(truth, offline.positions_m)  # the ground truth is clean
     assert np.array_equal(measured, resolution_m * np.rint(measured / resolution_m))
     assert not np.array_equal(truth, resolution_m * np.rint(truth / resolution_m))
@@ -249,7 +251,7 @@ def _realtime_plant_answered_once(ros, path, duration_s, measurements, force_n, 
     """A realtime plant alone (``extra``: its expected subscribers), its sample 0 answered by
     this test with ``force_n`` and no later one; the plant and the force publisher."""
     launcher, graph = ros
-    force_pub = graph.node.create_publisher(WrenchStamped, common.FORCE_TOPIC, common.DATA_QOS)
+    force_pub = graph.node.create_publisher(WrenchStamped, run_topics.FORCE, ros_topics.DATA_QOS)
     plant = launcher.start(
         'plant_node',
         path,
@@ -278,9 +280,9 @@ def test_realtime_plant_measures_through_the_sensor_and_keeps_the_ground_truth_c
     launcher, graph = ros
     path = _write_params(tmp_path, 'example_5_1', _with_sensor)
     scenario = load_scenario(path)
-    period_ns = common.sample_period_ns(scenario.plant.sample_period_s)
-    measurements = graph.collect(common.MEASUREMENT_TOPIC)
-    truths = graph.collect(common.GROUND_TRUTH_TOPIC)
+    period_ns = loop.sample_period_ns(scenario.plant.sample_period_s)
+    measurements = graph.collect(run_topics.MEASUREMENT)
+    truths = graph.collect(run_topics.GROUND_TRUTH)
     # 1 N for sample 0, held over the run (zero-order hold of the latest force)
     plant, _ = _realtime_plant_answered_once(
         ros, path, 0.5, measurements, 1.0, 'expected_timing_subscribers:=0'
@@ -473,8 +475,8 @@ def test_a_missing_or_garbage_params_file_stops_a_node_in_one_line(tmp_path):
 def test_realtime_plant_rejects_a_nan_force_and_keeps_running(ros):
     launcher, graph = ros
     path = resolve_scenario('example_5_1')
-    measurements = graph.collect(common.MEASUREMENT_TOPIC)
-    timing = graph.collect(common.TIMING_TOPIC)
+    measurements = graph.collect(run_topics.MEASUREMENT)
+    timing = graph.collect(run_topics.TIMING)
     # the clock starts once sample 0 is answered: answer it (0 N), then no more
     plant, force_pub = _realtime_plant_answered_once(
         ros, path, 1.5, measurements, 0.0, 'expected_ground_truth_subscribers:=0'
@@ -510,8 +512,8 @@ def test_lockstep_plant_waits_past_nan_forces_then_stops_naming_the_silent_contr
     launcher, graph = ros
     path = resolve_scenario('example_5_1')
     scenario = load_scenario(path)
-    period_ns = common.sample_period_ns(scenario.plant.sample_period_s)
-    force_pub = graph.node.create_publisher(WrenchStamped, common.FORCE_TOPIC, common.DATA_QOS)
+    period_ns = loop.sample_period_ns(scenario.plant.sample_period_s)
+    force_pub = graph.node.create_publisher(WrenchStamped, run_topics.FORCE, ros_topics.DATA_QOS)
     received, unanswered = [], []
 
     def answer_pending() -> None:
@@ -519,7 +521,7 @@ def test_lockstep_plant_waits_past_nan_forces_then_stops_naming_the_silent_contr
         # Sent once our publisher has matched the plant's subscription, or they would be lost.
         while unanswered and force_pub.get_subscription_count() >= 1:
             msg = unanswered.pop(0)
-            k = common.sample_of(msg.header.stamp, period_ns)
+            k = sim_clock.sample_of(msg.header.stamp, period_ns)
             force = WrenchStamped()
             force.header.stamp = msg.header.stamp
             force.wrench.force.x = math.nan
@@ -534,7 +536,7 @@ def test_lockstep_plant_waits_past_nan_forces_then_stops_naming_the_silent_contr
         answer_pending()
 
     graph.node.create_subscription(
-        JointState, common.MEASUREMENT_TOPIC, on_measurement, common.DATA_QOS
+        JointState, run_topics.MEASUREMENT, on_measurement, ros_topics.DATA_QOS
     )
     plant = launcher.start(
         'plant_node',
@@ -571,9 +573,11 @@ def _controller_rig(graph):
     """The test node as the controller's world: reference and measurement publishers, the
     forces it answers with, and clients of its two services."""
     node = graph.node
-    reference_pub = node.create_publisher(PointStamped, common.REFERENCE_TOPIC, common.DATA_QOS)
-    measurement_pub = node.create_publisher(JointState, common.MEASUREMENT_TOPIC, common.DATA_QOS)
-    forces = graph.collect(common.FORCE_TOPIC)
+    reference_pub = node.create_publisher(PointStamped, run_topics.REFERENCE, ros_topics.DATA_QOS)
+    measurement_pub = node.create_publisher(
+        JointState, run_topics.MEASUREMENT, ros_topics.DATA_QOS
+    )
+    forces = graph.collect(run_topics.FORCE)
     reset = node.create_client(Trigger, '/rcac_controller/reset')
     set_adaptation = node.create_client(SetBool, '/rcac_controller/set_adaptation')
     return reference_pub, measurement_pub, forces, reset, set_adaptation
@@ -583,9 +587,9 @@ def test_controller_services_and_holding_the_last_finite_force(ros):
     launcher, graph = ros
     path = resolve_scenario('example_5_1')
     scenario = load_scenario(path)
-    period_ns = common.sample_period_ns(scenario.plant.sample_period_s)
+    period_ns = loop.sample_period_ns(scenario.plant.sample_period_s)
     reference_pub, measurement_pub, forces, reset, set_adaptation = _controller_rig(graph)
-    adaptation = graph.collect(common.ADAPTATION_TOPIC)
+    adaptation = graph.collect(run_topics.ADAPTATION)
     controller = launcher.start(
         'controller_node',
         path,
@@ -603,7 +607,7 @@ def test_controller_services_and_holding_the_last_finite_force(ros):
         'the controller',
     )
 
-    fault_events = graph.collect(common.EVENTS_TOPIC)
+    fault_events = graph.collect(run_topics.EVENTS)
     references_sent = set()
 
     def publish(k: int, positions: list) -> None:
@@ -611,12 +615,12 @@ def test_controller_services_and_holding_the_last_finite_force(ros):
         if k not in references_sent:
             references_sent.add(k)
             reference = PointStamped()
-            reference.header.stamp = common.stamp_at(k, period_ns)
+            reference.header.stamp = sim_clock.stamp_at(k, period_ns)
             reference.point.x = 1.0
             reference_pub.publish(reference)
         measurement = JointState(name=[f'mass_{i + 1}' for i in range(len(positions))])
         measurement.position = positions
-        measurement.header.stamp = common.stamp_at(k, period_ns)
+        measurement.header.stamp = sim_clock.stamp_at(k, period_ns)
         measurement_pub.publish(measurement)
 
     def drive(k: int, position_m: float = 0.0) -> np.ndarray:
@@ -676,7 +680,7 @@ def test_pid_controller_node_answers_and_says_it_does_not_adapt(ros):
     launcher, graph = ros
     path = resolve_scenario('example_5_1_pid')
     scenario = load_scenario(path)
-    period_ns = common.sample_period_ns(scenario.plant.sample_period_s)
+    period_ns = loop.sample_period_ns(scenario.plant.sample_period_s)
     reference_pub, measurement_pub, forces, reset, set_adaptation = _controller_rig(graph)
     launcher.start(
         'controller_node',
@@ -697,7 +701,7 @@ def test_pid_controller_node_answers_and_says_it_does_not_adapt(ros):
 
     def drive(k: int, position_m: float) -> float:
         reference = PointStamped()
-        reference.header.stamp = common.stamp_at(k, period_ns)
+        reference.header.stamp = sim_clock.stamp_at(k, period_ns)
         reference.point.x = 1.0
         reference_pub.publish(reference)
         measurement = JointState(name=['mass_1'], position=[position_m])
@@ -731,7 +735,7 @@ def test_scenario_descriptors_carry_the_ranges_of_the_specs():
     try:
         node = rclpy.node.Node('plant_simulator', context=context)
         try:
-            values = common.declare_scenario_parameters(node)
+            values = parameters.declare_scenario_parameters(node)
 
             def described(name):
                 return node.describe_parameter(name)
@@ -768,7 +772,7 @@ def test_an_integer_for_a_double_is_accepted_by_the_nodes_as_offline(tmp_path):
     try:
         node = rclpy.node.Node('plant_simulator', context=context)
         try:
-            assert common.declare_scenario(node) == offline
+            assert parameters.declare_scenario(node) == offline
         finally:
             node.destroy_node()
     finally:
@@ -788,7 +792,6 @@ def test_node_parameter_docs_match_the_declarations():
 
 
 def test_a_refused_realtime_priority_is_reported_not_raised(monkeypatch):
-    from rcac_friction_ros.nodes import realtime
 
     def refuse(*_):
         raise PermissionError(1, 'Operation not permitted')
@@ -797,8 +800,8 @@ def test_a_refused_realtime_priority_is_reported_not_raised(monkeypatch):
     assert realtime.request_fifo(50) == (
         'SCHED_FIFO 50 refused (Operation not permitted): needs CAP_SYS_NICE or rtprio'
     )
-    assert common.request_rt_priority('plant_simulator', ['--rt-priority', '50']) == (
+    assert node_main.request_rt_priority('plant_simulator', ['--rt-priority', '50']) == (
         '--rt-priority 50: SCHED_FIFO 50 refused (Operation not permitted): needs CAP_SYS_NICE '
         'or rtprio; running on the normal scheduler'
     )
-    assert common.rt_priority() == 0  # refused: the run does not lock its memory either
+    assert node_main.rt_priority() == 0  # refused: the run does not lock its memory either

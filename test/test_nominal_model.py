@@ -17,7 +17,7 @@ from rcac_friction_ros.core.engine import simulate
 from rcac_friction_ros.core.friction import friction_config
 from rcac_friction_ros.core.plant import PlantConfig
 from rcac_friction_ros.core.spec import ConfigError
-from rcac_friction_ros.nodes import common
+from rcac_friction_ros.nodes import parameters
 from rcac_friction_ros.scenarios import (
     ScenarioError,
     dump_scenario,
@@ -195,7 +195,7 @@ def test_the_nodes_declare_and_apply_the_nominal_model(tmp_path):
     try:
         node = rclpy.node.Node('rcac_controller', context=context)
         try:
-            scenario = common.declare_scenario(node)
+            scenario = parameters.declare_scenario(node)
             typed_only = node.describe_parameter('controller.nominal_model.damping_n_s_per_m')
             assert typed_only.type == rclpy.Parameter.Type.DOUBLE.value  # declared, typed
             with pytest.raises(rclpy.exceptions.ParameterUninitializedException):

@@ -1,12 +1,12 @@
 """What the nodes rely on in rclpy beyond its documented use: these fail when rclpy changes it.
 
-- ``common.own_sim_clock`` / ``drop_time_source_clock`` (public API: ``Node.subscriptions``,
+- ``sim_clock.own_sim_clock`` / ``drop_time_source_clock`` (public API: ``Node.subscriptions``,
   ``Subscription.callback``, ``destroy_subscription``): under ``use_sim_time`` rclpy's
   TimeSource subscribes the node to /clock; afterwards the node has no /clock subscription, a
   /clock published by others no longer moves its clock, and ``get_clock()`` follows the setter.
-- ``common._parameter_overrides`` (the private ``Node._parameter_overrides``, the one private
+- ``parameters._parameter_overrides`` (the private ``Node._parameter_overrides``, the one private
   attribute the package reads): the values of ``-p`` and ``--params-file``.
-- ``common.take_raw`` (``Subscription.handle.take_message``, no public take outside an
+- ``inboxes.take_raw`` (``Subscription.handle.take_message``, no public take outside an
   executor): the next message's bytes and info, None when there is none.
 
 Each test runs on a context and ROS domain of its own (no subprocess; waits are polls with
@@ -29,7 +29,8 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
-from rcac_friction_ros.nodes import common
+from rcac_friction_ros.interface import topics as run_topics
+from rcac_friction_ros.nodes import inboxes, parameters, sim_clock, spinning
 
 DISCOVERY_S = 10.0  # two nodes of one process match in well under a second here
 
@@ -46,7 +47,7 @@ def _context(*args: str) -> rclpy.context.Context:
 
 
 def _clock_subscriptions(node: Node) -> list:
-    return [sub for sub in node.subscriptions if sub.topic_name == common.CLOCK_TOPIC]
+    return [sub for sub in node.subscriptions if sub.topic_name == run_topics.CLOCK]
 
 
 def _now_ns(node: Node) -> int:
@@ -54,7 +55,7 @@ def _now_ns(node: Node) -> int:
 
 
 def _spin_until(executor, condition, timeout_s: float, what: str) -> None:
-    deadline = common.Deadline(timeout_s)
+    deadline = spinning.Deadline(timeout_s)
     while not condition():
         assert not deadline.expired(), f'timed out after {timeout_s:g} s waiting for {what}'
         executor.spin_once(timeout_sec=0.01)
@@ -72,7 +73,7 @@ def test_own_sim_clock_drops_rclpys_clock_subscription_and_the_clock_follows_the
     executor.add_node(sim)
     try:
         assert len(_clock_subscriptions(sim)) == 1  # rclpy's TimeSource, under use_sim_time
-        publisher = peer.create_publisher(Clock, common.CLOCK_TOPIC, QoSProfile(depth=10))
+        publisher = peer.create_publisher(Clock, run_topics.CLOCK, QoSProfile(depth=10))
 
         def publish(sec: int) -> None:
             message = Clock()
@@ -86,14 +87,14 @@ def test_own_sim_clock_drops_rclpys_clock_subscription_and_the_clock_follows_the
 
         _spin_until(executor, moved_to_3_s, DISCOVERY_S, "rclpy's /clock subscription")
 
-        set_sim_time = common.own_sim_clock(sim)
+        set_sim_time = sim_clock.own_sim_clock(sim)
 
         assert set_sim_time is not None
         assert _clock_subscriptions(sim) == []
         set_sim_time(12, 345)
         assert _now_ns(sim) == 12_000_000_345
         assert sim.get_clock().ros_time_is_active
-        deadline = common.Deadline(0.5)  # /clock of 5 s for half a second: nobody takes it
+        deadline = spinning.Deadline(0.5)  # /clock of 5 s for half a second: nobody takes it
         while not deadline.expired():
             publish(5)
             executor.spin_once(timeout_sec=0.01)
@@ -111,7 +112,7 @@ def test_own_sim_clock_without_sim_time_changes_nothing():
     node = Node('wall_time_node', context=context)
     try:
         subscriptions = list(node.subscriptions)
-        assert common.own_sim_clock(node) is None
+        assert sim_clock.own_sim_clock(node) is None
         assert list(node.subscriptions) == subscriptions
     finally:
         node.destroy_node()
@@ -136,7 +137,8 @@ def test_parameter_overrides_are_the_values_of_p_and_the_params_file(tmp_path):
     node = Node('overrides_probe', context=context)
     try:
         given = {
-            name: parameter.value for name, parameter in common._parameter_overrides(node).items()
+            name: parameter.value
+            for name, parameter in parameters._parameter_overrides(node).items()
         }
         assert given['duration_s'] == 2.5
         assert given['k'] == 7
@@ -145,7 +147,7 @@ def test_parameter_overrides_are_the_values_of_p_and_the_params_file(tmp_path):
         assert given['shared_name'] == 'everyone'
         assert all(
             isinstance(parameter, Parameter)
-            for parameter in common._parameter_overrides(node).values()
+            for parameter in parameters._parameter_overrides(node).values()
         )
     finally:
         node.destroy_node()
@@ -157,22 +159,22 @@ def test_take_raw_takes_the_next_message_and_none_when_there_is_none():
     node = Node('inbox_owner', context=context)
     peer = Node('inbox_publisher', context=context)
     try:
-        inbox = common.RawInbox(node, String, '/inbox_probe', QoSProfile(depth=10))
+        inbox = inboxes.RawInbox(node, String, '/inbox_probe', QoSProfile(depth=10))
         publisher = peer.create_publisher(String, '/inbox_probe', QoSProfile(depth=10))
-        deadline = common.Deadline(DISCOVERY_S)
+        deadline = spinning.Deadline(DISCOVERY_S)
         while publisher.get_subscription_count() < 1:
             assert not deadline.expired(), 'the inbox subscription never matched'
             time.sleep(0.01)  # polling the match with a deadline
-        assert common.take_raw(inbox.subscription) is None
+        assert inboxes.take_raw(inbox.subscription) is None
         publisher.publish(String(data='hello'))
-        deadline = common.Deadline(DISCOVERY_S)
-        while (taken := common.take_raw(inbox.subscription)) is None:
+        deadline = spinning.Deadline(DISCOVERY_S)
+        while (taken := inboxes.take_raw(inbox.subscription)) is None:
             assert not deadline.expired(), 'the message never arrived'
             time.sleep(0.001)  # polling the reader history with a deadline
         data, info = taken
         assert isinstance(data, bytes) and b'hello' in data
         assert info['publication_sequence_number'] >= 1 and info['received_timestamp'] > 0
-        assert common.take_raw(inbox.subscription) is None
+        assert inboxes.take_raw(inbox.subscription) is None
     finally:
         node.destroy_node()
         peer.destroy_node()

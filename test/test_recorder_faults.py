@@ -26,7 +26,8 @@ from ros_harness import Graph, Launcher
 
 from rcac_friction_ros.cli.recover import main as recover_main
 from rcac_friction_ros.interface import cdr, exit_codes
-from rcac_friction_ros.nodes import common
+from rcac_friction_ros.interface import topics as run_topics
+from rcac_friction_ros.nodes import ros_topics
 from rcac_friction_ros.recording import load_run, mcap_file
 from rcac_friction_ros.recording.metadata import RECOVERY_RECORD, SCENARIO_RECORD
 from rcac_friction_ros.scenarios import load_scenario
@@ -46,12 +47,12 @@ EXIT_TIMEOUT_S = 10.0  # SIGKILL ends a process at once; reaping it takes millis
 STOP_TIMEOUT_S = 30.0  # a signalled recorder drains (at most 1 s) and finishes its file
 ACK_TIMEOUT_S = 10.0  # a reliable subscriber acknowledges within a heartbeat (about 3 s)
 TOPICS = (
-    common.CLOCK_TOPIC,
-    common.MEASUREMENT_TOPIC,
-    common.GROUND_TRUTH_TOPIC,
-    common.REFERENCE_TOPIC,
-    common.FORCE_TOPIC,
-    common.ADAPTATION_TOPIC,  # every ADAPTATION_EVERY samples: data = [k, record]
+    run_topics.CLOCK,
+    run_topics.MEASUREMENT,
+    run_topics.GROUND_TRUTH,
+    run_topics.REFERENCE,
+    run_topics.FORCE,
+    run_topics.ADAPTATION,  # every ADAPTATION_EVERY samples: data = [k, record]
 )
 ADAPTATION_EVERY = 10
 LABELS = load_scenario(CONFIG).controller.record_labels()
@@ -64,9 +65,9 @@ class StreamPublisher:
     (monotonic s, after the sample's last publish)."""
 
     def __init__(self, graph: Graph):
-        qos = common.DATA_QOS
+        qos = ros_topics.DATA_QOS
         self.publishers = {
-            topic: graph.node.create_publisher(common.run_topic_class(topic), topic, qos)
+            topic: graph.node.create_publisher(ros_topics.run_topic_class(topic), topic, qos)
             for topic in TOPICS
         }
         self._clock = cdr.ClockEncoder()
@@ -86,16 +87,16 @@ class StreamPublisher:
         sec, nanosec = divmod(k * SAMPLE_NS, 1_000_000_000)
         q = 1e-3 * k
         messages = {
-            common.CLOCK_TOPIC: self._clock.encode(sec, nanosec),
-            common.MEASUREMENT_TOPIC: self._measurement.encode(sec, nanosec, (q,)),
-            common.GROUND_TRUTH_TOPIC: self._truth.encode(sec, nanosec, (q,), (1.0,), (-0.5,)),
-            common.REFERENCE_TOPIC: self._reference.encode(sec, nanosec, 0.25 * k),
-            common.FORCE_TOPIC: self._force.encode(sec, nanosec, 2.0 - k),
+            run_topics.CLOCK: self._clock.encode(sec, nanosec),
+            run_topics.MEASUREMENT: self._measurement.encode(sec, nanosec, (q,)),
+            run_topics.GROUND_TRUTH: self._truth.encode(sec, nanosec, (q,), (1.0,), (-0.5,)),
+            run_topics.REFERENCE: self._reference.encode(sec, nanosec, 0.25 * k),
+            run_topics.FORCE: self._force.encode(sec, nanosec, 2.0 - k),
         }
         if k % ADAPTATION_EVERY == 0:
             row = np.arange(1 + len(self._adaptation_values), dtype=float) + k
             row[0] = k
-            messages[common.ADAPTATION_TOPIC] = cdr.encode_columns(
+            messages[run_topics.ADAPTATION] = cdr.encode_columns(
                 self._adaptation, {'data': row[np.newaxis, :]}
             )[0]
         return messages
@@ -133,7 +134,7 @@ def _start_recorder(launcher: Launcher, graph: Graph, stream: StreamPublisher, *
 
 
 def _sample_of(topic: str, data: bytes) -> int:
-    if topic == common.ADAPTATION_TOPIC:
+    if topic == run_topics.ADAPTATION:
         return int(cdr.decode_columns(cdr.FLOAT64_MULTI_ARRAY_MSGTYPE, [data])['data'][0, 0])
     return cdr.leading_time_ns(data) // SAMPLE_NS
 
@@ -223,7 +224,7 @@ def test_a_recorder_that_lost_a_message_says_so_and_exits_6_also_on_sighup(tmp_p
         recorder = _start_recorder(
             launcher, graph, stream, f'output:={bag}', 'duration_s:=1.0', 'use_sim_time:=true'
         )
-        stream.publish_until(1000, skip={(common.FORCE_TOPIC, 500)})
+        stream.publish_until(1000, skip={(run_topics.FORCE, 500)})
         for publisher in stream.publishers.values():
             assert publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
         recorder.send_signal(signal.SIGHUP)
@@ -242,7 +243,7 @@ def test_a_recorder_that_lost_a_message_says_so_and_exits_6_also_on_sighup(tmp_p
     assert mcap_file.scan(bag / 'gap_0.mcap').state == mcap_file.COMPLETE
     loaded = load_run(bag)
     assert loaded.recorder_summary['lost_total'] == 1
-    assert loaded.integrity[common.FORCE_TOPIC].missing_examples == (500,)
+    assert loaded.integrity[run_topics.FORCE].missing_examples == (500,)
 
 
 BAD_TOPICS = (

@@ -24,9 +24,9 @@ from ros_harness import Graph, Launcher
 from rcac_friction_ros.cli.analyze import main as analyze_main
 from rcac_friction_ros.core.engine import simulate
 from rcac_friction_ros.interface import cdr, exit_codes
+from rcac_friction_ros.interface import topics as run_topics
 from rcac_friction_ros.interface.events import Event
 from rcac_friction_ros.interface.topics import DEFAULT_TOPICS
-from rcac_friction_ros.nodes import common
 from rcac_friction_ros.recording import RunWriter, load_run, recover, write_result_to_mcap
 from rcac_friction_ros.recording.metadata import (
     INFO_RECORD,
@@ -267,7 +267,7 @@ def test_mcap_replay_refuses_a_bad_bag_with_exit_2_and_replays_a_recovered_one(
     graph = Graph(domain)
     config = resolve_scenario('example_5_1')
     try:
-        forces = graph.collect(common.FORCE_TOPIC)
+        forces = graph.collect(run_topics.FORCE)
         refused = [
             launcher.start('replay_node', config, f'bag:={bad[name][0]}')
             for name in ('flipped', 'meta_binary', 'noise')

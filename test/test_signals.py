@@ -36,7 +36,7 @@ import pytest
 from conftest import allocate_domain_id
 from ros_harness import START_TIMEOUT_S, Experiment, assert_nothing_left
 
-from rcac_friction_ros.nodes import common
+from rcac_friction_ros.nodes import spinning, startup
 from rcac_friction_ros.recording.mcap_file import COMPLETE
 from rcac_friction_ros.recording.reader import read_raw, scan_recording
 from rcac_friction_ros.scenarios import resolve_scenario
@@ -222,7 +222,7 @@ def test_a_signal_at_any_moment_of_a_node_is_a_clean_exit(tmp_path, executable, 
     ]
     for node in nodes:
         node.start(replay_bag)
-    deadline = common.Deadline(STATE_TIMEOUT_S + STOP_BOUND_S)
+    deadline = spinning.Deadline(STATE_TIMEOUT_S + STOP_BOUND_S)
     try:
         while any(node.exit_s is None for node in nodes):
             for node in nodes:
@@ -301,7 +301,7 @@ def test_run_experiment_interrupted_before_the_run_stops_everything_cleanly(tmp_
         (tmp_path / f'run_{index}').mkdir()
         runs[moment] = Experiment(tmp_path / f'run_{index}', '--duration', '30')
     sent, took_s = {}, {}
-    deadline = common.Deadline(STATE_TIMEOUT_S + 60.0)
+    deadline = spinning.Deadline(STATE_TIMEOUT_S + 60.0)
     while len(took_s) < len(runs):
         for moment, run in runs.items():
             shows, signal_number = RUN_MOMENTS[moment]
@@ -343,7 +343,6 @@ def _importlib_callback_frame():
 def test_a_stop_signal_inside_an_importlib_callback_is_raised_at_the_next_call():
     """A CI run printed a traceback: SIGTERM during the imports landed in importlib's weakref
     callback, whose exception Python drops. The handler defers it to the next call."""
-    from rcac_friction_ros.nodes import startup
 
     calls = []
     try:

@@ -8,6 +8,8 @@ import inspect
 import re
 import textwrap
 
+from ..interface.plain_text import plain_text
+
 EXIT_USAGE = 2
 
 HELP_WIDTH = 78
@@ -16,17 +18,8 @@ HELP_WIDTH = 78
 HelpFormatter = argparse.RawDescriptionHelpFormatter
 """The formatter for :func:`help_text` output: it keeps the paragraphs as laid out."""
 
-_SHORT_ROLE = re.compile(r':[a-z]+:`~(?:[^`]*\.)?([^`.]+)`')  # :func:`~a.b.name` -> name
-_ROLE = re.compile(r':[a-z]+:`([^`]+)`')  # :mod:`a.b` -> a.b
-_LITERAL = re.compile(r'``(.+?)``', re.S)  # ``code`` -> code
 _PARAGRAPH_BREAK = re.compile(r'\n[ \t]*\n')
 _LIST_ITEM = re.compile(r'\n(?=[-*] )')  # a line break before a list item
-
-
-def plain_text(text: str) -> str:
-    """``text`` without reST inline markup: ``code`` as code, :func:`~pkg.mod.name` as name,
-    :mod:`pkg.mod` as pkg.mod."""
-    return _LITERAL.sub(r'\1', _ROLE.sub(r'\1', _SHORT_ROLE.sub(r'\1', text)))
 
 
 def _fill(paragraph: str, width: int) -> str:
@@ -43,7 +36,7 @@ def _fill(paragraph: str, width: int) -> str:
 def help_text(text: str, width: int = HELP_WIDTH) -> str:
     """A docstring or part of one as argparse description or epilog (with :data:`HelpFormatter`).
 
-    The markup is removed (:func:`plain_text`) and every paragraph re-wrapped to ``width``
+    The markup is removed (interface/plain_text.py) and every paragraph re-wrapped to ``width``
     columns. A literal block (the indented paragraphs after one that ends in ``::``) is kept
     line by line; a paragraph that is only ``::`` is dropped, a trailing ``::`` becomes ``:``.
     """

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import sys
 import tempfile
 from pathlib import Path
 
@@ -58,21 +59,33 @@ def candidate_dirs(environ=os.environ) -> list[Path]:
     return [base / 'rcac_friction_ros' / key, private / key]
 
 
-def configure() -> None:
-    if os.environ.get('NUMBA_CACHE_DIR'):
-        return
-    import numba.core.config
-
+def _chosen_dir() -> str | None:
+    """The cache directory this process uses (see the module docstring), None if none."""
     first, fallback = candidate_dirs()
     if _writable(first):
-        numba.core.config.CACHE_DIR = str(first)
-    elif _writable(fallback, private=True):
-        numba.core.config.CACHE_DIR = str(fallback)
-    else:  # never numba's unkeyed in-tree cache: a fresh one, for this process only
-        try:
-            numba.core.config.CACHE_DIR = tempfile.mkdtemp(prefix='rcac_friction_ros-')
-        except OSError:
-            pass  # nothing writable at all: numba's own locators decide (and fail at import)
+        return str(first)
+    if _writable(fallback, private=True):
+        return str(fallback)
+    try:  # never numba's unkeyed in-tree cache: a fresh one, for this process only
+        return tempfile.mkdtemp(prefix='rcac_friction_ros-')
+    except OSError:
+        return None  # nothing writable at all: numba's own locators decide (and fail at import)
+
+
+def configure() -> None:
+    """Point numba at :func:`_chosen_dir` without importing numba: through NUMBA_CACHE_DIR,
+    which numba reads at its import, or its config when numba is imported already. So a
+    process that imports the core's specs only (a node's ``--help``) loads no numba."""
+    if os.environ.get('NUMBA_CACHE_DIR'):
+        return
+    directory = _chosen_dir()
+    if directory is None:
+        return
+    config = sys.modules.get('numba.core.config')
+    if config is not None:
+        config.CACHE_DIR = directory
+    else:
+        os.environ['NUMBA_CACHE_DIR'] = directory
 
 
 configure()

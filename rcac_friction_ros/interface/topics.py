@@ -12,8 +12,6 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass
 
-from ..core.loop import split_ns
-
 CLOCK = '/clock'
 MEASUREMENT = '/plant/measurement'
 GROUND_TRUTH = '/plant/ground_truth'
@@ -148,6 +146,8 @@ INFINITE_NS = 9223372036854775807
 
 
 def _duration(nanoseconds: int) -> dict[str, int]:
+    from ..core.loop import split_ns  # here: the topic names load no numba (a node's --help)
+
     sec, nsec = split_ns(int(nanoseconds))
     return {'sec': sec, 'nsec': nsec}
 

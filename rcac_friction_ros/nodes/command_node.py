@@ -11,7 +11,7 @@ offline engine.
   ``lead_samples`` beyond the sample that is due; the controller takes r(k) by its stamp.
 
 Either way the node works in bursts: every ``publish_period_s`` it takes the /clock messages
-received meanwhile (lockstep; common.RawInbox, no wake-up per sample) and publishes what is
+received meanwhile (lockstep; inboxes.RawInbox, no wake-up per sample) and publishes what is
 called for, so neither it nor its subscribers are woken once per sample.
 
 Before the first sample the node waits until the reference topic has
@@ -34,94 +34,74 @@ from rosgraph_msgs.msg import Clock
 
 from ..core import kernels, loop
 from ..core.commands import command_sample
-from ..interface import cdr, events
+from ..interface import cdr, events, exit_codes
+from ..interface import topics as run_topics
 from ..interface.protocol import ClockFollower
-from . import common, messages
-
-NODE_NAME = 'command_generator'
-WAITING_NOTICE_S = 5.0
-
-PARAMETERS = (
-    common.mode_parameter(),
-    common.duration_parameter(),
-    common.NodeParameter(
-        'lead_samples',
-        200,
-        'Publish r(k) up to this many samples beyond the last /clock (lockstep) or the sample '
-        'due on the wall clock (realtime); below the QoS depth of 1000, and more than the '
-        'samples of one publish_period_s',
-        'integer 1..900',
-        lambda value: 1 <= value <= 900,
-        low=1,
-        high=900,
-    ),
-    common.NodeParameter(
-        'publish_period_s',
-        0.01,
-        'Wall time between two bursts of references (s)',
-        'a number in 0.0001..0.1',
-        lambda value: 0.0001 <= value <= 0.1,
-    ),
-    common.count_parameter(
-        'expected_reference_subscribers',
-        2,
-        'Subscribers of the reference topic to wait for before the first sample '
-        '(controller + recorder)',
-    ),
-    common.topic_parameter('reference_topic', common.REFERENCE_TOPIC, 'the reference r(k)'),
-    common.topic_parameter('events_topic', common.EVENTS_TOPIC, 'fault events (output)'),
-    common.frame_id_parameter('reference_frame_id', 'the reference (point.x along its x axis)'),
+from . import (
+    declarations,
+    faults,
+    inboxes,
+    messages,
+    node_main,
+    parameters,
+    ros_topics,
+    sim_clock,
+    spinning,
 )
 
+NODE = declarations.COMMAND
+NODE_NAME = NODE.name
+WAITING_NOTICE_S = 5.0
 
-class CommandNode(common.InboxOwner, Node):
+
+class CommandNode(inboxes.InboxOwner, Node):
     """The command generator; :meth:`run` spins it until SIGINT / SIGTERM."""
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        params = common.declare_node_parameters(self, PARAMETERS)
+        params = parameters.declare_node_parameters(self, NODE.parameters)
         self._params = params
-        scenario = common.declare_scenario(self, params['duration_s'])
+        scenario = parameters.declare_scenario(self, params['duration_s'])
         # CommandConfig.at_sample's arithmetic, with its coefficient vector built once
         self._coefficients = scenario.command.coefficients()
-        # lockstep: the /clock taken below also drives the node clock (common.own_sim_clock);
+        # lockstep: the /clock taken below also drives the node clock (sim_clock.own_sim_clock);
         # rclpy's own /clock subscription is dropped before the compile (the plant counts them)
-        lockstep = params['mode'] == common.LOCKSTEP
-        self._set_sim_time = common.own_sim_clock(self) if lockstep else None
+        lockstep = params['mode'] == declarations.LOCKSTEP
+        self._set_sim_time = sim_clock.own_sim_clock(self) if lockstep else None
         # compiled (or loaded from numba's cache) before the node shows itself to its peers
-        kernels_s = common.compile_kernels(self, lambda: kernels.command_kernels(scenario))
+        kernels_s = node_main.compile_kernels(self, lambda: kernels.command_kernels(scenario))
         self._h = scenario.plant.sample_period_s
-        self._period_ns = common.sample_period_ns(self._h)
+        self._period_ns = loop.sample_period_ns(self._h)
         self._n = scenario.n_samples
-        self._lockstep = params['mode'] == common.LOCKSTEP
+        self._lockstep = params['mode'] == declarations.LOCKSTEP
         self._lead = params['lead_samples']
         self._publisher = self.create_publisher(
-            PointStamped, params['reference_topic'], common.DATA_QOS
+            PointStamped, params['reference_topic'], ros_topics.DATA_QOS
         )
         self._clock_inbox = None
         if self._lockstep:
-            self._clock_inbox = self.inbox(Clock, common.CLOCK_TOPIC, common.CLOCK_QOS)
+            self._clock_inbox = self.inbox(Clock, run_topics.CLOCK, ros_topics.CLOCK_QOS)
         self._period_s = params['publish_period_s']
         self._reference_wire = cdr.PointStampedEncoder(params['reference_frame_id'])  # cdr.py
-        self._faults = common.FaultReporter(self, params['events_topic'])
+        self._faults = faults.FaultReporter(self, params['events_topic'])
         # lockstep: which references each /clock calls for (interface/protocol.py)
         self._clock = ClockFollower(self._n, self._period_ns, self._lead)
-        self._new_subscribers = None  # lockstep: common.NewSubscriberWatch once ready
+        self._new_subscribers = None  # lockstep: faults.NewSubscriberWatch once ready
         self._next_k = 0  # realtime: the next sample to publish
         self._ready = False
         self._start_s = 0.0
-        self._waiting = common.Deadline(WAITING_NOTICE_S)
+        self._waiting = spinning.Deadline(WAITING_NOTICE_S)
         self._noticed_waiting = False
         self.get_logger().info(
             f'{scenario.name}: {scenario.command.kind} command, {self._n} samples, '
             f'{params["mode"]}'
         )
-        common.report_ready(self, kernels_s)
+        node_main.report_ready(self, kernels_s)
 
     def run(self) -> int:
         """Spin until SIGINT / SIGTERM; exit code 0."""
-        common.spin_polled(self, self.tick)
-        return common.EXIT_OK
+        spinning.spin_polled(self, self.tick)
+        return exit_codes.OK
 
     def tick(self) -> float:
         """Wait for the subscribers, then take the clocks (lockstep) and publish what is
@@ -150,7 +130,7 @@ class CommandNode(common.InboxOwner, Node):
             self._on_clock(data)
             taken += 1
         if self._new_subscribers is None:
-            self._new_subscribers = common.NewSubscriberWatch(self, (self._publisher,))
+            self._new_subscribers = faults.NewSubscriberWatch(self, (self._publisher,))
         elif not taken and self._new_subscribers.joined():
             start = self._clock.resend()
             self.get_logger().info(
@@ -219,7 +199,7 @@ class CommandNode(common.InboxOwner, Node):
 
 def main(args=None) -> int:
     """Console script ``command_generator``: run the node; the exit code."""
-    return common.run_node(NODE_NAME, CommandNode, args)
+    return node_main.run_node(NODE_NAME, CommandNode, args)
 
 
 if __name__ == '__main__':

@@ -14,7 +14,7 @@ sample either way).
   r(j), j < k.
 
 The command sends the references ahead, in bursts: they are taken when a measurement comes
-(common.RawInbox; lockstep, while one waits for its r(k): every REFERENCE_POLL_S), so nothing
+(inboxes.RawInbox; lockstep, while one waits for its r(k): every REFERENCE_POLL_S), so nothing
 wakes the node for them.
 
 Every input is validated before use (interface/protocol.py): a malformed payload, a stamp off
@@ -63,7 +63,7 @@ from ..core.engine import build_controller
 from ..core.loop import SampleSemantics
 from ..core.metric_fold import metric_window, metric_window_label
 from ..core.misuse import MisuseMonitor
-from ..interface import cdr, events
+from ..interface import cdr, events, exit_codes
 from ..interface.diagnostics import (
     ControllerState,
     DurationStats,
@@ -73,103 +73,51 @@ from ..interface.diagnostics import (
 )
 from ..interface.layouts import adaptation_dimensions
 from ..interface.protocol import ControllerAnswers
-from . import common, messages
-from .diagnostics import DiagnosticsPublisher, diagnostics_parameters, reading_now
+from . import (
+    declarations,
+    faults,
+    inboxes,
+    messages,
+    node_main,
+    parameters,
+    ros_topics,
+    sim_clock,
+    spinning,
+)
+from .diagnostics import DiagnosticsPublisher, reading_now
 
-NODE_NAME = 'rcac_controller'
+NODE = declarations.CONTROLLER
+NODE_NAME = NODE.name
 WAITING_NOTICE_S = 5.0  # log once if the expected subscribers are still missing by then
 REFERENCE_POLL_S = 0.001  # lockstep: a measurement waits for its r(k); look this often
 
 
-def _sign_parameter(name: str, what: str) -> common.NodeParameter:
-    return common.NodeParameter(
-        name,
-        1.0,
-        f'Multiplies {what} (hardware sign convention)',
-        '-1.0 or 1.0',
-        lambda value: value in (-1.0, 1.0),
-    )
-
-
-PARAMETERS = (
-    common.mode_parameter(),
-    common.duration_parameter(),
-    _sign_parameter('force_sign', 'the published force'),
-    _sign_parameter('measurement_sign', 'the measured positions'),
-    common.NodeParameter(
-        'adaptation_publish_period',
-        10,
-        'Publish the adaptation state every this many samples (and at the last sample)',
-        'integer 1..1000000',
-        lambda value: 1 <= value <= 1_000_000,
-    ),
-    common.count_parameter(
-        'expected_force_subscribers',
-        2,
-        'Subscribers of the force topic to wait for before the first answer (plant + recorder)',
-    ),
-    common.count_parameter(
-        'expected_adaptation_subscribers',
-        1,
-        'Subscribers of the adaptation topic to wait for before the first answer (recorder)',
-    ),
-    common.positive_parameter(
-        'reference_timeout_s',
-        1.0,
-        'Lockstep: wall time to wait for r(k) before reporting the command silent (s)',
-    ),
-    common.positive_parameter(
-        'realtime_reference_timeout_s',
-        0.05,
-        'Realtime: a command that is not ahead of the measurement (no r(j), j >= k) and whose '
-        'newest reference is older than this is silent: no force is published until one '
-        'arrives (s)',
-    ),
-    common.positive_parameter(
-        'measurement_timeout_s',
-        5.0,
-        'Wall time without a measurement (after the first) before reporting the plant silent (s)',
-    ),
-    common.topic_parameter('measurement_topic', common.MEASUREMENT_TOPIC, 'measured positions'),
-    common.topic_parameter('reference_topic', common.REFERENCE_TOPIC, 'the reference r(k)'),
-    common.topic_parameter('force_topic', common.FORCE_TOPIC, 'the control force (output)'),
-    common.topic_parameter(
-        'adaptation_topic', common.ADAPTATION_TOPIC, 'the controller record (RCAC: theta, trace P)'
-    ),
-    common.topic_parameter('events_topic', common.EVENTS_TOPIC, 'fault events (output)'),
-    *diagnostics_parameters(),
-    common.frame_id_parameter(
-        'force_frame_id', 'the force (wrench.force.x along its x axis, on the actuated mass)'
-    ),
-)
-
-
-class ControllerNode(common.InboxOwner, Node):
+class ControllerNode(inboxes.InboxOwner, Node):
     """The controller node; :meth:`run` spins it until SIGINT / SIGTERM."""
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        params = common.declare_node_parameters(self, PARAMETERS)
+        params = parameters.declare_node_parameters(self, NODE.parameters)
         self._params = params
-        scenario = common.declare_scenario(self, params['duration_s'])
+        scenario = parameters.declare_scenario(self, params['duration_s'])
         self._scenario = scenario
-        self._lockstep = params['mode'] == common.LOCKSTEP
+        self._lockstep = params['mode'] == declarations.LOCKSTEP
         self._lock_at_start = not self._lockstep  # --rt-priority: at the first measurement
         # lockstep: the clock follows the measurement stamps, k h = the /clock the plant sent
-        # just before, instead of a /clock subscription of its own (common.own_sim_clock),
+        # just before, instead of a /clock subscription of its own (sim_clock.own_sim_clock),
         # dropped before the compile: the plant counts /clock subscribers
-        self._set_sim_time = common.own_sim_clock(self) if self._lockstep else None
+        self._set_sim_time = sim_clock.own_sim_clock(self) if self._lockstep else None
         self._controller = build_controller(scenario)
         # compiled (or loaded from numba's cache) before the node shows itself to its peers
-        kernels_s = common.compile_kernels(self, lambda: kernels.controller_kernels(scenario))
-        self._period_ns = common.sample_period_ns(scenario.plant.sample_period_s)
+        kernels_s = node_main.compile_kernels(self, lambda: kernels.controller_kernels(scenario))
+        self._period_ns = loop.sample_period_ns(scenario.plant.sample_period_s)
         self._n = scenario.n_samples
         self._loop = SampleSemantics.of(scenario)
         self._force_sign = params['force_sign']
         self._measurement_sign = params['measurement_sign']
         self._adaptation_every = params['adaptation_publish_period']
 
-        qos = common.DATA_QOS
+        qos = ros_topics.DATA_QOS
         self._force_pub = self.create_publisher(WrenchStamped, params['force_topic'], qos)
         self._adaptation_pub = self.create_publisher(
             Float64MultiArray, params['adaptation_topic'], qos
@@ -178,7 +126,7 @@ class ControllerNode(common.InboxOwner, Node):
         # interface/cdr.py: the same bytes on the wire, without a Python message object per
         # sample)
         # the references come ahead, in bursts: taken at each measurement (and every
-        # REFERENCE_POLL_S while one waits for its r(k)), not one wake-up each (common.RawInbox);
+        # REFERENCE_POLL_S while one waits for its r(k)), not one wake-up each (inboxes.RawInbox);
         # before the measurement subscription: a plant that re-sends sample k to a restarted
         # controller (it sees the measurement subscriber) finds the reference one there too
         self._reference_inbox = self.inbox(PointStamped, params['reference_topic'], qos)
@@ -200,7 +148,7 @@ class ControllerNode(common.InboxOwner, Node):
             ],
             measurement_timeout_s=params['measurement_timeout_s'],
         )
-        self._faults = common.FaultReporter(self, params['events_topic'])
+        self._faults = faults.FaultReporter(self, params['events_topic'])
         # the misuse checks on the forces published (core/misuse.py); the saturation window is
         # the steady-metric window of the whole run, as rcac-analyze takes it
         window, _ = metric_window(self._n, scenario)
@@ -217,7 +165,7 @@ class ControllerNode(common.InboxOwner, Node):
         )
         self._force_n = 0.0  # the last finite force (unsigned), held between updates
         self._ready = False  # both modes: no answer before the subscribers are there
-        self._waiting = common.Deadline(WAITING_NOTICE_S)
+        self._waiting = spinning.Deadline(WAITING_NOTICE_S)
         self._noticed_waiting = False
         self._errors = 0
         self._force_wire = cdr.WrenchStampedEncoder(params['force_frame_id'])
@@ -238,12 +186,12 @@ class ControllerNode(common.InboxOwner, Node):
         self._diagnostics = DiagnosticsPublisher(
             self, params, scenario.name, self._diagnostics_reading, self._diagnostics_status
         )
-        common.report_ready(self, kernels_s)
+        node_main.report_ready(self, kernels_s)
 
     def run(self) -> int:
         """Spin until SIGINT / SIGTERM; exit code 0."""
-        common.spin_until_shutdown(self, tick=self.tick)
-        return common.EXIT_OK
+        spinning.spin_until_shutdown(self, tick=self.tick)
+        return exit_codes.OK
 
     @property
     def last_answered_sample(self) -> int:
@@ -294,7 +242,7 @@ class ControllerNode(common.InboxOwner, Node):
             return
         if self._lock_at_start:  # the run has started: the first measurement
             self._lock_at_start = False
-            common.lock_for_the_run(self)
+            node_main.lock_for_the_run(self)
         if self._answers.notices:
             self._faults.notices(self._answers.notices)
         self._answer(now_s)
@@ -477,7 +425,7 @@ class ControllerNode(common.InboxOwner, Node):
 
 def main(args=None) -> int:
     """Console script ``rcac_controller``: run the node; the exit code."""
-    return common.run_node(NODE_NAME, ControllerNode, args)
+    return node_main.run_node(NODE_NAME, ControllerNode, args)
 
 
 if __name__ == '__main__':

@@ -24,7 +24,6 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from ..interface import topics
 from ..interface.diagnostics import Reading, Status
-from . import common
 
 DIAGNOSTICS_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
@@ -32,26 +31,6 @@ DIAGNOSTICS_QOS = QoSProfile(
     depth=topics.DIAGNOSTICS_QOS_DEPTH,
     durability=DurabilityPolicy.VOLATILE,
 )
-MAX_PERIOD_S = 3600.0
-
-
-def diagnostics_parameters() -> tuple[common.NodeParameter, ...]:
-    """``diagnostics_topic`` and ``diagnostics_period_s``, for a node's PARAMETERS."""
-    return (
-        common.topic_parameter(
-            'diagnostics_topic',
-            topics.DIAGNOSTICS,
-            'node health (diagnostic_msgs/DiagnosticArray)',
-        ),
-        common.NodeParameter(
-            'diagnostics_period_s',
-            1.0,
-            'Wall time between two node health messages on diagnostics_topic (s, also in '
-            'lockstep; the header stamp is the node clock: sim time there); 0: none',
-            f'a number in 0..{MAX_PERIOD_S:g} (0: no diagnostics)',
-            lambda value: math.isfinite(value) and 0.0 <= value <= MAX_PERIOD_S,
-        ),
-    )
 
 
 def reading_now(samples: int, **counts: int) -> Reading:

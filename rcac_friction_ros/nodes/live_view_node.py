@@ -10,7 +10,7 @@ Cost: a topic is subscribed to (raw, best effort, keep-last 1) only while a clie
 to its channel, and for ``LINGER_S`` after the last one left, so with no client watching there
 is no ROS subscription at all and the loop's publishers deliver nothing more. While a channel
 is watched, the newest message of its topic is taken every 1 / ``max_rate_hz`` s of wall time
-(common.RawInbox, no wake-up per message): a topic is decimated to at most ``max_rate_hz``
+(inboxes.RawInbox, no wake-up per message): a topic is decimated to at most ``max_rate_hz``
 messages a second (the older ones are overwritten in the reader's history and never reach
 Python); a slower one passes whole, but for two messages within one period (the newer).
 ``/rcac/events`` (rare fault events, each one matters) is subscribed reliable, keep-last 100,
@@ -49,20 +49,26 @@ from ..interface.topics import (
     TopicSpec,
     message_definition,
 )
-from . import common
+from . import (
+    declarations,
+    inboxes,
+    node_main,
+    parameter_spec,
+    parameters,
+    ros_topics,
+    sim_clock,
+    spinning,
+)
 
-NODE_NAME = 'live_view'
+NODE = declarations.LIVE_VIEW
+NODE_NAME = NODE.name
 FOXGLOVE_MISSING = 'live_view needs foxglove-sdk: pip install foxglove-sdk'
 SCHEMA_ENCODING = 'ros2msg'
 MESSAGE_ENCODING = 'cdr'
-DEFAULT_PORT = 8765
-DEFAULT_MAX_RATE_HZ = 50.0
-MAX_RATE_HZ = 1000.0  # the loop's own rate: beyond it nothing is left to decimate
-TOPICS_PARAMETER = 'topics'
 # fault events (rare) and node health (one per node and second): every one forwarded
 UNDECIMATED = frozenset((EVENTS, DIAGNOSTICS))
 LINGER_S = 2.0  # keep a topic's subscription this long after its last client left (no churn)
-IDLE_POLL_S = common.MAX_SPIN_WAIT_S  # no channel watched: look for a client this often
+IDLE_POLL_S = spinning.MAX_SPIN_WAIT_S  # no channel watched: look for a client this often
 STAMPED_TYPES = STAMP_FIRST_TYPES | {'rosgraph_msgs/msg/Clock'}
 
 # The newest message wins: the reader keeps one, a late take loses nothing the view needs.
@@ -72,37 +78,7 @@ DECIMATED_QOS = QoSProfile(
     depth=1,
     durability=DurabilityPolicy.VOLATILE,
 )
-EVENTS_QOS = common.EVENT_QOS  # reliable, keep-last 100: as the nodes publish them
-
-PARAMETERS = (
-    common.NodeParameter(
-        'host',
-        '127.0.0.1',
-        'Address the WebSocket server listens on (0.0.0.0: every interface; the server has no '
-        'authentication)',
-        'a host name or IP address (not empty, no spaces)',
-        lambda value: bool(value) and not any(char.isspace() for char in value),
-    ),
-    common.NodeParameter(
-        'port',
-        DEFAULT_PORT,
-        'TCP port of the WebSocket server; 0: a free one, logged at start',
-        'integer 0..65535',
-        lambda value: 0 <= value <= 65535,
-        low=0,
-        high=65535,
-    ),
-    common.NodeParameter(
-        'max_rate_hz',
-        DEFAULT_MAX_RATE_HZ,
-        'Per topic: at most this many messages a second (wall time) to the clients, the newest '
-        'at each 1/max_rate_hz s; /rcac/events is never decimated (Hz)',
-        f'a number in (0, {MAX_RATE_HZ:g}] (Hz)',
-        lambda value: 0.0 < value <= MAX_RATE_HZ,
-        low=0.0,
-        high=MAX_RATE_HZ,
-    ),
-)
+EVENTS_QOS = ros_topics.EVENT_QOS  # reliable, keep-last 100: as the nodes publish them
 
 
 def import_foxglove():
@@ -120,7 +96,7 @@ class _Tap:
     spec: TopicSpec
     channel: object  # foxglove.Channel
     qos: QoSProfile
-    inbox: common.RawInbox | None = None
+    inbox: inboxes.RawInbox | None = None
     unwatched_since_s: float | None = None
     forwarded: int = 0
     stamped: bool = field(init=False)
@@ -147,7 +123,7 @@ class _RosLogHandler(logging.Handler):
             self._logger.info(text)
 
 
-class LiveViewNode(common.InboxOwner, Node):
+class LiveViewNode(inboxes.InboxOwner, Node):
     """The Foxglove WebSocket server of a run; :meth:`run` serves until a stop is requested.
 
     Parameters
@@ -158,12 +134,12 @@ class LiveViewNode(common.InboxOwner, Node):
 
     def __init__(self, foxglove, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        params = common.declare_node_parameters(self, PARAMETERS)
+        params = parameters.declare_node_parameters(self, NODE.parameters)
         self._host = params['host']
         self._period_s = 1.0 / params['max_rate_hz']
-        specs = common.declare_topics(self, TOPICS_PARAMETER, 'serve')
-        # the node keeps no clock: no /clock subscription of rclpy's own (common.own_sim_clock)
-        common.own_sim_clock(self)
+        specs = parameters.declare_topics(self, NODE.parameter(declarations.TOPICS_PARAMETER))
+        # the node keeps no clock: no /clock subscription of rclpy's own (sim_clock.own_sim_clock)
+        sim_clock.own_sim_clock(self)
         self._foxglove_context = foxglove.Context()
         self._taps = tuple(
             _Tap(
@@ -200,7 +176,7 @@ class LiveViewNode(common.InboxOwner, Node):
             )
         except RuntimeError as error:  # FoxgloveError: Failed to bind port: ...
             reason = str(error).removeprefix('FoxgloveError: ')
-            raise common.NodeParameterError(
+            raise parameter_spec.NodeParameterError(
                 f'{NODE_NAME}: cannot serve on {self._host}:{params["port"]} ({reason}): '
                 'allowed a free port (port:=0 picks one)',
                 'port',
@@ -217,7 +193,7 @@ class LiveViewNode(common.InboxOwner, Node):
 
     def run(self) -> int:
         """Serve until SIGINT / SIGTERM / SIGHUP or a vanished supervisor; exit code 0."""
-        common.spin_polled(self, self.step)
+        spinning.spin_polled(self, self.step)
         return exit_codes.OK
 
     def step(self) -> float:
@@ -247,7 +223,7 @@ class LiveViewNode(common.InboxOwner, Node):
                 tap.unwatched_since_s = None
                 if tap.inbox is None:
                     tap.inbox = self.inbox(
-                        common.message_class(tap.spec.msgtype),
+                        ros_topics.message_class(tap.spec.msgtype),
                         tap.spec.name,
                         tap.qos,
                     )
@@ -314,7 +290,7 @@ def main(args=None) -> int:
     except ImportError:
         rclpy.logging.get_logger(NODE_NAME).fatal(FOXGLOVE_MISSING)
         return exit_codes.FAILURE
-    return common.run_node(NODE_NAME, functools.partial(LiveViewNode, foxglove), args)
+    return node_main.run_node(NODE_NAME, functools.partial(LiveViewNode, foxglove), args)
 
 
 if __name__ == '__main__':

@@ -2,7 +2,7 @@
 
 The ROS 2 composition pattern in rclpy: the three nodes of the loop (``plant_simulator``,
 ``rcac_controller``, ``command_generator``) are built in one process, on one context, and spun by
-ONE EventsExecutor from one thread (:func:`~rcac_friction_ros.nodes.common.spin_nodes_until`
+ONE EventsExecutor from one thread (:func:`~rcac_friction_ros.nodes.spinning.spin_nodes_until`
 with each node's ``tick``). They keep their names, topics, parameters, services and fault
 events; their messages still go through the middleware (Fast DDS delivers between the nodes of
 one process without a transport or a receive thread), so the recorder, the live view or a
@@ -28,7 +28,7 @@ import time
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
-from . import common
+from . import node_main, spinning
 from .command_node import CommandNode
 from .controller_node import ControllerNode
 from .plant_node import PlantNode
@@ -69,7 +69,7 @@ class LoopContainer:
         plant's exit status (its summary logged).
 
         One pass of the loop runs the ticks in this order, delivering what one published
-        before the next runs (``common.spin_nodes_until``): the plant's step (realtime: every
+        before the next runs (``spinning.spin_nodes_until``): the plant's step (realtime: every
         sample due), the controller's and the command's ticks, then the housekeeping of plant
         and controller (timing statistics, progress line, /diagnostics: up to 0.9 ms each on
         the 2-core VM). In realtime the housekeeping is due with each step, so it runs after
@@ -83,7 +83,7 @@ class LoopContainer:
             self._housekeeping_tick,
         )
         try:
-            common.spin_nodes_until(self.nodes, until=self._done, ticks=ticks)
+            spinning.spin_nodes_until(self.nodes, until=self._done, ticks=ticks)
         except ExternalShutdownException:
             pass  # a signal: the summary of what was run
         return plant.finish()
@@ -120,7 +120,7 @@ class LoopContainer:
 
 def main(args=None) -> int:
     """Console script ``loop_container``: run the composed loop; the exit code."""
-    return common.run_node(NODE_NAME, LoopContainer, args)
+    return node_main.run_node(NODE_NAME, LoopContainer, args)
 
 
 if __name__ == '__main__':

@@ -1,6 +1,6 @@
 """``docs/node_parameters.md``: every node's own parameters, generated from their declarations.
 
-Regenerate after changing a node's ``PARAMETERS``::
+Regenerate after changing nodes/declarations.py::
 
     python -m rcac_friction_ros.nodes.parameter_docs > docs/node_parameters.md
 
@@ -9,21 +9,15 @@ A test fails when the committed file and the declarations disagree.
 
 from __future__ import annotations
 
+import ast
+import importlib.util
 import inspect
-import re
 import textwrap
+from pathlib import Path
 
-from . import (
-    command_node,
-    common,
-    controller_node,
-    live_view_node,
-    loop_container,
-    plant_node,
-    realtime,
-    recorder_node,
-    replay_node,
-)
+from ..interface.plain_text import plain_text
+from . import realtime
+from .declarations import EXECUTABLES, LOOP_CONTAINER, LOOP_NODES, NODES, NodeDeclaration
 
 _HEADER = """\
 # Node parameters
@@ -38,81 +32,28 @@ the parameter. Plant, controller, command and recorder also declare every scenar
 `--params-file config/<scenario>.yaml`; `use_sim_time` is ROS 2's own (true in lockstep).
 """
 
-_EXTRA_ROWS = {  # parameters a node declares outside its PARAMETERS table
-    recorder_node.NODE_NAME: [
-        (
-            recorder_node.TOPICS_PARAMETER,
-            'string_array',
-            'the table of docs/ros_interface.md',
-            'a non-empty list of NAME or NAME:pkg/msg/Type',
-            'Topics to record: NAME (a topic of docs/ros_interface.md) or NAME:pkg/msg/Type',
-        )
-    ],
-    replay_node.NODE_NAME: [
-        (
-            replay_node.TOPICS_PARAMETER,
-            'string_array',
-            '(all recorded topics)',
-            'recorded topic names',
-            'Topics to replay',
-        )
-    ],
-    live_view_node.NODE_NAME: [
-        (
-            live_view_node.TOPICS_PARAMETER,
-            'string_array',
-            'the table of docs/ros_interface.md',
-            'a non-empty list of NAME or NAME:pkg/msg/Type',
-            'Topics to serve: NAME (a topic of docs/ros_interface.md) or NAME:pkg/msg/Type',
-        )
-    ],
-}
-
-NODES = (
-    (plant_node.NODE_NAME, plant_node.PARAMETERS, 'the plant simulator'),
-    (controller_node.NODE_NAME, controller_node.PARAMETERS, 'the controller: RCAC or PID'),
-    (command_node.NODE_NAME, command_node.PARAMETERS, 'the command generator'),
-    (recorder_node.NODE_NAME, recorder_node.PARAMETERS, 'the MCAP recorder'),
-    (replay_node.NODE_NAME, replay_node.PARAMETERS, 'the MCAP player'),
-    (live_view_node.NODE_NAME, live_view_node.PARAMETERS, 'the Foxglove live view, optional'),
-)
-
 
 def _cell(text: str) -> str:
     return text.replace('|', '\\|')
 
 
-def _default(value) -> str:
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    return repr(value) if isinstance(value, str) else str(value)
-
-
-def _rows(name: str, parameters) -> list[tuple[str, str, str, str, str]]:
-    """(name, type, default, allowed, meaning) of each parameter of node ``name``."""
-    rows = [
-        (
-            p.name,
-            common.parameter_type_name(p.default),
-            _default(p.default),
-            p.allowed,
-            p.description,
-        )
-        for p in parameters
+def _rows(node: NodeDeclaration) -> list[tuple[str, str, str, str, str]]:
+    """(name, type, default, allowed, meaning) of each parameter of ``node``."""
+    return [
+        (p.name, p.type_name, p.shown_default(), p.allowed, p.description) for p in node.parameters
     ]
-    return rows + _EXTRA_ROWS.get(name, [])
 
 
 def node_parameters_markdown() -> str:
     """The whole document: one table per node."""
     lines = [_HEADER.rstrip('\n')]
-    for name, parameters, what in NODES:
+    for node in NODES:
         lines += [
-            f'\n## `{name}` ({what})\n',
+            f'\n## `{node.name}` ({node.role})\n',
             '| Parameter | Type | Default | Allowed | Meaning |',
             '|---|---|---|---|---|',
         ]
-        for key, type_name, default, allowed, meaning in _rows(name, parameters):
+        for key, type_name, default, allowed, meaning in _rows(node):
             lines.append(
                 f'| `{key}` | {type_name} | `{_cell(default)}` | {_cell(allowed)} | '
                 f'{_cell(meaning)} |'
@@ -123,38 +64,24 @@ def node_parameters_markdown() -> str:
 # ----------------------------------------------------------------------- --help of a node
 
 HELP_WIDTH = 78  # columns, as argparse on an 80-column terminal
-_MODULES = {
-    module.NODE_NAME: module
-    for module in (
-        plant_node,
-        controller_node,
-        command_node,
-        recorder_node,
-        replay_node,
-        live_view_node,
-    )
-}
-_SCENARIO_NODES = (  # the nodes that declare every scenario key (common.declare_scenario*)
-    plant_node.NODE_NAME,
-    controller_node.NODE_NAME,
-    command_node.NODE_NAME,
-    recorder_node.NODE_NAME,
-)
-_LOOP_NODES = (plant_node.NODE_NAME, controller_node.NODE_NAME, command_node.NODE_NAME)
 _RT_PRIORITY_HELP = (
     f'{realtime.OPTION} N (1..99, before --ros-args): SCHED_FIFO N for the process before '
     'the middleware starts its threads, and its memory locked at the start of the run; '
     'refused (no CAP_SYS_NICE or rtprio limit): one warning, the normal scheduler.'
 )
-_SHORT_ROLE = re.compile(r':[a-z]+:`~(?:[^`]*\.)?([^`.]+)`')  # :func:`~a.b.name` -> name
-_ROLE = re.compile(r':[a-z]+:`([^`]+)`')  # :mod:`a.b` -> a.b
-_LITERAL = re.compile(r'``(.+?)``', re.S)  # ``code`` -> code
 
 
 def _plain(text: str) -> str:
     """``text`` as a terminal shows it: no reST inline markup, whitespace collapsed."""
-    text = _LITERAL.sub(r'\1', _ROLE.sub(r'\1', _SHORT_ROLE.sub(r'\1', text)))
-    return ' '.join(text.split())
+    return ' '.join(plain_text(text).split())
+
+
+def summary(node: NodeDeclaration) -> str:
+    """The first paragraph of the node module's docstring, read from its source file (the
+    module is not imported: it imports rclpy)."""
+    spec = importlib.util.find_spec(f'{__package__}.{node.module}')
+    tree = ast.parse(Path(spec.origin).read_text(encoding='utf-8'))
+    return inspect.cleandoc(ast.get_docstring(tree) or node.name).split('\n\n')[0]
 
 
 def _wrapped(text: str, indent: str = '') -> str:
@@ -165,34 +92,32 @@ def node_help(name: str) -> str:
     """``<node> --help``: what the node does (its module docstring's first paragraph), its own
     parameters with type, default and allowed values, and where the scenario keys are; plain
     text of at most HELP_WIDTH columns. Printed by nodes/startup.py without starting ROS."""
-    if name == loop_container.NODE_NAME:
+    node = EXECUTABLES[name]
+    if node is LOOP_CONTAINER:
         return _container_help()
-    module = _MODULES[name]
-    parameters = next(params for node, params, _ in NODES if node == name)
-    summary = inspect.cleandoc(module.__doc__ or name).split('\n\n')[0]
     ros_args = '[--ros-args [--params-file FILE] [-p NAME:=VALUE ...]]'
     out = [f'usage: {name} [-h]']
-    if name in _LOOP_NODES:  # the option on a line of its own: 79 columns at most
+    if node.rt_priority:  # the option on a line of its own: 79 columns at most
         out += [f'       {name} [{realtime.OPTION} N]', ' ' * (8 + len(name)) + ros_args]
     else:
         out.append(f'       {name} {ros_args}')
     out += [
         '',
-        _wrapped(summary),
+        _wrapped(summary(node)),
         '',
         _wrapped(
             f'Parameters of {name} (-p NAME:=VALUE after --ros-args, or in a params file '
             'under the node name; typed and read-only, docs/node_parameters.md):'
         ),
     ]
-    for key, type_name, default, allowed, meaning in _rows(name, parameters):
+    for key, type_name, default, allowed, meaning in _rows(node):
         out.append(f'  {key} ({type_name}, default {default})')
         out.append(_wrapped(meaning, ' ' * 6))
         out.append(_wrapped(f'allowed: {allowed}', ' ' * 6))
     out.append('')
-    if name in _LOOP_NODES:
+    if node.rt_priority:
         out += [_wrapped(_RT_PRIORITY_HELP), '']
-    if name in _SCENARIO_NODES:
+    if node.scenario_keys:
         out.append(
             _wrapped(
                 'Scenario parameters: every key of docs/scenario_schema.md (plant.*, '
@@ -214,15 +139,14 @@ def node_help(name: str) -> str:
 
 def _container_help() -> str:
     """``loop_container --help``: its purpose and where its nodes' parameters are."""
-    name = loop_container.NODE_NAME
-    paragraphs = inspect.cleandoc(loop_container.__doc__).split('\n\n')
-    nodes = ', '.join(_LOOP_NODES)
+    name = LOOP_CONTAINER.name
+    nodes = ', '.join(node.name for node in LOOP_NODES)
     out = [
         f'usage: {name} [-h]',
         f'       {name} [{realtime.OPTION} N]',
         ' ' * (8 + len(name)) + '[--ros-args [--params-file F] [-p [NODE:]NAME:=V ...]]',
         '',
-        _wrapped(paragraphs[0]),
+        _wrapped(summary(LOOP_CONTAINER)),
         '',
         _wrapped(
             f'Parameters: those of {nodes} ({nodes.replace(", ", " --help, ")} --help, '

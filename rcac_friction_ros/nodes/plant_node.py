@@ -31,7 +31,6 @@ numbers as ``summary: {json}`` (interface/summary.py).
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
@@ -46,7 +45,8 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from ..core import kernels, loop
 from ..core.plant import Plant
 from ..core.sensor import is_ideal
-from ..interface import cdr, events, summary
+from ..interface import cdr, events, exit_codes, summary
+from ..interface import topics as run_topics
 from ..interface.diagnostics import (
     PlantState,
     Reading,
@@ -56,165 +56,45 @@ from ..interface.diagnostics import (
     realtime_window_counts,
 )
 from ..interface.layouts import FIELD_DIMENSION, TIMING_FIELDS, mass_names
-from ..interface.protocol import ON_SILENCE, LockstepPlant, PlantLimits, RealtimePlant
-from . import common, messages, realtime
-from .diagnostics import DiagnosticsPublisher, diagnostics_parameters, reading_now
+from ..interface.protocol import LockstepPlant, PlantLimits, RealtimePlant
+from . import (
+    declarations,
+    faults,
+    inboxes,
+    messages,
+    node_main,
+    parameters,
+    realtime,
+    ros_topics,
+    sim_clock,
+    spinning,
+)
+from .diagnostics import DiagnosticsPublisher, reading_now
 
-NODE_NAME = 'plant_simulator'
+NODE = declarations.PLANT
+NODE_NAME = NODE.name
 ACK_TIMEOUT_S = 2.0  # at the end: wait this long in all for the last samples to be acked
 FIRST_FORCE_POLL_S = 0.0005  # realtime, before the clock starts: look this often for force(0)
 DISCOVERY_REPORT_S = 5.0  # while discovery waits: a line naming what it waits for this often
-# A peer shows itself once its kernels are compiled (common.compile_kernels). With an empty
-# numba cache on a 2-core machine at load 9 (four busy loops besides the run) the controller
-# was ready 58 s after its start (docs/ros_interface.md); twice that covers a cold start.
-DISCOVERY_TIMEOUT_S = 120.0
-
-PARAMETERS = (
-    common.mode_parameter(),
-    common.duration_parameter(),
-    common.count_parameter(
-        'expected_measurement_subscribers',
-        2,
-        'Subscribers of the measurement topic to wait for before the first sample '
-        '(controller + recorder)',
-    ),
-    common.count_parameter(
-        'expected_ground_truth_subscribers',
-        1,
-        'Subscribers of the ground-truth topic to wait for before the first sample (recorder)',
-    ),
-    common.count_parameter(
-        'expected_clock_subscribers',
-        2,
-        'Lockstep: subscribers of /clock to wait for before the first sample (command + recorder)',
-    ),
-    common.count_parameter(
-        'expected_timing_subscribers',
-        1,
-        'Realtime: subscribers of the timing topic to wait for before the first sample (recorder)',
-    ),
-    common.positive_parameter(
-        'force_timeout_s',
-        2.0,
-        'Lockstep: wall time to wait for a valid force before the controller counts as silent '
-        '(s); sample 0 waits up to discovery_timeout_s',
-    ),
-    common.positive_parameter(
-        'realtime_force_timeout_s',
-        0.05,
-        'Realtime: no valid force for this long makes the controller silent (s); before the '
-        'first force discovery_timeout_s',
-    ),
-    common.NodeParameter(
-        'on_silence',
-        'stop',
-        'A silent controller: stop (end the run, exit status 3) or wait (lockstep: the '
-        'simulated time stands still; realtime: fault_force_n is applied) until it is back',
-        'one of ' + ', '.join(ON_SILENCE),
-        lambda value: value in ON_SILENCE,
-    ),
-    common.NodeParameter(
-        'fault_force_n',
-        0.0,
-        'Realtime, on_silence wait: the force applied while the controller is silent (N)',
-        'a finite number',
-        math.isfinite,
-    ),
-    common.positive_parameter(
-        'max_force_n',
-        1e5,
-        'A valid force beyond this magnitude is not applied and ends the run (exit status 5) (N)',
-    ),
-    common.positive_parameter(
-        'max_position_m',
-        1e3,
-        'A position beyond this magnitude ends the run (exit status 5) (m)',
-    ),
-    common.NodeParameter(
-        'overload_budget',
-        0.05,
-        'Realtime: more deadline misses, or more missing forces, than this fraction of the '
-        'samples of one budget window ends the run (exit status 4); 1: never',
-        'a number in 0..1',
-        lambda value: 0.0 <= value <= 1.0,
-    ),
-    common.positive_parameter(
-        'budget_window_s', 1.0, 'Realtime: length of the overload budget window (s)'
-    ),
-    common.positive_parameter(
-        'discovery_timeout_s',
-        DISCOVERY_TIMEOUT_S,
-        'Wall time from the plant being ready to wait for the expected subscribers, and for '
-        'the first force (s); a line every 5 s names what is missing. The default covers a '
-        'peer that compiles its numba kernels with an empty cache on a loaded 2-core '
-        'machine (the controller: ready 58 s after its start, measured) twice over',
-    ),
-    common.positive_parameter(
-        'deadline_tolerance_s',
-        0.0005,
-        'Realtime: a sample published later than its deadline plus this is a deadline miss (s)',
-    ),
-    common.positive_parameter(
-        'timing_period_s', 1.0, 'Realtime: period of the timing statistics (s)'
-    ),
-    common.NodeParameter(
-        'progress_period_s',
-        5.0,
-        'Wall time between progress log lines (samples done, steps/s; realtime: misses) (s); '
-        '0: none',
-        'a number >= 0 (finite; 0: no progress lines)',
-        lambda value: math.isfinite(value) and value >= 0.0,
-    ),
-    common.NodeParameter(
-        'wake_spin_s',
-        0.0,
-        'Realtime: the last part of the wait for each deadline is spent spinning instead of '
-        'sleeping (a sleep ends 50-300 us late on a VM); costs that much CPU per sample. 0: '
-        'sleep only (0.1 ms cost 0.1 ms of CPU per sample and gave no lower jitter on the '
-        '2-core VM, bench_ros.py) (s)',
-        'a number in 0..0.001',
-        lambda value: 0.0 <= value <= 0.001,
-    ),
-    common.NodeParameter(
-        'ground_truth_batch',
-        10,
-        'Publish the ground truth in bursts of this many samples (one message per sample '
-        'still, fewer wake-ups of the recorder); the rest at the end of the run',
-        'integer 1..100',
-        lambda value: 1 <= value <= 100,
-        low=1,
-        high=100,
-    ),
-    common.topic_parameter('measurement_topic', common.MEASUREMENT_TOPIC, 'measured positions'),
-    common.topic_parameter('ground_truth_topic', common.GROUND_TRUTH_TOPIC, 'the ground truth'),
-    common.topic_parameter('force_topic', common.FORCE_TOPIC, 'the control force (input)'),
-    common.topic_parameter('timing_topic', common.TIMING_TOPIC, 'realtime timing statistics'),
-    common.topic_parameter('events_topic', common.EVENTS_TOPIC, 'fault events (in and out)'),
-    *diagnostics_parameters(),
-    common.frame_id_parameter(
-        'measurement_frame_id', 'the measurement (the positions are along its x axis)'
-    ),
-    common.frame_id_parameter(
-        'ground_truth_frame_id', 'the ground truth (the positions are along its x axis)'
-    ),
-)
 
 
-class PlantNode(common.InboxOwner, Node):
+class PlantNode(inboxes.InboxOwner, Node):
     """The plant simulator; :meth:`run` spins it until the last sample and returns 0."""
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        params = common.declare_node_parameters(self, PARAMETERS)
+        params = parameters.declare_node_parameters(self, NODE.parameters)
         self._params = params
-        self._scenario = common.declare_scenario(self, params['duration_s'])
+        self._scenario = parameters.declare_scenario(self, params['duration_s'])
         self._mode = params['mode']
         self._plant = Plant(self._scenario.plant)
         self._ideal_sensor = is_ideal(self._scenario.plant.sensor)
         # compiled (or loaded from numba's cache) before the node shows itself to its peers
-        kernels_s = common.compile_kernels(self, lambda: kernels.plant_kernels(self._plant.config))
+        kernels_s = node_main.compile_kernels(
+            self, lambda: kernels.plant_kernels(self._plant.config)
+        )
         self._h = self._scenario.plant.sample_period_s
-        self._period_ns = common.sample_period_ns(self._h)
+        self._period_ns = loop.sample_period_ns(self._h)
         self._n = self._scenario.n_samples
 
         n_masses = self._scenario.plant.n_masses
@@ -228,22 +108,22 @@ class PlantNode(common.InboxOwner, Node):
             names, n_masses, n_masses, n_masses, frame_id=params['ground_truth_frame_id']
         )
         self._clock_wire = cdr.ClockEncoder()
-        qos = common.DATA_QOS
+        qos = ros_topics.DATA_QOS
         self._measurement_pub = self.create_publisher(JointState, params['measurement_topic'], qos)
         self._ground_truth_pub = self.create_publisher(
             JointState, params['ground_truth_topic'], qos
         )
         self._clock_pub = None
         self._timing_pub = None
-        if self._mode == common.LOCKSTEP:
-            self._clock_pub = self.create_publisher(Clock, common.CLOCK_TOPIC, common.CLOCK_QOS)
+        if self._mode == declarations.LOCKSTEP:
+            self._clock_pub = self.create_publisher(Clock, run_topics.CLOCK, ros_topics.CLOCK_QOS)
         else:
             self._timing_pub = self.create_publisher(
                 Float64MultiArray, params['timing_topic'], qos
             )
         # lockstep: woken by each force (it is the critical path); realtime: the forces are
-        # taken at each deadline, without a wake-up per force (common.RawInbox)
-        if self._mode == common.LOCKSTEP:
+        # taken at each deadline, without a wake-up per force (inboxes.RawInbox)
+        if self._mode == declarations.LOCKSTEP:
             self._force_sub = self.create_subscription(
                 WrenchStamped, params['force_topic'], self._on_force, qos, raw=True
             )
@@ -251,21 +131,25 @@ class PlantNode(common.InboxOwner, Node):
             self._force_sub = self.inbox(WrenchStamped, params['force_topic'], qos)
         self._truth_batch = params['ground_truth_batch']
         self._truth_pending: list[bytes] = []
-        self._faults = common.FaultReporter(self, params['events_topic'])
+        self._faults = faults.FaultReporter(self, params['events_topic'])
         # what the peers report (a controller whose command is silent), to name the silent one:
         # per node, its silences since it last reported one resumed
         self._peer_reports: dict[str, list[str]] = {}
-        self.create_subscription(String, params['events_topic'], self._on_event, common.EVENT_QOS)
+        self.create_subscription(
+            String, params['events_topic'], self._on_event, ros_topics.EVENT_QOS
+        )
         # lockstep: the plant is the clock; its own clock is set when it publishes /clock
-        # rather than through a subscription to itself (common.own_sim_clock)
-        self._set_sim_time = common.own_sim_clock(self) if self._mode == common.LOCKSTEP else None
-        if self._mode == common.REALTIME:
+        # rather than through a subscription to itself (sim_clock.own_sim_clock)
+        self._set_sim_time = (
+            sim_clock.own_sim_clock(self) if self._mode == declarations.LOCKSTEP else None
+        )
+        if self._mode == declarations.REALTIME:
             realtime.request_fine_timer_slack()  # deadlines to the microsecond, not 50 us late
 
         self._started = False
         self._first_published = False  # sample 0 is out (realtime: its force awaited)
-        self._discovery = common.Deadline(params['discovery_timeout_s'])
-        self._discovery_report = common.Deadline(DISCOVERY_REPORT_S)
+        self._discovery = spinning.Deadline(params['discovery_timeout_s'])
+        self._discovery_report = spinning.Deadline(DISCOVERY_REPORT_S)
         # which force is applied when: the protocol (interface/protocol.py), ROS-free
         limits = PlantLimits(
             params['on_silence'],
@@ -274,7 +158,7 @@ class PlantNode(common.InboxOwner, Node):
             params['max_position_m'],
         )
         delay = self._scenario.loop.actuation_delay_samples  # force(k) acts over [k + delay, ..]
-        if self._mode == common.LOCKSTEP:
+        if self._mode == declarations.LOCKSTEP:
             self._protocol = LockstepPlant(
                 self._n,
                 self._period_ns,
@@ -315,7 +199,7 @@ class PlantNode(common.InboxOwner, Node):
         self._diagnostics = DiagnosticsPublisher(
             self, params, self._scenario.name, self._diagnostics_reading, self._diagnostics_status
         )
-        common.report_ready(self, kernels_s)  # discovery_timeout_s counts from about here
+        node_main.report_ready(self, kernels_s)  # discovery_timeout_s counts from about here
 
     # ------------------------------------------------------------------------------- run
 
@@ -323,11 +207,11 @@ class PlantNode(common.InboxOwner, Node):
         """Spin until the last sample or a signal (exit code 0), a discovery timeout (1) or a
         fault (its status, interface/exit_codes.py)."""
         try:
-            if self._mode == common.LOCKSTEP:
-                common.spin_until_shutdown(self, until=self.done, tick=self.tick)
+            if self._mode == declarations.LOCKSTEP:
+                spinning.spin_until_shutdown(self, until=self.done, tick=self.tick)
             else:
                 spin_s = self._params['wake_spin_s']
-                common.spin_polled(self, self.polled_tick, until=self.done, spin_s=spin_s)
+                spinning.spin_polled(self, self.polled_tick, until=self.done, spin_s=spin_s)
         except ExternalShutdownException:
             pass  # a signal: the summary of what was run
         return self.finish()
@@ -336,7 +220,7 @@ class PlantNode(common.InboxOwner, Node):
         """After the spin: wait for the last acks, log the summary; the exit code.
 
         For a process that composes this node with others on one executor
-        (:func:`~rcac_friction_ros.nodes.common.spin_nodes_until` until :meth:`done`).
+        (:func:`~rcac_friction_ros.nodes.spinning.spin_nodes_until` until :meth:`done`).
         """
         fault = self._protocol.fault
         self._diagnostics.publish()  # the run's last status (a fault: ERROR), before the acks
@@ -347,14 +231,14 @@ class PlantNode(common.InboxOwner, Node):
                     f'discovery timeout after {self._discovery.duration_s:g} s: '
                     + '; '.join(self._discovery_missing())
                 )
-                return common.EXIT_FAILURE
+                return exit_codes.FAILURE
             self.get_logger().info(f'stopped after {self._protocol.k + 1} of {self._n} samples')
             if not self._started:
-                return common.EXIT_OK
+                return exit_codes.OK
         else:
             # Reliable delivery repairs need the writer alive: give the subscribers (the
             # recorder) up to ACK_TIMEOUT_S in all to acknowledge the last samples.
-            acks = common.Deadline(ACK_TIMEOUT_S)
+            acks = spinning.Deadline(ACK_TIMEOUT_S)
             for publisher in (self._measurement_pub, self._ground_truth_pub):
                 remaining = Duration(seconds=max(0.0, acks.remaining_s()))
                 if not publisher.wait_for_all_acked(remaining):
@@ -363,7 +247,7 @@ class PlantNode(common.InboxOwner, Node):
         log = self.get_logger().info if fault is None else self.get_logger().error
         log(self._summary(values))
         self.get_logger().info(summary.summary_line(values))  # the same, for tools
-        return common.EXIT_OK if fault is None else fault.exit_code
+        return exit_codes.OK if fault is None else fault.exit_code
 
     @property
     def last_published_sample(self) -> int:
@@ -384,13 +268,13 @@ class PlantNode(common.InboxOwner, Node):
         """Discovery, then lockstep timeouts or realtime deadlines; the time to the next (s)."""
         if not self._started:
             return self._wait_for_discovery()
-        lockstep = self._mode == common.LOCKSTEP
+        lockstep = self._mode == declarations.LOCKSTEP
         return self._lockstep_tick() if lockstep else self._realtime_tick()
 
     @property
     def realtime(self) -> bool:
         """Whether this plant steps on the wall clock (``mode: realtime``)."""
-        return self._mode == common.REALTIME
+        return self._mode == declarations.REALTIME
 
     def step_tick(self) -> float:
         """The loop's part of :meth:`polled_tick` alone, for a composed loop
@@ -423,7 +307,7 @@ class PlantNode(common.InboxOwner, Node):
         self._progress.restart(self._params['progress_period_s'])
         text = f'progress: sample {done} of {self._n} ({100.0 * done / self._n:.0f} %), '
         text += f'{rate:.0f} steps/s'
-        if self._mode == common.REALTIME:
+        if self._mode == declarations.REALTIME:
             counts = self._counts
             text += (
                 f', deadline misses {counts.deadline_misses}, late forces {counts.late}, '
@@ -435,7 +319,7 @@ class PlantNode(common.InboxOwner, Node):
         """Until the subscribers are there, then publish sample 0; in realtime the wall clock
         starts only once the force answering sample 0 is there (the controller waits for its
         own subscribers first), so the loop and the recording are closed from k = 0."""
-        realtime = self._mode == common.REALTIME
+        realtime = self._mode == declarations.REALTIME
         if not self._first_published:
             missing = self._discovery_missing()
             if missing:
@@ -451,7 +335,7 @@ class PlantNode(common.InboxOwner, Node):
             self._report_discovery_wait(self._discovery_missing)
             return min(FIRST_FORCE_POLL_S, max(0.0, self._discovery.remaining_s()))
         self._begin()
-        common.lock_for_the_run(self, (self._publish_s,))  # --rt-priority
+        node_main.lock_for_the_run(self, (self._publish_s,))  # --rt-priority
         self._publish_s[0] = time.monotonic()
         self._protocol.start(self._publish_s[0])
         return 0.0
@@ -473,7 +357,7 @@ class PlantNode(common.InboxOwner, Node):
         """The run is under way: progress lines from now."""
         self._started = True
         period_s = self._params['progress_period_s']
-        self._progress = common.Deadline(period_s) if period_s > 0.0 else None
+        self._progress = spinning.Deadline(period_s) if period_s > 0.0 else None
 
     def _discovery_missing(self) -> list[str]:
         """What discovery still waits for: subscribers of each publisher (the clock in
@@ -561,7 +445,7 @@ class PlantNode(common.InboxOwner, Node):
         if self._protocol.finished or k + 1 >= self._n:
             self._run_end_s = time.monotonic()
             return
-        if self._mode == common.REALTIME:
+        if self._mode == declarations.REALTIME:
             self._publish_s[k + 1] = time.monotonic()
         self._publish_sample(k + 1)
 
@@ -575,7 +459,7 @@ class PlantNode(common.InboxOwner, Node):
         """:meth:`tick` for a loop that does not deliver the forces itself (realtime: they
         wait in an inbox): before the clock starts, with the forces received (then
         :meth:`_realtime_tick` takes them before each step). The tick of
-        ``common.spin_polled``."""
+        ``spinning.spin_polled``."""
         return min(self.step_tick(), self.housekeeping_tick())
 
     def _on_force(self, data: bytes) -> None:
@@ -589,7 +473,7 @@ class PlantNode(common.InboxOwner, Node):
             return
         stamp_ns = sec * loop.NS_PER_S + nanosec
         dropped = protocol.counts.dropped.total
-        if self._mode == common.LOCKSTEP:
+        if self._mode == declarations.LOCKSTEP:
             applied = protocol.on_force(stamp_ns, force_n)
         else:
             applied = None
@@ -610,7 +494,7 @@ class PlantNode(common.InboxOwner, Node):
         if reason == events.NON_FINITE:
             detail += (
                 '; waiting for a valid force for this step'
-                if self._mode == common.LOCKSTEP
+                if self._mode == declarations.LOCKSTEP
                 else '; holding the last valid force'
             )
         self._faults.dropped(reason, 'a force', k, detail)
@@ -625,7 +509,7 @@ class PlantNode(common.InboxOwner, Node):
                     reports.append(event.detail)
             elif event.fault == events.PEER_RESUMED:
                 self._peer_reports.pop(event.node, None)
-            if self._mode == common.LOCKSTEP:  # a stop waits for a report (LockstepPlant)
+            if self._mode == declarations.LOCKSTEP:  # a stop waits for a report (LockstepPlant)
                 self._protocol.peer_reported = bool(self._peer_reports)
 
     def _report_notices(self) -> None:
@@ -673,7 +557,7 @@ class PlantNode(common.InboxOwner, Node):
         (a controller restarted within the timeout has missed sample k too)."""
         if first:
             publishers = (self._measurement_pub, self._clock_pub)
-            self._new_subscribers = common.NewSubscriberWatch(self, publishers)
+            self._new_subscribers = faults.NewSubscriberWatch(self, publishers)
         elif not self._new_subscribers.joined():
             return
         k = self._protocol.k
@@ -800,7 +684,7 @@ class PlantNode(common.InboxOwner, Node):
             summary.DROPPED_FORCES: dict(sorted(self._counts.dropped.by_reason.items())),
             summary.FAULT: None if fault is None else fault._asdict(),
         }
-        if self._mode == common.LOCKSTEP:
+        if self._mode == declarations.LOCKSTEP:
             values[summary.FORCE_TIMEOUTS] = self._counts.timeouts
             values[summary.STRAY_FORCES] = self._counts.stray
             return values
@@ -832,7 +716,7 @@ class PlantNode(common.InboxOwner, Node):
             f'{values[summary.REJECTED_FORCES]}, dropped forces '
             + (', '.join(f'{reason} {n}' for reason, n in dropped.items()) or '0')
         )
-        if self._mode == common.LOCKSTEP:
+        if self._mode == declarations.LOCKSTEP:
             return text + (
                 f', force timeouts {values[summary.FORCE_TIMEOUTS]}, stray forces '
                 f'{values[summary.STRAY_FORCES]}'
@@ -848,7 +732,7 @@ class PlantNode(common.InboxOwner, Node):
 
 def main(args=None) -> int:
     """Console script ``plant_simulator``: run the node; the exit code."""
-    return common.run_node(NODE_NAME, PlantNode, args)
+    return node_main.run_node(NODE_NAME, PlantNode, args)
 
 
 if __name__ == '__main__':

@@ -6,7 +6,7 @@ A loop node (plant, controller, command, or the composed ``loop_container``) sta
 1. :func:`request_fifo` puts the process under SCHED_FIFO at priority N *before* rclpy.init, so
    every thread the middleware creates afterwards (Fast DDS's receive, event and shared-memory
    threads) inherits it: a message wakes its receive thread ahead of every normal process.
-2. While the node compiles its numba kernels (``common.compile_kernels``), the compiling thread
+2. While the node compiles its numba kernels (``node_main.compile_kernels``), the compiling thread
    runs under the normal scheduler (:func:`normal_scheduling`): a cold compile takes up to a
    minute of CPU and would otherwise keep a core from every normal process but the kernel's
    5 % real-time throttle (``/proc/sys/kernel/sched_rt_runtime_us``).

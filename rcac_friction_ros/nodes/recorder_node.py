@@ -51,6 +51,7 @@ from rclpy.qos import (
 )
 
 from .. import __version__
+from ..core import loop
 from ..core.config import Scenario
 from ..core.loop import NS_PER_S
 from ..interface import exit_codes
@@ -77,81 +78,27 @@ from ..recording.metadata import (
     info_record,
     scenario_record,
 )
-from ..recording.writer import COMPRESSION, DEFAULT_CHUNK_SIZE_BYTES, RunWriter
-from . import common, messages
+from ..recording.writer import RunWriter
+from . import (
+    declarations,
+    inboxes,
+    messages,
+    node_main,
+    parameters,
+    ros_topics,
+    sim_clock,
+    spinning,
+)
 
-DEFAULT_FLUSH_PERIOD_S = 0.5
 SIM_TIME_ORIGIN = (
     'the wall clock (ns since the epoch) at the first message; the stamps and receive times '
     'are sim time'
 )
 WALL_CLOCK_ORIGIN = 'none: the receive times are the wall clock already'
 
-NODE_NAME = 'mcap_recorder'
+NODE = declarations.RECORDER
+NODE_NAME = NODE.name
 
-PARAMETERS = (
-    common.NodeParameter(
-        'output',
-        '',
-        'Bag directory to create (DIR/metadata.yaml, DIR/DIR_0.mcap); '
-        'empty: rcac_run_<UTC date_time> in the working directory',
-        'a path that does not exist yet, or empty',
-    ),
-    common.duration_parameter(),
-    common.positive_parameter(
-        'publisher_wait_timeout_s',
-        10.0,
-        'Wall time to wait for a publisher on every topic before logging the missing ones (s)',
-    ),
-    common.positive_parameter(
-        'drain_timeout_s',
-        1.0,
-        'On SIGINT / SIGTERM: wall time at most to take the messages already received (s)',
-    ),
-    common.NodeParameter(
-        'compression',
-        'zstd',
-        'MCAP chunk compression',
-        'one of ' + ', '.join(COMPRESSION),
-        lambda value: value in COMPRESSION,
-    ),
-    common.NodeParameter(
-        'chunk_size_bytes',
-        DEFAULT_CHUNK_SIZE_BYTES,
-        'Uncompressed MCAP chunk size (bytes)',
-        'an integer >= 1024',
-        lambda value: value >= 1024,
-    ),
-    common.NodeParameter(
-        'flush_period_s',
-        DEFAULT_FLUSH_PERIOD_S,
-        'Close the MCAP chunk being filled and write it to the file at least this often (s): '
-        'after a SIGKILL the file holds what was received until about this long before',
-        'a number in [0.01, 3600] (s)',
-        lambda value: 0.01 <= value <= 3600.0,
-        low=0.01,
-        high=3600.0,
-    ),
-    common.NodeParameter(
-        'take_period_s',
-        0.01,
-        'Wall time between two takes of the messages every topic received meanwhile (s): the '
-        'recorder is not woken per message; each topic holds up to its QoS depth (1000) '
-        'between takes',
-        'a number in [0.001, 0.5] (s)',
-        lambda value: 0.001 <= value <= 0.5,
-        low=0.001,
-        high=0.5,
-    ),
-    common.NodeParameter(
-        'fsync',
-        False,
-        'After every flush, wait until the file is on disk (survives a power loss; a disk '
-        'write every flush_period_s)',
-        'true or false',
-    ),
-)
-TOPICS_PARAMETER = 'topics'
 # recorded, not waited for: events come only on a fault; /diagnostics may be off
 # (diagnostics_period_s 0) or come from other nodes
 NOT_AWAITED = frozenset((EVENTS, DIAGNOSTICS))
@@ -198,17 +145,19 @@ def offered_qos(node: Node, topic: str) -> list[dict]:
     return profiles
 
 
-class RecorderNode(common.InboxOwner, Node):
+class RecorderNode(inboxes.InboxOwner, Node):
     """The recorder; :meth:`run` records until ``stop`` is set, then finishes the file."""
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        params = common.declare_node_parameters(self, PARAMETERS)
+        params = parameters.declare_node_parameters(self, NODE.parameters)
         self._params = params
-        self._topics = common.declare_topics(self, TOPICS_PARAMETER, 'record')
+        self._topics = parameters.declare_topics(
+            self, NODE.parameter(declarations.TOPICS_PARAMETER)
+        )
         self._scenario = self._declare_scenario(params['duration_s'])
         self._sample_period_ns = (
-            common.sample_period_ns(self._scenario.plant.sample_period_s)
+            loop.sample_period_ns(self._scenario.plant.sample_period_s)
             if self._scenario is not None
             else None
         )
@@ -257,8 +206,8 @@ class RecorderNode(common.InboxOwner, Node):
         self._clock_index = next(
             (index for index, spec in enumerate(self._topics) if spec.name == CLOCK), None
         )
-        self._set_sim_time = None if self._clock_index is None else common.own_sim_clock(self)
-        self._mode = common.LOCKSTEP if sim_time else common.REALTIME
+        self._set_sim_time = None if self._clock_index is None else sim_clock.own_sim_clock(self)
+        self._mode = declarations.LOCKSTEP if sim_time else declarations.REALTIME
         # the receive time (ns) without an rclpy Time per message: the last /clock recorded
         # before it (sim time, owned above), or the system time at which the middleware
         # received it (what ROS time is without use_sim_time)
@@ -282,28 +231,28 @@ class RecorderNode(common.InboxOwner, Node):
         for spec in self._topics:  # the type store's first use costs 0.1-1 s of CPU: not at
             message_definition(spec.msgtype)  # the first message, when a stall would fill
             type_hash(spec.msgtype)  # the subscriptions' queues
-        # taken every take_period_s, not by an executor callback per message (common.RawInbox)
+        # taken every take_period_s, not by an executor callback per message (inboxes.RawInbox)
         self._inboxes = [
             self.inbox(
-                common.message_class(spec.msgtype),
+                ros_topics.message_class(spec.msgtype),
                 spec.name,
                 subscription_qos(spec),
             )
             for spec in self._topics
         ]
-        self._publisher_wait = common.Deadline(params['publisher_wait_timeout_s'])
+        self._publisher_wait = spinning.Deadline(params['publisher_wait_timeout_s'])
         self._waiting_for_publishers = True
-        self._publisher_check = common.Deadline(0.0)
+        self._publisher_check = spinning.Deadline(0.0)
         self.get_logger().info(
             f'recording {len(self._topics)} topics to {self._writer.mcap_path}'
             + ('' if self._scenario is None else f' (scenario {self._scenario.name})')
         )
-        common.report_ready(self)
+        node_main.report_ready(self)
 
     # ------------------------------------------------------------------------- parameters
 
     def _declare_scenario(self, duration_s: float) -> Scenario | None:
-        scenario = common.declare_scenario(self, duration_s, required=False)
+        scenario = parameters.declare_scenario(self, duration_s, required=False)
         if scenario is None:
             self.get_logger().warning(
                 'no scenario parameters (start with --params-file config/<scenario>.yaml): '
@@ -385,11 +334,11 @@ class RecorderNode(common.InboxOwner, Node):
             self._waiting_for_publishers = False
 
     def run(self) -> int:
-        """Record until a signal or a vanished supervisor (:func:`common.stop_requested`) or
+        """Record until a signal or a vanished supervisor (:func:`startup.stop_requested`) or
         the context shuts down; finish; the exit status (0, or RECORDING_INCOMPLETE if
         messages were lost)."""
         try:
-            common.spin_polled(self, self._record)  # supervisor gone: as a signal
+            spinning.spin_polled(self, self._record)  # supervisor gone: as a signal
             self._drain()
         except ExternalShutdownException:
             pass
@@ -405,14 +354,14 @@ class RecorderNode(common.InboxOwner, Node):
         self._writer.flush_if_due()
         if self._waiting_for_publishers and self._publisher_check.expired():
             self._check_publishers()
-            self._publisher_check = common.Deadline(PUBLISHER_CHECK_S)
+            self._publisher_check = spinning.Deadline(PUBLISHER_CHECK_S)
         return self._take_period_s
 
     def _drain(self) -> None:
         """Take the messages already received: until DRAIN_EMPTY_TAKES takes in a row bring
         none (publishers that go on publishing do not keep the recorder alive), at most
         ``drain_timeout_s``."""
-        deadline = common.Deadline(self._params['drain_timeout_s'])
+        deadline = spinning.Deadline(self._params['drain_timeout_s'])
         empty = 0
         while self.context.ok() and not deadline.expired() and empty < DRAIN_EMPTY_TAKES:
             self._take()
@@ -421,7 +370,7 @@ class RecorderNode(common.InboxOwner, Node):
     # ----------------------------------------------------------------------------- finish
 
     def destroy_node(self) -> None:
-        self.finish()  # the file complete however the node ends (common.run_node destroys it)
+        self.finish()  # the file complete however the node ends (node_main.run_node destroys it)
         super().destroy_node()
 
     def _extent(self) -> int | None:
@@ -507,10 +456,10 @@ class RecorderNode(common.InboxOwner, Node):
 
 def main(args=None) -> int:
     """Console script ``mcap_recorder``: record until SIGINT / SIGTERM / SIGHUP; the exit code
-    (interface/exit_codes.py). The stop handlers (common.run_node) only request the stop, so a
+    (interface/exit_codes.py). The stop handlers (node_main.run_node) only request the stop, so a
     signal never interrupts the MCAP writer mid-record; the file is finished when the node is
     destroyed, also when the stop came before the recording started."""
-    return common.run_node(NODE_NAME, RecorderNode, args, fatal=(RecordingError,))
+    return node_main.run_node(NODE_NAME, RecorderNode, args, fatal=(RecordingError,))
 
 
 if __name__ == '__main__':

@@ -52,41 +52,13 @@ from ..recording.reader import (
     scan_recording,
     scanned_log_time_offset_ns,
 )
-from . import common
+from . import declarations, node_main, parameter_spec, parameters, ros_topics, spinning, startup
 
-NODE_NAME = 'mcap_replay'
-TOPICS_PARAMETER = 'topics'
+NODE = declarations.REPLAY
+NODE_NAME = NODE.name
+TOPICS_PARAMETER = declarations.TOPICS_PARAMETER
 SLICE_S = 0.05  # longest uninterrupted wait: shutdown is noticed within this
 
-PARAMETERS = (
-    common.NodeParameter(
-        'bag',
-        '',
-        'The recording: a bag directory, an .mcap file, or the run directory of '
-        'run_experiment.sh (its recording/ bag)',
-        'an existing path',
-        bool,
-    ),
-    common.positive_parameter('rate', 1.0, 'Replay speed: 2.0 is twice as fast as recorded'),
-    common.NodeParameter(
-        'as_fast_as_possible', False, 'Ignore the recorded timing', 'true or false'
-    ),
-    common.NodeParameter(
-        'publish_clock',
-        False,
-        "Publish /clock from the log times, less the recording's log-time offset",
-        'true or false',
-    ),
-    common.count_parameter(
-        'wait_for_subscribers', 0, 'Subscribers every replayed topic must have before the start'
-    ),
-    common.positive_parameter(
-        'subscriber_wait_timeout_s', 30.0, 'Wall time to wait for the subscribers (s)'
-    ),
-    common.positive_parameter(
-        'ack_timeout_s', 15.0, 'Wall time to wait at the end for subscribers to acknowledge (s)'
-    ),
-)
 
 _RELIABILITY = {
     'reliable': ReliabilityPolicy.RELIABLE,
@@ -124,7 +96,7 @@ class ReplayNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        params = common.declare_node_parameters(self, PARAMETERS)
+        params = parameters.declare_node_parameters(self, NODE.parameters)
         self._params = params
         self._topic_publishers = {}
         self._clock_pub = None
@@ -154,7 +126,7 @@ class ReplayNode(Node):
             info = catalog[name]
             depth = CLOCK_QOS_DEPTH if name == CLOCK else DATA_QOS_DEPTH
             self._topic_publishers[name] = self.create_publisher(
-                common.message_class(info.msgtype), name, replay_qos(info.offered_qos, depth)
+                ros_topics.message_class(info.msgtype), name, replay_qos(info.offered_qos, depth)
             )
         if params['publish_clock']:
             self._clock_pub = self.create_publisher(
@@ -178,13 +150,14 @@ class ReplayNode(Node):
             )
             + ')'
         )
-        common.report_ready(self)
+        node_main.report_ready(self)
 
     def _declare_topics(self, catalog) -> list[str]:
+        declared = NODE.parameter(TOPICS_PARAMETER)
         descriptor = ParameterDescriptor(
             name=TOPICS_PARAMETER,
-            description='Topics to replay (empty: all recorded topics)',
-            additional_constraints='allowed: recorded topic names',
+            description=declared.description,
+            additional_constraints=f'allowed: {declared.allowed}',
             read_only=True,
         )
         try:
@@ -193,14 +166,14 @@ class ReplayNode(Node):
         except ParameterUninitializedException:
             wanted = []
         except InvalidParameterTypeException as error:
-            raise common.NodeParameterError(
+            raise parameter_spec.NodeParameterError(
                 f'{NODE_NAME}: {TOPICS_PARAMETER} is invalid: allowed a list of topic names',
                 TOPICS_PARAMETER,
             ) from error
         wanted = [name for name in wanted if name]
         unknown = [name for name in wanted if name not in catalog]
         if unknown:
-            raise common.NodeParameterError(
+            raise parameter_spec.NodeParameterError(
                 f'{NODE_NAME}: {TOPICS_PARAMETER}: {", ".join(unknown)} not recorded: allowed '
                 + ', '.join(sorted(catalog)),
                 TOPICS_PARAMETER,
@@ -222,7 +195,7 @@ class ReplayNode(Node):
         needed = self._params['wait_for_subscribers']
         if needed == 0:
             return True
-        deadline = common.Deadline(self._params['subscriber_wait_timeout_s'])
+        deadline = spinning.Deadline(self._params['subscriber_wait_timeout_s'])
         while not self._stopping():
             short = [
                 name
@@ -247,15 +220,15 @@ class ReplayNode(Node):
         return publisher.wait_for_all_acked(Duration(seconds=self._params['ack_timeout_s']))
 
     def _stopping(self) -> bool:
-        """A signal (the stop handlers of common.run_node) or the context's shutdown."""
-        return common.stop_requested() or not self.context.ok()
+        """A signal (the stop handlers of node_main.run_node) or the context's shutdown."""
+        return startup.stop_requested() or not self.context.ok()
 
     def run(self) -> int:
         if self._bag_error:
             self.get_logger().fatal(self._bag_error)
             return exit_codes.USAGE
         if not self._wait_for_subscribers():  # a timeout, or a stop while waiting
-            return common.EXIT_OK if self._stopping() else common.EXIT_FAILURE
+            return exit_codes.OK if self._stopping() else exit_codes.FAILURE
         fast = self._params['as_fast_as_possible']
         rate = self._params['rate']
         start_s = time.monotonic()
@@ -283,12 +256,12 @@ class ReplayNode(Node):
         total = sum(self.published.values())
         speed = f', {total / elapsed_s:.0f} messages/s' if elapsed_s > 0 and total else ''
         self.get_logger().info(f'published {total} messages in {elapsed_s:.3f} s{speed}')
-        return common.EXIT_OK
+        return exit_codes.OK
 
 
 def main(args=None) -> int:
     """Console script ``mcap_replay``: replay a recording; the exit code (a bad bag: 2)."""
-    return common.run_node(NODE_NAME, ReplayNode, args)
+    return node_main.run_node(NODE_NAME, ReplayNode, args)
 
 
 __all__ = ['ReplayNode', 'main', 'replay_qos']

@@ -7,12 +7,12 @@ console scripts (setup.py) point here, and this module imports nothing but the s
 library: the stop handlers are installed before anything else of the package is imported.
 
 - While the heavy imports run, and while a node compiles its kernels (:func:`interruptible`,
-  used by ``common.compile_kernels``), SIGINT, SIGTERM and SIGHUP raise
+  used by ``node_main.compile_kernels``), SIGINT, SIGTERM and SIGHUP raise
   :class:`StopBeforeStart`: the work is abandoned at once (a cold numba compile takes up to a
   minute) and the process exits 0. A signal that lands in importlib's weakref callback, where
   an exception would only be printed, raises at the next call instead.
 - Everywhere else (rclpy.init, the constructor's other steps, the run) a signal only sets the
-  stop request (:func:`stop_requested`), which ``common.run_node`` and the spin loops read: a
+  stop request (:func:`stop_requested`), which ``node_main.run_node`` and the spin loops read: a
   node whose stop was requested before its run exits 0 without starting it, a running node
   finishes its work (the plant's summary, the recorder's file) with rclpy still up.
 
@@ -40,7 +40,7 @@ STOP_SIGNALS = tuple(
     getattr(signal, name) for name in ('SIGINT', 'SIGTERM', 'SIGHUP') if hasattr(signal, name)
 )
 STOP = threading.Event()
-"""Set by the first stop signal (or by the supervisor watch of nodes/common.py)."""
+"""Set by the first stop signal (or by the supervisor watch of nodes/spinning.py)."""
 
 _interruptible = [False]  # whether a stop signal raises StopBeforeStart now
 
