@@ -2,6 +2,8 @@
 
 - ``rcac-sim --list`` and ``--help`` load neither numba, numpy nor scipy (each a fresh
   interpreter: ``sys.modules`` after ``main([...])``); the listing is unchanged.
+- Every node's ``--help`` (the console scripts' entry points, nodes/startup.py) loads neither
+  rclpy nor numba: its parameters come from nodes/declarations.py (issue 19).
 - The offline engine's import path (``core.engine``, the scenario loader) loads neither
   ``scipy.signal`` nor ``scipy.stats`` (0.3-0.5 s of imports the core does not need).
 
@@ -59,6 +61,44 @@ def test_help_imports_no_numba_numpy_or_scipy(flag):
     assert probe['status'] == 0
     assert probe['loaded'] == []
     assert probe['output'].startswith('usage: rcac-sim')
+
+
+NODE_ENTRY_POINTS = (
+    'plant_simulator',
+    'rcac_controller',
+    'command_generator',
+    'mcap_recorder',
+    'mcap_replay',
+    'live_view',
+    'loop_container',
+)
+_NODE_HELP_PROBE = """
+import contextlib, io, json, sys
+from rcac_friction_ros.nodes import startup
+loaded = {{}}
+for name in {names!r}:
+    sys.argv = [name, '--help']
+    output = io.StringIO()
+    with contextlib.redirect_stdout(output):
+        status = getattr(startup, name)()
+    roots = sorted({{module.split('.')[0] for module in sys.modules}} & {{'rclpy', 'numba'}})
+    loaded[name] = [status, output.getvalue().startswith(f'usage: {{name}} [-h]'), roots]
+print(json.dumps(loaded))
+"""
+
+
+def test_node_help_imports_neither_rclpy_nor_numba():
+    """One interpreter for all of them: what one loaded would show for every later one too."""
+    done = subprocess.run(
+        [sys.executable, '-c', _NODE_HELP_PROBE.format(names=NODE_ENTRY_POINTS)],
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    loaded = json.loads(done.stdout.splitlines()[-1])
+    assert loaded == {name: [0, True, []] for name in NODE_ENTRY_POINTS}
 
 
 def test_the_engine_import_path_loads_no_scipy_signal_or_stats():
