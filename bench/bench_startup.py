@@ -63,7 +63,7 @@ GONE_DEADLINE_S = 20.0  # a stopped node leaves the graph within this
 POLL_S = 0.002
 IMPORT_TOP = 8
 STANDARD_TOPICS = {'/rosout', '/parameter_events'}
-INBOX_SUFFIX = '_inbox'  # nodes/common.py INBOX_SUFFIX (not imported: no numba here)
+INBOX_SUFFIX = '_inbox'  # nodes/inboxes.py INBOX_SUFFIX (not imported: no numba here)
 DOMAINS = range(60, 102)  # ROS_DOMAIN_ID values whose ports are safe on Linux (test/conftest.py)
 _READY = re.compile(r'\[INFO\] \[(\d+\.\d+)\] \[[^]]+\]: ready after (\d+\.\d) s')
 
@@ -167,7 +167,7 @@ def _free_port() -> int:
 
 def _own_endpoints(observer, name: str) -> bool:
     """Whether the graph shows a publisher or subscription on the own topics of node ``name``
-    or of its inbox companion (``<name>_inbox``, nodes/common.py: the raw subscriptions)."""
+    or of its inbox companion (``<name>_inbox``, nodes/inboxes.py: the raw subscriptions)."""
     for node in (name, name + INBOX_SUFFIX):
         try:
             publishers = observer.get_publisher_names_and_types_by_node(node, '/')

@@ -150,7 +150,7 @@ out="$(cd "$out" && pwd)"
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( (RANDOM % 100) + 1 ))}"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_LOG_DIR="$out/logs"
-export RCAC_SUPERVISOR_PID=$$  # the nodes exit when this script is gone (nodes/common.py)
+export RCAC_SUPERVISOR_PID=$$  # the nodes exit when this script is gone (nodes/spinning.py)
 echo "[run] $name, $mode, $layout, domain $ROS_DOMAIN_ID, output $out" >&2
 
 # ros2 run where a ROS 2 install provides it, else the console scripts of the venv. exec: the

@@ -28,12 +28,12 @@ import time
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
-from . import node_main, spinning
+from . import declarations, node_main, spinning
 from .command_node import CommandNode
 from .controller_node import ControllerNode
 from .plant_node import PlantNode
 
-NODE_NAME = 'loop_container'  # the process; its nodes keep their own names
+NODE_NAME = declarations.LOOP_CONTAINER.name  # the process; its nodes keep their own names
 LAST_ANSWER_GRACE_S = 1.0  # after the plant's end: how long its last sample may wait for a force
 LAST_ANSWER_POLL_S = 0.01  # meanwhile the ticks run this often (the answer itself wakes the loop)
 

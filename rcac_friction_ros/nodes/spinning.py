@@ -140,11 +140,12 @@ def spin_nodes_until(
     due_s = [-math.inf] * len(ticks)  # monotonic time at which each tick runs next
     next_due_s = -math.inf if ticks else math.inf
     shut_down = shutdown_flag(context)
+    stop_requested = startup.STOP.is_set
     monotonic = time.monotonic
     watch = SupervisorWatch()
     logger = nodes[0].get_logger()
     try:
-        while not (shut_down[0] or startup.STOP.is_set() or (until is not None and until())):
+        while not (shut_down[0] or stop_requested() or (until is not None and until())):
             now = monotonic()
             if now >= next_due_s:
                 ran = False
@@ -214,12 +215,13 @@ def spin_polled(
     executor = EventsExecutor(context=node.context)
     executor.add_node(node)
     shut_down = shutdown_flag(node.context)
+    stop_requested = startup.STOP.is_set
     monotonic = time.monotonic
     watch = SupervisorWatch()
     logger = node.get_logger()
     service_due_s = -math.inf
     try:
-        while not (shut_down[0] or startup.STOP.is_set() or (until is not None and until())):
+        while not (shut_down[0] or stop_requested() or (until is not None and until())):
             wait_s = step()
             now = monotonic()
             if now >= service_due_s:
