@@ -15,6 +15,9 @@ esac
 [ "$#" -le 1 ] || { echo "build_docs.sh: at most one argument, OUT_DIR" >&2; exit 2; }
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 out="${1:-$repo/docs/_build/html}"
+# autosummary writes a stub per module into docs/_api and never removes one: start empty, so
+# that a module deleted or renamed leaves no stale page behind
+rm -rf "$repo/docs/_api"
 # -E: a fresh environment every time, so that every page's warnings are reported, not only
 # those of the pages that changed
 exec "$repo/.venv/bin/python" -m sphinx -E -W --keep-going -q -b html \
