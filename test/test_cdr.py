@@ -50,6 +50,12 @@ FRAME_IDS = ['', 'a', 'ab', 'abc', 'abcd', 'base_link']
 NODE_FRAME_IDS = ['a', 'ab', 'abc', 'abcd', WORLD_FRAME, 'mass_1_']
 
 
+def _ns(stamp: tuple[int, int]) -> int:
+    """The stamp (sec, nanosec) in integer ns, as the encoders take it and the readers give
+    it."""
+    return stamp[0] * loop.NS_PER_S + stamp[1]
+
+
 def _bits(values) -> list[bytes]:
     return [struct.pack('<d', value) for value in values]
 
@@ -120,7 +126,7 @@ def _joint_state(names, stamp, position, velocity=(), effort=(), frame_id='') ->
 def test_clock_bytes_equal_a_typed_publish(wire_capture, stamp):
     msg = Clock(clock=Time(sec=stamp[0], nanosec=stamp[1]))
     encoder = cdr.ClockEncoder()
-    assert _same_wire_bytes(encoder, encoder.encode(*stamp), wire_capture(msg))
+    assert _same_wire_bytes(encoder, encoder.encode(_ns(stamp)), wire_capture(msg))
 
 
 @pytest.mark.parametrize('frame_id', ['', *NODE_FRAME_IDS])
@@ -135,9 +141,9 @@ def test_joint_state_bytes_equal_a_typed_publish(wire_capture, n_masses, frame_i
         velocity = values[n_masses : 2 * n_masses]
         effort = values[2 * n_masses :]
         typed = wire_capture(_joint_state(names, stamp, position, frame_id=frame_id))
-        assert _same_wire_bytes(measurement, measurement.encode(*stamp, position), typed)
+        assert _same_wire_bytes(measurement, measurement.encode(_ns(stamp), position), typed)
         typed = wire_capture(_joint_state(names, stamp, position, velocity, effort, frame_id))
-        ours = truth.encode(*stamp, position, velocity, effort)
+        ours = truth.encode(_ns(stamp), position, velocity, effort)
         assert _same_wire_bytes(truth, ours, typed)
 
 
@@ -149,18 +155,18 @@ def test_stamped_bytes_equal_a_typed_publish(wire_capture, frame_id):
         point.header.frame_id = frame_id
         point.point.x = value
         encoder = cdr.PointStampedEncoder(frame_id)
-        assert _same_wire_bytes(encoder, encoder.encode(*stamp, value), wire_capture(point))
+        assert _same_wire_bytes(encoder, encoder.encode(_ns(stamp), value), wire_capture(point))
         wrench = WrenchStamped()
         wrench.header = point.header
         wrench.wrench.force.x = value
         encoder = cdr.WrenchStampedEncoder(frame_id)
-        assert _same_wire_bytes(encoder, encoder.encode(*stamp, value), wire_capture(wrench))
+        assert _same_wire_bytes(encoder, encoder.encode(_ns(stamp), value), wire_capture(wrench))
 
 
 def test_an_encoder_refuses_a_sequence_of_the_wrong_length():
     encoder = cdr.JointStateEncoder(['mass_1'], 1)
     with pytest.raises(struct.error):
-        encoder.encode(0, 0, [1.0, 2.0])
+        encoder.encode(0, [1.0, 2.0])
 
 
 # --------------------------------------------------------------- readers of rclpy's bytes
@@ -173,13 +179,13 @@ def test_readers_return_the_fields_rclpy_serialised(frame_id):
         point.header.stamp = Time(sec=stamp[0], nanosec=stamp[1])
         point.header.frame_id = frame_id
         point.point.x, point.point.y, point.point.z = value, 7.0, 8.0
-        sec, nanosec, x = cdr.read_point_x(serialize_message(point))
-        assert (sec, nanosec) == stamp and _bits([x]) == _bits([value])
+        stamp_ns, x = cdr.read_point_x(serialize_message(point))
+        assert stamp_ns == _ns(stamp) and _bits([x]) == _bits([value])
         wrench = WrenchStamped()
         wrench.header = point.header
         wrench.wrench.force.x, wrench.wrench.torque.z = value, 9.0
-        sec, nanosec, force = cdr.read_force_x(serialize_message(wrench))
-        assert (sec, nanosec) == stamp and _bits([force]) == _bits([value])
+        stamp_ns, force = cdr.read_force_x(serialize_message(wrench))
+        assert stamp_ns == _ns(stamp) and _bits([force]) == _bits([value])
     assert cdr.read_clock(serialize_message(Clock(clock=Time(sec=3, nanosec=4)))) == (3, 4)
 
 
@@ -189,8 +195,8 @@ def test_joint_positions_are_read_for_any_names_and_frame_id(frame_id, names):
     for count in (0, 1, 2, 5):
         position = VALUES[:count]
         msg = _joint_state(names, (12, 34), position, [1.0] * count, [2.0], frame_id)
-        sec, nanosec, read = cdr.read_joint_positions(serialize_message(msg))
-        assert (sec, nanosec) == (12, 34) and _bits(read) == _bits(position)
+        stamp_ns, read = cdr.read_joint_positions(serialize_message(msg))
+        assert stamp_ns == 12 * loop.NS_PER_S + 34 and _bits(read) == _bits(position)
 
 
 def test_big_endian_payloads_are_read():
@@ -199,11 +205,11 @@ def test_big_endian_payloads_are_read():
     # header (stamp, frame_id 'ab': length 3), pad to 8 from the body start, three doubles
     point = b'\x00\x00\x00\x00' + struct.pack('>iII', 5, 6, 3) + b'ab\x00' + bytes(1)
     point += struct.pack('>ddd', -1.25, 2.0, 3.0)
-    assert cdr.read_point_x(point) == (5, 6, -1.25)
+    assert cdr.read_point_x(point) == (5 * loop.NS_PER_S + 6, -1.25)
     joint = b'\x00\x00\x00\x00' + struct.pack('>iII', 5, 6, 1) + b'\x00' + bytes(3)
     joint += struct.pack('>II', 1, 2) + b'q\x00' + bytes(2)  # one name 'q'
     joint += struct.pack('>I', 2) + struct.pack('>dd', 0.5, -0.5)  # body offset 32: aligned
-    assert cdr.read_joint_positions(joint) == (5, 6, (0.5, -0.5))
+    assert cdr.read_joint_positions(joint) == (5 * loop.NS_PER_S + 6, (0.5, -0.5))
 
 
 def test_other_encapsulations_are_refused_by_the_codec_and_read_by_rclpy_in_the_nodes():
@@ -215,25 +221,41 @@ def test_other_encapsulations_are_refused_by_the_codec_and_read_by_rclpy_in_the_
     for read, data in ((cdr.read_point_x, point), (cdr.read_force_x, wrench)):
         with pytest.raises(cdr.EncapsulationError, match='0007 is not plain CDR'):
             read(data)
-    assert messages.read_point_x(point) == (5, 6, -1.25)
-    assert messages.read_force_x(wrench) == (5, 6, -1.25)
+    assert messages.read_point_x(point) == (5 * loop.NS_PER_S + 6, -1.25)
+    assert messages.read_force_x(wrench) == (5 * loop.NS_PER_S + 6, -1.25)
     clock = b'\x00\x07\x00\x00' + struct.pack('<iI', 3, 4)
     assert messages.read_clock(clock) == (3, 4)
     joint = b'\x00\x07\x00\x00' + struct.pack('<iII', 5, 6, 1) + bytes(4)  # frame_id ''
     joint += struct.pack('<II', 1, 2) + b'q\x00' + bytes(2)  # one name 'q'
     joint += struct.pack('<I', 1) + struct.pack('<d', 0.5) + struct.pack('<II', 0, 0)
-    assert messages.read_joint_positions(joint) == (5, 6, (0.5,))
+    assert messages.read_joint_positions(joint) == (5 * loop.NS_PER_S + 6, (0.5,))
     assert cdr.leading_time_ns(clock) is None
 
 
 def test_the_node_side_readers_equal_the_codec_on_xcdr1():
     for data, name in (
-        (cdr.ClockEncoder().encode(7, 8), 'read_clock'),
-        (cdr.PointStampedEncoder().encode(7, 8, 1.5), 'read_point_x'),
-        (cdr.WrenchStampedEncoder().encode(7, 8, -2.5), 'read_force_x'),
-        (cdr.JointStateEncoder(['a', 'b'], 2).encode(7, 8, [1.0, 2.0]), 'read_joint_positions'),
+        (cdr.ClockEncoder().encode(7 * loop.NS_PER_S + 8), 'read_clock'),
+        (cdr.PointStampedEncoder().encode(-7 * loop.NS_PER_S + 8, 1.5), 'read_point_x'),
+        (cdr.WrenchStampedEncoder().encode(7 * loop.NS_PER_S + 8, -2.5), 'read_force_x'),
+        (cdr.JointStateEncoder(['a', 'b'], 2).encode(8, [1.0, 2.0]), 'read_joint_positions'),
     ):
         assert getattr(messages, name)(data) == getattr(cdr, name)(data)
+
+
+@pytest.mark.parametrize('stamp', STAMPS)
+def test_a_stamp_goes_through_an_encoder_and_a_reader_unchanged(stamp):
+    """The nodes keep a stamp in integer ns from the reader to the encoder: (sec, nanosec)
+    only on the wire, nanosec in 0 .. 1e9 also for a stamp before 1970."""
+    stamp_ns = _ns(stamp)
+    assert cdr.read_clock(cdr.ClockEncoder().encode(stamp_ns)) == stamp
+    assert cdr.read_point_x(cdr.PointStampedEncoder().encode(stamp_ns, 1.5)) == (stamp_ns, 1.5)
+    assert cdr.read_force_x(cdr.WrenchStampedEncoder('w').encode(stamp_ns, 2.5)) == (
+        stamp_ns,
+        2.5,
+    )
+    joint = cdr.JointStateEncoder(['a'], 1, 1, 1).encode(stamp_ns, [0.5], [1.0], [2.0])
+    assert cdr.read_joint_positions(joint) == (stamp_ns, (0.5,))
+    assert cdr.leading_time_ns(joint) == stamp_ns
 
 
 def test_stamps_are_exact_integer_nanoseconds():
@@ -241,7 +263,7 @@ def test_stamps_are_exact_integer_nanoseconds():
     for k in (0, 1, 999, 1000, 123_456_789):
         stamp = common.stamp_at(k, period_ns)
         assert loop.split_ns(loop.stamp_ns(k, period_ns)) == (stamp.sec, stamp.nanosec)
-        encoded = cdr.ClockEncoder().encode(stamp.sec, stamp.nanosec)
+        encoded = cdr.ClockEncoder().encode(loop.stamp_ns(k, period_ns))
         assert loop.sample_of_ns(cdr.leading_time_ns(encoded), period_ns) == k
         assert common.sample_of(stamp, period_ns) == k
 
@@ -336,7 +358,7 @@ def test_the_walker_finds_what_the_readers_read(frame_id, names):
     position = cdr.walk(cdr.JOINT_STATE_MSGTYPE, data).fields['position']
     assert position.count == 2
     values = struct.unpack_from('<2d', data, position.offset)
-    assert _bits(values) == _bits(cdr.read_joint_positions(data)[2])
+    assert _bits(values) == _bits(cdr.read_joint_positions(data)[1])
     columns = cdr.decode_columns(cdr.JOINT_STATE_MSGTYPE, [data, data])
     assert columns['stamp_sec'].tolist() == [12, 12]
     assert columns['velocity'].tolist() == [[1.0] * 3] * 2
@@ -345,9 +367,9 @@ def test_the_walker_finds_what_the_readers_read(frame_id, names):
 
 def test_bad_messages_and_values_are_refused():
     with pytest.raises(cdr.CdrError, match='no CDR layout for std_msgs/msg/String'):
-        cdr.walk('std_msgs/msg/String', cdr.ClockEncoder().encode(0, 0))
+        cdr.walk('std_msgs/msg/String', cdr.ClockEncoder().encode(0))
     with pytest.raises(cdr.CdrError, match='truncated'):
-        cdr.walk(cdr.WRENCH_STAMPED_MSGTYPE, cdr.WrenchStampedEncoder().encode(0, 0, 1.0)[:-1])
+        cdr.walk(cdr.WRENCH_STAMPED_MSGTYPE, cdr.WrenchStampedEncoder().encode(0, 1.0)[:-1])
     with pytest.raises(cdr.EncapsulationError):
         cdr.walk(cdr.CLOCK_MSGTYPE, b'\x00\x07\x00\x00' + bytes(8))
     with pytest.raises(cdr.CdrError, match='has no field nmae'):
@@ -381,15 +403,15 @@ def _typed_messages(names, frame_id: str, values) -> dict[str, tuple[object, cdr
         'measurement': (
             _joint_state(names, stamp, position, frame_id=frame_id),
             measurement,
-            measurement.encode(*stamp, position),
+            measurement.encode(_ns(stamp), position),
         ),
         'ground truth': (
             _joint_state(names, stamp, position, velocity, effort, frame_id),
             truth,
-            truth.encode(*stamp, position, velocity, effort),
+            truth.encode(_ns(stamp), position, velocity, effort),
         ),
-        'reference': (point, reference, reference.encode(*stamp, values[0])),
-        'force': (wrench, force, force.encode(*stamp, values[1])),
+        'reference': (point, reference, reference.encode(_ns(stamp), values[0])),
+        'force': (wrench, force, force.encode(_ns(stamp), values[1])),
     }
 
 
@@ -418,8 +440,8 @@ def test_templates_with_a_frame_id_equal_rclpy_serialize_message(n_masses, frame
         (_typed_messages(['m'], frame_id, values)['reference'][2], cdr.read_point_x, values[0]),
         (_typed_messages(['m'], frame_id, values)['force'][2], cdr.read_force_x, values[1]),
     ):
-        sec, nanosec, value = read(data)
-        assert (sec, nanosec) == (7, 123_456_789) and _bits([value]) == _bits([expected])
+        stamp_ns, value = read(data)
+        assert stamp_ns == 7_123_456_789 and _bits([value]) == _bits([expected])
 
 
 @pytest.mark.parametrize('frame_id', NODE_FRAME_IDS)
@@ -427,7 +449,7 @@ def test_decode_columns_reads_messages_with_a_frame_id(frame_id):
     names = mass_names(2)
     encoder = cdr.JointStateEncoder(names, 2, 2, 2, frame_id=frame_id)
     rows = [[1.5, -2.0], [3.0, 4.0]]
-    messages = [encoder.encode(0, k, row, row, row) for k, row in enumerate(rows)]
+    messages = [encoder.encode(k, row, row, row) for k, row in enumerate(rows)]
     columns = cdr.decode_columns(cdr.JOINT_STATE_MSGTYPE, messages)
     assert columns['stamp_nanosec'].tolist() == [0, 1]
     assert columns['effort'].tolist() == rows

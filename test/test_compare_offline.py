@@ -81,9 +81,9 @@ def _realtime_run(scenario, slow_sample: int | None):
         while in_flight and in_flight[0][0] <= deadline_s:
             arrival_s, sample, force_n = in_flight.pop(0)
             protocol.on_force(sample * period_ns, force_n, arrival_s)
-        plant.step(protocol.step_due(deadline_s))
+        plant.step(protocol.on_tick(deadline_s).force_n)
         if not protocol.finished:
-            protocol.published(k + 1)
+            protocol.published(k + 1, deadline_s)
     offline = simulate(scenario)
     command = offline.command_m
     result = dataclasses.replace(

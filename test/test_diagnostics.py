@@ -193,18 +193,18 @@ def test_budget_used_is_the_fraction_realtime_plant_checks_against():
     # the protocol's own window: 51 misses of 1000 samples end the run, 50 do not
     for misses, overloaded in ((50, False), (51, True)):
         plant = RealtimePlant(1_000_000, 1_000_000, 0.0005, 1.0, 1.0, 0.05, 1000)
-        plant.published(0)
+        plant.published(0, 0.0)
         plant.start(0.0)
         plant.on_force(0, 0.0, 0.0)
         for k in range(999):
             late_s = 0.002 if k < misses else 0.0
-            assert plant.step_due(plant.due_s() + late_s) is not None
-            plant.published(k + 1)
+            assert plant.on_tick(plant.due_s() + late_s).force_n is not None
+            plant.published(k + 1, plant.due_s())
             plant.on_force((k + 1) * 1_000_000, 0.0, plant.due_s())
         window = realtime_window_counts(plant)
         assert window == (misses, 0, 999)
         assert (budget_used(window[0], window[1], 0.05, 1000) > 1.0) == overloaded
-        plant.step_due(plant.due_s())  # the 1000th step closes the window
+        plant.on_tick(plant.due_s())  # the 1000th step closes the window
         assert (plant.fault is not None) == overloaded
 
 

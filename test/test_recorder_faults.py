@@ -83,14 +83,14 @@ class StreamPublisher:
         return all(p.get_subscription_count() >= 1 for p in self.publishers.values())
 
     def messages(self, k: int) -> dict[str, bytes]:
-        sec, nanosec = divmod(k * SAMPLE_NS, 1_000_000_000)
+        stamp_ns = k * SAMPLE_NS
         q = 1e-3 * k
         messages = {
-            common.CLOCK_TOPIC: self._clock.encode(sec, nanosec),
-            common.MEASUREMENT_TOPIC: self._measurement.encode(sec, nanosec, (q,)),
-            common.GROUND_TRUTH_TOPIC: self._truth.encode(sec, nanosec, (q,), (1.0,), (-0.5,)),
-            common.REFERENCE_TOPIC: self._reference.encode(sec, nanosec, 0.25 * k),
-            common.FORCE_TOPIC: self._force.encode(sec, nanosec, 2.0 - k),
+            common.CLOCK_TOPIC: self._clock.encode(stamp_ns),
+            common.MEASUREMENT_TOPIC: self._measurement.encode(stamp_ns, (q,)),
+            common.GROUND_TRUTH_TOPIC: self._truth.encode(stamp_ns, (q,), (1.0,), (-0.5,)),
+            common.REFERENCE_TOPIC: self._reference.encode(stamp_ns, 0.25 * k),
+            common.FORCE_TOPIC: self._force.encode(stamp_ns, 2.0 - k),
         }
         if k % ADAPTATION_EVERY == 0:
             row = np.arange(1 + len(self._adaptation_values), dtype=float) + k

@@ -54,10 +54,6 @@ def _string_cdr(text: str) -> bytes:
     return b'\x00\x01\x00\x00' + struct.pack('<I', len(encoded)) + encoded
 
 
-def _stamp(k_ns: int) -> tuple[int, int]:
-    return divmod(k_ns, 1_000_000_000)
-
-
 def _bad_messages(result) -> dict[str, list[tuple[int, bytes]]]:
     """Per topic, (position in the topic's stream, message) to insert; and what replaces."""
     measurement = cdr.JointStateEncoder(['mass_1'], 1)
@@ -74,15 +70,15 @@ def _bad_messages(result) -> dict[str, list[tuple[int, bytes]]]:
     good_row = np.zeros(size)
     return {
         '/plant/measurement': [
-            (20, measurement.encode(*_stamp(20 * SAMPLE_NS + 1), (0.5,))),  # off_grid
-            (21, measurement.encode(2_000_000_000, 0, (0.5,))),  # 2e9 s: out_of_window
-            (31, measurement.encode(*_stamp(30 * SAMPLE_NS), (99.0,))),  # duplicate of k = 30
+            (20, measurement.encode(20 * SAMPLE_NS + 1, (0.5,))),  # off_grid
+            (21, measurement.encode(2_000_000_000 * 10**9, (0.5,))),  # 2e9 s: out_of_window
+            (31, measurement.encode(30 * SAMPLE_NS, (99.0,))),  # duplicate of k = 30
         ],
         '/plant/ground_truth': [
-            (40, truth.encode(*_stamp(40 * SAMPLE_NS), (math.nan,), (0.0,), (0.0,))),
-            (41, truth3.encode(*_stamp(41 * SAMPLE_NS), (1, 2, 3), (1, 2, 3), (1, 2, 3))),
+            (40, truth.encode(40 * SAMPLE_NS, (math.nan,), (0.0,), (0.0,))),
+            (41, truth3.encode(41 * SAMPLE_NS, (1, 2, 3), (1, 2, 3), (1, 2, 3))),
         ],
-        '/controller/force': [(50, force.encode(-1, 0, 3.0))],  # before the run
+        '/controller/force': [(50, force.encode(-(10**9), 3.0))],  # before the run
         '/controller/adaptation': [
             (3, cdr.encode_columns(wrong, {'data': np.zeros((1, size - 1))})[0]),
             (4, adaptation(np.where(np.arange(size) == 1, math.nan, good_row))),

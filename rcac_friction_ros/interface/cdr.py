@@ -14,16 +14,18 @@ One description per message type (:data:`MESSAGE_FIELDS`) drives both directions
   publish, test/test_cdr.py checks it byte for byte); :func:`walk` finds where the fields of any
   message are (either byte order). A :class:`MessageLayout` holds both.
 - The encoders (:class:`ClockEncoder`, :class:`JointStateEncoder`,
-  :class:`PointStampedEncoder`, :class:`WrenchStampedEncoder`) pack a stamp and values into a
-  template: the nodes publish these bytes, because rclpy's message objects cost more than the
-  rest of a node's work per sample in lockstep. :func:`encode_columns` does the same for many
-  messages at once (the offline writer).
+  :class:`PointStampedEncoder`, :class:`WrenchStampedEncoder`) pack a stamp (integer ns, the
+  form the nodes and the protocols keep it in) and values into a template: the nodes publish
+  these bytes, because rclpy's message objects cost more than the rest of a node's work per
+  sample in lockstep. :func:`encode_columns` does the same for many messages at once (the
+  offline writer).
 - :func:`decode_columns`: every field of many messages of one topic at once (the reader).
 - The readers (:func:`read_clock`, :func:`read_point_x`, :func:`read_force_x`,
   :func:`read_joint_positions`) take the few fields a node uses from one message, on the
-  lockstep critical path, so they are written out by hand for speed. They raise
-  :class:`EncapsulationError` for any encapsulation but XCDR1; the nodes hand those payloads to
-  rclpy (``nodes/messages.py``).
+  lockstep critical path, so they are written out by hand for speed. A stamped message's
+  stamp comes out in integer ns; a clock as (sec, nanosec), the form a node's clock is set
+  in. They raise :class:`EncapsulationError` for any encapsulation but XCDR1; the nodes hand
+  those payloads to rclpy (``nodes/messages.py``).
 """
 
 from __future__ import annotations
@@ -296,8 +298,13 @@ _STAMP = struct.Struct('<iI')  # builtin_interfaces/Time: int32 sec, uint32 nano
 _DOUBLE = struct.Struct('<d')
 
 
+def _pack_stamp(buffer: bytearray, offset: int, stamp_ns: int) -> None:
+    """builtin_interfaces/Time of ``stamp_ns`` at ``offset``: sec, then nanosec in 0 .. 1e9."""
+    _STAMP.pack_into(buffer, offset, stamp_ns // NS_PER_S, stamp_ns % NS_PER_S)
+
+
 class _Encoder:
-    """Packs a stamp (and values) into a copy of a template, per message."""
+    """Packs a stamp (ns) and values into a copy of a template, per message."""
 
     def __init__(self, template: MessageLayout, stamp: str = 'stamp'):
         self.template = template
@@ -316,8 +323,8 @@ class ClockEncoder(_Encoder):
     def __init__(self):
         super().__init__(message_template(CLOCK_MSGTYPE), 'clock')
 
-    def encode(self, sec: int, nanosec: int) -> bytes:
-        _STAMP.pack_into(self._buffer, self._stamp_offset, sec, nanosec)
+    def encode(self, stamp_ns: int) -> bytes:
+        _pack_stamp(self._buffer, self._stamp_offset, stamp_ns)
         return bytes(self._buffer)
 
 
@@ -344,15 +351,14 @@ class JointStateEncoder(_Encoder):
 
     def encode(
         self,
-        sec: int,
-        nanosec: int,
+        stamp_ns: int,
         position: Sequence[float],
         velocity: Sequence[float] = (),
         effort: Sequence[float] = (),
     ) -> bytes:
         """The message's bytes; each sequence must have the length given at construction."""
         buffer = self._buffer
-        _STAMP.pack_into(buffer, self._stamp_offset, sec, nanosec)
+        _pack_stamp(buffer, self._stamp_offset, stamp_ns)
         sequences = (position, velocity, effort)
         for (offset, packer), values in zip(self._slots, sequences, strict=True):
             packer.pack_into(buffer, offset, *values)
@@ -370,9 +376,9 @@ class _FirstDoubleEncoder(_Encoder):
         super().__init__(template)
         self._value_offset = template.fields[self._FIELD].offset
 
-    def encode(self, sec: int, nanosec: int, value: float) -> bytes:
+    def encode(self, stamp_ns: int, value: float) -> bytes:
         buffer = self._buffer
-        _STAMP.pack_into(buffer, self._stamp_offset, sec, nanosec)
+        _pack_stamp(buffer, self._stamp_offset, stamp_ns)
         _DOUBLE.pack_into(buffer, self._value_offset, value)
         return bytes(buffer)
 
@@ -431,9 +437,9 @@ def read_clock(data: bytes) -> tuple[int, int]:
     return unpackers.time.unpack_from(data, 4)
 
 
-def read_point_x(data: bytes) -> tuple[int, int, float]:
-    """(sec, nanosec, point.x) of a geometry_msgs/PointStamped, (sec, nanosec, wrench.force.x)
-    of a geometry_msgs/WrenchStamped: the first double after the Header."""
+def read_point_x(data: bytes) -> tuple[int, float]:
+    """(stamp_ns, point.x) of a geometry_msgs/PointStamped, (stamp_ns, wrench.force.x) of a
+    geometry_msgs/WrenchStamped: the first double after the Header."""
     try:
         unpackers = _UNPACKERS[data[:2]]
     except KeyError:
@@ -441,14 +447,14 @@ def read_point_x(data: bytes) -> tuple[int, int, float]:
     sec, nanosec, frame_id_length = unpackers.header.unpack_from(data, 4)
     # the frame_id ends at payload offset 12 + length; the double is aligned to 8 in the payload
     (value,) = unpackers.double.unpack_from(data, 4 + ((frame_id_length + 19) & -8))
-    return sec, nanosec, value
+    return sec * NS_PER_S + nanosec, value
 
 
 read_force_x = read_point_x
 
 
-def read_joint_positions(data: bytes) -> tuple[int, int, tuple[float, ...]]:
-    """(sec, nanosec, position) of a sensor_msgs/JointState."""
+def read_joint_positions(data: bytes) -> tuple[int, tuple[float, ...]]:
+    """(stamp_ns, position) of a sensor_msgs/JointState."""
     try:
         unpackers = _UNPACKERS[data[:2]]
     except KeyError:
@@ -468,9 +474,9 @@ def read_joint_positions(data: bytes) -> tuple[int, int, tuple[float, ...]]:
     if 8 * count > len(data):
         raise CdrError(f'message truncated: {count} positions in {len(data)} bytes')
     if count == 0:
-        return sec, nanosec, ()
+        return sec * NS_PER_S + nanosec, ()
     offset = (offset + 4 + 7) & -8
-    return sec, nanosec, unpackers.doubles[count].unpack_from(data, 4 + offset)
+    return sec * NS_PER_S + nanosec, unpackers.doubles[count].unpack_from(data, 4 + offset)
 
 
 def leading_time_ns(data: bytes) -> int | None:

@@ -2,8 +2,14 @@
 
 No ROS here: a node feeds these objects what arrives (a force, a measurement, a reference, a
 clock) with its stamp in integer nanoseconds and the monotonic time, does what they return
-(step the plant and publish the next sample, answer a measurement), and logs and publishes the
-:class:`Notice` objects they leave in ``notices`` (fault events, interface/events.py).
+(step the plant and publish the next sample, publish the answer to a measurement), and logs and
+publishes the :class:`Notice` objects they leave in ``notices`` (fault events,
+interface/events.py). They never call back into the node.
+
+Both plants have one interface, :class:`PlantProtocol` (the node picks the mode once, when it
+builds the protocol): :meth:`~PlantProtocol.published` (sample k is out),
+:meth:`~PlantProtocol.on_force` (a force came), :meth:`~PlantProtocol.on_tick` (the node's
+tick), each returning the force to step with now or None.
 docs/ros_interface.md describes the protocols and the fault table; test/test_protocol.py drives
 them without ROS.
 
@@ -60,7 +66,8 @@ plant's clock, which waits for force(0), starts only once the command is there. 
 is silent when it is not ahead (no r(j), j >= k) and its newest reference is older than
 ``reference_timeout_s`` (r(n - 1), the command's last, is held to the end); then the
 measurement is not answered at all: the plant sees a silent controller and applies its fault
-force. Answers also wait until the node's subscribers are there.
+force. Answers also wait until the node's subscribers are there (the node says so with
+each call, ``publish_ready``).
 
 Command, lockstep (:class:`ClockFollower`): which references to publish for each /clock.
 """
@@ -68,6 +75,7 @@ Command, lockstep (:class:`ClockFollower`): which references to publish for each
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -160,8 +168,24 @@ class PlantCounts:
     dropped: Drops = field(default_factory=Drops)  # every force not used, by reason
 
 
-class _PlantChecks:
-    """What both plants share: input checks, the fault that ends a run, notices."""
+class Tick(NamedTuple):
+    """What a plant's tick says: the force of a step to take now, and when to tick again."""
+
+    force_n: float | None  # step the plant with this force now (then tick again); None: no step
+    wait_s: float  # the seconds until the next tick is needed
+
+
+class PlantProtocol(ABC):
+    """The plant's protocol, lockstep or realtime behind the same methods: the node calls
+    :meth:`published`, :meth:`on_force` and :meth:`on_tick`, and steps the plant with the
+    force they return (None: no step now), without asking which mode it runs.
+
+    Attributes shared by both: ``k`` (the sample published last, -1 before the start),
+    ``finished``, ``fault``, ``counts``, ``notices``, ``silent`` (the controller is silent and
+    the run goes on: lockstep, the simulated time stands still; realtime, ``fault_force_n``
+    is applied), ``peer_reported`` (a peer has said why it is silent; set by the node) and
+    ``non_finite_handling`` (what the plant does after a non-finite force, for its report).
+    """
 
     n_samples: int
     period_ns: int
@@ -171,6 +195,32 @@ class _PlantChecks:
     fault: Fault | None
     notices: list[Notice]
     finished: bool
+    peer_reported: bool
+    non_finite_handling: str
+
+    @abstractmethod
+    def published(self, k: int, now_s: float) -> float | None:
+        """Sample k was published at ``now_s`` (monotonic s); the force to step with now, or
+        None."""
+
+    @abstractmethod
+    def on_force(self, stamp_ns: int, force_n: float, now_s: float) -> float | None:
+        """A force stamped ``stamp_ns`` (N), received at ``now_s`` (monotonic s); the force to
+        step with now, or None."""
+
+    @abstractmethod
+    def is_due(self, now_s: float) -> bool:
+        """Whether a step is due on the wall clock at ``now_s`` (the node then hands over the
+        forces received until now before :meth:`on_tick`)."""
+
+    @abstractmethod
+    def on_tick(self, now_s: float) -> Tick:
+        """The node's tick at ``now_s``: timeouts, and the step due now, if any."""
+
+    @property
+    @abstractmethod
+    def silent(self) -> bool:
+        """The controller is silent and the run goes on (``on_silence`` 'wait')."""
 
     def _checked_force(self, stamp_ns: int, force_n: float) -> int | None:
         """The sample of a force with a valid stamp and value, or None (dropped, counted)."""
@@ -215,18 +265,21 @@ class _PlantChecks:
 
 
 @dataclass
-class LockstepPlant(_PlantChecks):
+class LockstepPlant(PlantProtocol):
     """Which force the lockstep plant applies, and when (see the module docstring).
 
     ``k`` is the sample published last (-1 before the start), ``awaited_k`` the sample of the
     force waited for (k - ``actuation_delay`` while the run steps; forces come in order);
-    :meth:`publish` is called when sample k is published, :meth:`on_force` with every force,
-    :meth:`on_tick` from the node's timer. :meth:`publish` and :meth:`on_force` return the
+    :meth:`published` is called when sample k is published, :meth:`on_force` with every force,
+    :meth:`on_tick` from the node's timer. :meth:`published` and :meth:`on_force` return the
     force to apply over sample k (then the node steps, and publishes k + 1 unless k + 1 is
-    the run's end), or None: :meth:`publish` returns 0.0 for k < actuation_delay (force(k -
+    the run's end), or None: :meth:`published` returns 0.0 for k < actuation_delay (force(k -
     delta) = 0 is held from the start), :meth:`on_force` None for a force no step uses (after
-    the last step; :attr:`finished` once every force of the run is in).
+    the last step; :attr:`finished` once every force of the run is in). :meth:`on_tick` never
+    steps: the steps come with the forces.
     """
+
+    non_finite_handling = 'waiting for a valid force for this step'
 
     n_samples: int
     period_ns: int
@@ -245,7 +298,11 @@ class LockstepPlant(_PlantChecks):
     _wait_until_s: float = math.inf
     _report_grace: bool = False  # past the timeout, waiting for a peer's report
 
-    def publish(self, k: int, now_s: float) -> float | None:
+    @property
+    def silent(self) -> bool:
+        return self.silent_since_s is not None
+
+    def published(self, k: int, now_s: float) -> float | None:
         """Sample k was published at ``now_s`` (monotonic s): wait for force(k - delta), the
         force of the step over [k, k + 1]; for k < delta that is 0, returned: step now."""
         self.k = k
@@ -253,8 +310,9 @@ class LockstepPlant(_PlantChecks):
         self._report_grace = False
         return 0.0 if k < self.actuation_delay else None
 
-    def on_force(self, stamp_ns: int, force_n: float) -> float | None:
-        """A force stamped ``stamp_ns``: the force to apply now, or None."""
+    def on_force(self, stamp_ns: int, force_n: float, now_s: float) -> float | None:
+        """A force stamped ``stamp_ns``: the force to apply now, or None (``now_s`` unused:
+        the timeout counts from the publication)."""
         k = self._checked_force(stamp_ns, force_n)
         if k is None or self.finished or self.k < 0:
             return None
@@ -279,14 +337,22 @@ class LockstepPlant(_PlantChecks):
             return None  # answers the last measurement(s): no step of the run uses it
         return force_n
 
-    def on_tick(self, now_s: float) -> float:
-        """Check the force timeout; the seconds until the next tick is needed.
+    def is_due(self, now_s: float) -> bool:
+        """Never: a lockstep step is due when its force comes, not at a time."""
+        return False
+
+    def on_tick(self, now_s: float) -> Tick:
+        """Check the force timeout; never a step, and the seconds until the next tick.
 
         'stop' with no peer report yet waits as long again (``wait_s``) for one: a controller
         that is alive says why it does not answer (its command is silent), and on a loaded
         machine that report may come after the timeout. A report (:attr:`peer_reported`)
         ends that wait at the next tick; a force in it goes on as usual.
         """
+        return Tick(None, self._check_timeout(now_s))
+
+    def _check_timeout(self, now_s: float) -> float:
+        """The force timeout of :meth:`on_tick`; the seconds until the next tick."""
         if self.finished or self.k < 0 or self.silent_since_s is not None:
             return 0.1
         if self._report_grace and not self.peer_reported and now_s < self._wait_until_s:
@@ -315,8 +381,16 @@ class LockstepPlant(_PlantChecks):
 
 
 @dataclass
-class RealtimePlant(_PlantChecks):
-    """Which samples the realtime plant steps, with which force (see the module docstring)."""
+class RealtimePlant(PlantProtocol):
+    """Which samples the realtime plant steps, with which force (see the module docstring).
+
+    :meth:`start` starts the clock (the node calls it once force(0) is there,
+    :attr:`answered_first`); then :meth:`on_tick` at the deadline of sample k + 1 returns the
+    force of the step over [k, k + 1], and :meth:`published` is told of k + 1 unless
+    :attr:`finished`. :meth:`published` and :meth:`on_force` never step.
+    """
+
+    non_finite_handling = 'holding the last valid force'
 
     n_samples: int
     period_ns: int
@@ -331,6 +405,7 @@ class RealtimePlant(_PlantChecks):
     finished: bool = False
     fault: Fault | None = None
     silent: bool = False  # 'wait': fault_force_n is applied
+    peer_reported: bool = False  # unused: a silence is the timeout alone
     last_valid_force_n: float = 0.0
     counts: PlantCounts = field(default_factory=PlantCounts)
     notices: list[Notice] = field(default_factory=list)
@@ -362,10 +437,11 @@ class RealtimePlant(_PlantChecks):
         if self.n_samples <= 0:
             self.finished = True
 
-    def on_force(self, stamp_ns: int, force_n: float, now_s: float) -> None:
+    def on_force(self, stamp_ns: int, force_n: float, now_s: float) -> float | None:
         """A force stamped ``stamp_ns``, received at ``now_s``: held for the next step if it
         is that step's force(k - delta) or newer than the one held, kept for its own step if
-        it is for a later one (delta > 0), else only counted."""
+        it is for a later one (delta > 0), else only counted; None: the steps come at the
+        deadlines (:meth:`on_tick`)."""
         k = self._checked_force(stamp_ns, force_n)
         if k is None or self.finished or self.k < 0:
             return
@@ -400,12 +476,23 @@ class RealtimePlant(_PlantChecks):
         """When the next sample is due (monotonic s)."""
         return self.start_s + (self.k + 1) * self.sample_period_s
 
-    def step_due(self, now_s: float) -> float | None:
-        """If sample k + 1 is due at ``now_s``: count the misses and return the force to apply
-        over sample k; the node steps, then calls :meth:`published` with k + 1 unless
-        :attr:`finished`. None while it is not due."""
-        if self.finished or self.k < 0 or now_s < self.due_s():
-            return None
+    def is_due(self, now_s: float) -> bool:
+        """Sample k + 1 is due at ``now_s`` (its deadline has passed) and the run goes on."""
+        return not self.finished and self.k >= 0 and now_s >= self.due_s()
+
+    def on_tick(self, now_s: float) -> Tick:
+        """If sample k + 1 is due at ``now_s``: the force of the step over [k, k + 1] (the
+        node steps, then calls :meth:`published` with k + 1 unless :attr:`finished`), no wait;
+        else no step, and the seconds until it is due (0 once the run is over)."""
+        if self.finished or self.k < 0:
+            return Tick(None, 0.0)
+        if now_s < self.due_s():
+            return Tick(None, self.due_s() - now_s)
+        return Tick(self._step(now_s), 0.0)
+
+    def _step(self, now_s: float) -> float | None:
+        """The step due at ``now_s``: count the misses; its force, None if a fault ended the
+        run."""
         counts = self.counts
         miss = now_s - self.due_s() > self.deadline_tolerance_s
         counts.deadline_misses += miss
@@ -486,18 +573,21 @@ class RealtimePlant(_PlantChecks):
             f'budget {self.overload_budget:.1%} ({allowed:.0f})',
         )
 
-    def published(self, k: int) -> None:
-        """Sample k (the one after the step) was published."""
+    def published(self, k: int, now_s: float) -> float | None:
+        """Sample k (the one after the step) was published; never a step (``now_s`` unused:
+        the deadlines count from :meth:`start`)."""
         self.k = k
 
 
-@dataclass
-class Answer:
-    """A measurement to answer: its sample, what the node kept of it, and r(k) (None: hold)."""
+class Measurement(NamedTuple):
+    """One measurement on the controller's path, from its arrival to its answer: sample k,
+    its stamp k h (ns), the measured positions (m, one per mass) and, once it is answered,
+    r(k) (m; None: not an update instant, or no reference yet: the force is held)."""
 
     k: int
-    measurement: object
-    reference_m: float | None
+    stamp_ns: int
+    positions_m: Sequence[float]
+    reference_m: float | None = None
 
 
 @dataclass
@@ -562,13 +652,13 @@ class ControllerAnswers:
         return None
 
     def add_measurement(
-        self, stamp_ns: int, positions: Sequence[float], measurement: object, now_s: float = 0.0
+        self, stamp_ns: int, positions_m: Sequence[float], now_s: float = 0.0
     ) -> str | None:
-        """A measurement with its positions (m) and what the node keeps of it; returns the
-        drop reason, or None when it was taken."""
+        """A measurement stamped ``stamp_ns`` with its positions (m); returns the drop reason,
+        or None when it was taken (then it waits for :meth:`next_answer`)."""
         reason = stamp_problem(stamp_ns, self.period_ns, self.n_samples)
         if reason is None:
-            reason = value_problem(positions, self.n_masses)
+            reason = value_problem(positions_m, self.n_masses)
         k = stamp_ns // self.period_ns
         last = self._last_taken_k
         if reason is None and last is not None:
@@ -584,7 +674,7 @@ class ControllerAnswers:
         if self._plant_silent:
             self._plant_silent = False
             self.notices.append(Notice(events.PEER_RESUMED, k, 'measurements again'))
-        self._pending.append((k, measurement))
+        self._pending.append(Measurement(k, stamp_ns, positions_m))
         return None
 
     @property
@@ -606,14 +696,15 @@ class ControllerAnswers:
             self._held_k, self._held_reference = newest
         return self._held_reference
 
-    def next_answer(self, ready: Callable[[], bool], now_s: float = 0.0) -> Answer | None:
-        """The next measurement whose inputs are all there, or None; ``ready()`` tells whether
-        the node's subscribers are there (asked only when an answer is otherwise possible).
-        Realtime, with no fresh reference: the measurement is dropped unanswered; before the
-        first reference none is answered (the newest waits), so a realtime run whose command
-        comes up after the plant and controller starts its clock only once it is there."""
+    def next_answer(self, now_s: float, publish_ready: bool) -> Measurement | None:
+        """The next measurement to answer, with its r(k), or None: one whose inputs are all
+        there, once ``publish_ready`` (the node's subscribers are there). Realtime, with no
+        fresh reference: the measurement is dropped unanswered; before the first reference
+        none is answered (the newest waits), so a realtime run whose command comes up after
+        the plant and controller starts its clock only once it is there."""
         while self._pending:
-            k, measurement = self._pending[0]
+            sample = self._pending[0]
+            k = sample.k
             reference = None
             if not self.lockstep:
                 if self._newest_reference_k < 0:  # no command yet: wait, with the newest only
@@ -623,12 +714,12 @@ class ControllerAnswers:
                 if not self.reference_fresh(now_s, k):
                     self._pending.popleft()  # withheld: the plant sees a silent controller
                     continue
-                if not ready():
+                if not publish_ready:
                     return None
                 held = self._realtime_reference(k)  # None while only later r(j) came: hold
                 self._answered_k = k
                 self._pending.popleft()
-                return Answer(k, measurement, held if self.updates_at(k) else None)
+                return sample._replace(reference_m=held if self.updates_at(k) else None)
             elif self.updates_at(k):
                 reference = self._references.get(k)
                 if reference is None:
@@ -636,14 +727,14 @@ class ControllerAnswers:
                         self._waiting_since_s = now_s
                     return None  # wait for r(k)
                 self._waiting_since_s = None
-            if not ready():
+            if not publish_ready:
                 return None
             self._pending.popleft()
             self._waiting_since_s = None
             if self.lockstep:
                 self._answered_k = k
                 self._drop_references_up_to(k)
-            return Answer(k, measurement, reference)
+            return sample._replace(reference_m=reference)
         return None
 
     def on_tick(self, now_s: float) -> None:
@@ -658,7 +749,7 @@ class ControllerAnswers:
                 )
             if silent:
                 self._reference_silent = True
-                k = self._pending[0][0] if self._pending else (self._last_taken_k or 0)
+                k = self._pending[0].k if self._pending else (self._last_taken_k or 0)
                 self.notices.append(
                     Notice(
                         events.PEER_SILENT,

@@ -213,8 +213,7 @@ class CommandNode(common.InboxOwner, Node):
         encode, publish = self._reference_wire.encode, self._publisher.publish
         coefficients, h, period_ns = self._coefficients, self._h, self._period_ns
         for k in samples:
-            sec, nanosec = loop.split_ns(loop.stamp_ns(k, period_ns))
-            publish(encode(sec, nanosec, command_sample(coefficients, k, h)))
+            publish(encode(loop.stamp_ns(k, period_ns), command_sample(coefficients, k, h)))
 
 
 def main(args=None) -> int:

@@ -72,7 +72,7 @@ from ..interface.diagnostics import (
     controller_status,
 )
 from ..interface.layouts import adaptation_dimensions
-from ..interface.protocol import ControllerAnswers
+from ..interface.protocol import ControllerAnswers, Measurement
 from . import common, messages
 from .diagnostics import DiagnosticsPublisher, diagnostics_parameters, reading_now
 
@@ -279,16 +279,13 @@ class ControllerNode(common.InboxOwner, Node):
     def _on_measurement(self, data: bytes) -> None:
         """A sensor_msgs/JointState as CDR bytes (raw subscription)."""
         try:
-            sec, nanosec, positions = messages.read_joint_positions(data)
+            stamp_ns, positions = messages.read_joint_positions(data)
         except messages.MalformedMessageError as error:
             self._drop(events.MALFORMED, 'a measurement', -1, str(error))
             return
-        stamp_ns = sec * loop.NS_PER_S + nanosec
         self._take_references()
         now_s = time.monotonic()
-        dropped = self._answers.add_measurement(
-            stamp_ns, positions, (sec, nanosec, positions), now_s
-        )
+        dropped = self._answers.add_measurement(stamp_ns, positions, now_s)
         if dropped is not None:
             self._drop(dropped, 'a measurement', stamp_ns, f'{len(positions)} positions')
             return
@@ -299,7 +296,7 @@ class ControllerNode(common.InboxOwner, Node):
             self._faults.notices(self._answers.notices)
         self._answer(now_s)
         if self._set_sim_time is not None:  # after the answer: off the plant's critical path
-            self._set_sim_time(sec, nanosec)
+            self._set_sim_time(*loop.split_ns(stamp_ns))
 
     def _take_references(self) -> None:
         """The references received since the last look (lockstep: a measurement waiting for
@@ -311,11 +308,10 @@ class ControllerNode(common.InboxOwner, Node):
     def _on_reference(self, data: bytes) -> None:
         """A geometry_msgs/PointStamped as CDR bytes (raw subscription)."""
         try:
-            sec, nanosec, reference = messages.read_point_x(data)
+            stamp_ns, reference = messages.read_point_x(data)
         except messages.MalformedMessageError as error:
             self._drop(events.MALFORMED, 'a reference', -1, str(error))
             return
-        stamp_ns = sec * loop.NS_PER_S + nanosec
         now_s = time.monotonic()
         dropped = self._answers.add_reference(stamp_ns, reference, now_s)
         if dropped is not None:
@@ -356,23 +352,25 @@ class ControllerNode(common.InboxOwner, Node):
     def _answer(self, now_s: float) -> None:
         """Answer the pending measurements, in order, whose inputs are all there."""
         answers = self._answers
-        while (answer := answers.next_answer(self._subscribers_ready, now_s)) is not None:
-            sec, nanosec, positions = answer.measurement
-            if answer.reference_m is not None:  # an update instant with its r(k)
+        ready = self._subscribers_ready()
+        while (measurement := answers.next_answer(now_s, ready)) is not None:
+            if measurement.reference_m is not None:  # an update instant with its r(k)
                 started_s = time.perf_counter()
-                self._update(answer.k, positions, answer.reference_m)
+                self._update(measurement)
                 self._update_times.add(time.perf_counter() - started_s)
-            self._publish(answer.k, sec, nanosec)
+            self._publish(measurement)
             self._answered += 1
-            self._last_answered_k = answer.k
+            self._last_answered_k = measurement.k
 
     # ------------------------------------------------------------------------ the update
 
-    def _update(self, k: int, positions, reference: float) -> None:
+    def _update(self, measurement: Measurement) -> None:
         """u(k) from z(k) = r(k) - y(k) and w(k) (the positions were validated: one finite
         value per mass); the last finite force on a numerical error."""
+        k, reference = measurement.k, measurement.reference_m
         sign = self._measurement_sign
-        performance, exogenous = self._loop.signals(reference, [sign * q for q in positions])
+        positions = [sign * q for q in measurement.positions_m]
+        performance, exogenous = self._loop.signals(reference, positions)
         try:
             force_n = self._controller.step(performance, exogenous, reference)
         except ControllerNumericalError as error:
@@ -399,10 +397,11 @@ class ControllerNode(common.InboxOwner, Node):
         self._restarts = restarts
         return '; it follows now: learning restarted (theta0, P0) with a stiffer loop'
 
-    def _publish(self, k: int, sec: int, nanosec: int) -> None:
+    def _publish(self, measurement: Measurement) -> None:
         """The force for sample k, stamped like its measurement; the adaptation state."""
+        k = measurement.k
         force_n = self._force_sign * self._force_n
-        self._force_pub.publish(self._force_wire.encode(sec, nanosec, force_n))
+        self._force_pub.publish(self._force_wire.encode(measurement.stamp_ns, force_n))
         if k % self._adaptation_every == 0 or k == self._n - 1:
             self._adaptation.data = [float(k), *self._controller.record().tolist()]
             self._adaptation_pub.publish(self._adaptation)

@@ -16,6 +16,7 @@ from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from ..core.loop import NS_PER_S
 from ..interface import cdr
 from ..interface.cdr import CdrError, EncapsulationError
 
@@ -46,34 +47,39 @@ def read_clock(data: bytes) -> tuple[int, int]:
         raise MalformedMessageError(str(error)) from None
 
 
-def read_point_x(data: bytes) -> tuple[int, int, float]:
-    """(sec, nanosec, point.x) of a geometry_msgs/PointStamped."""
+def _stamp_ns(header) -> int:
+    """The stamp of a message object's std_msgs/Header (ns)."""
+    return header.stamp.sec * NS_PER_S + header.stamp.nanosec
+
+
+def read_point_x(data: bytes) -> tuple[int, float]:
+    """(stamp_ns, point.x) of a geometry_msgs/PointStamped."""
     try:
         return cdr.read_point_x(data)
     except EncapsulationError:
         msg = _foreign(data, PointStamped)
-        return msg.header.stamp.sec, msg.header.stamp.nanosec, msg.point.x
+        return _stamp_ns(msg.header), msg.point.x
     except _UNREADABLE as error:
         raise MalformedMessageError(str(error)) from None
 
 
-def read_force_x(data: bytes) -> tuple[int, int, float]:
-    """(sec, nanosec, wrench.force.x) of a geometry_msgs/WrenchStamped."""
+def read_force_x(data: bytes) -> tuple[int, float]:
+    """(stamp_ns, wrench.force.x) of a geometry_msgs/WrenchStamped."""
     try:
         return cdr.read_force_x(data)
     except EncapsulationError:
         msg = _foreign(data, WrenchStamped)
-        return msg.header.stamp.sec, msg.header.stamp.nanosec, msg.wrench.force.x
+        return _stamp_ns(msg.header), msg.wrench.force.x
     except _UNREADABLE as error:
         raise MalformedMessageError(str(error)) from None
 
 
-def read_joint_positions(data: bytes) -> tuple[int, int, tuple[float, ...]]:
-    """(sec, nanosec, position) of a sensor_msgs/JointState."""
+def read_joint_positions(data: bytes) -> tuple[int, tuple[float, ...]]:
+    """(stamp_ns, position) of a sensor_msgs/JointState."""
     try:
         return cdr.read_joint_positions(data)
     except EncapsulationError:
         msg = _foreign(data, JointState)
-        return msg.header.stamp.sec, msg.header.stamp.nanosec, tuple(msg.position)
+        return _stamp_ns(msg.header), tuple(msg.position)
     except _UNREADABLE as error:
         raise MalformedMessageError(str(error)) from None

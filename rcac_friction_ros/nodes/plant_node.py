@@ -296,6 +296,13 @@ class PlantNode(common.InboxOwner, Node):
                 actuation_delay=delay,
             )
         self._counts = self._protocol.counts
+        # what the mode adds to the sample path, chosen once: lockstep, /clock with each sample
+        # and the current sample re-sent while the controller is silent; realtime, the timing
+        # statistics after each step
+        lockstep = self._mode == common.LOCKSTEP
+        self._publish_clock = self._publish_lockstep_clock if lockstep else _nothing
+        self._while_silent = self._resend_to_new_subscribers if lockstep else _nothing
+        self._after_step = _nothing if lockstep else self._count_timing
         self._new_subscribers = None  # lockstep, while silent: a new one triggers a re-send
         self._publish_s = np.zeros(max(self._n, 1))  # realtime: when each sample went out
         self._timing_from = 1
@@ -381,11 +388,11 @@ class PlantNode(common.InboxOwner, Node):
         return min(timeout_s, self.housekeeping_tick())
 
     def _run_tick(self) -> float:
-        """Discovery, then lockstep timeouts or realtime deadlines; the time to the next (s)."""
+        """Discovery, then the protocol's tick (lockstep timeouts, realtime deadlines); the
+        time to the next (s)."""
         if not self._started:
             return self._wait_for_discovery()
-        lockstep = self._mode == common.LOCKSTEP
-        return self._lockstep_tick() if lockstep else self._realtime_tick()
+        return self._sample_tick()
 
     @property
     def realtime(self) -> bool:
@@ -505,12 +512,10 @@ class PlantNode(common.InboxOwner, Node):
     def _publish_sample(self, k: int) -> None:
         """Publish measurement(k), /clock (lockstep: after the measurement, off the critical
         path plant -> controller) and ground truth(k)."""
-        sec, nanosec = loop.split_ns(loop.stamp_ns(k, self._period_ns))
-        held = None  # lockstep, k < the delay: the step's force(k - delay) = 0 is held
-        if self._clock_pub is not None:
-            held = self._protocol.publish(k, time.monotonic())  # now waiting for force(k - d)
-        else:
-            self._protocol.published(k)
+        stamp_ns = loop.stamp_ns(k, self._period_ns)
+        now_s = self._publish_s[k] = time.monotonic()
+        # lockstep: now waiting for force(k - delay); for k < the delay it is 0, held: step now
+        held = self._protocol.published(k, now_s)
         plant = self._plant
         positions = plant.positions_m.tolist()
         self._protocol.check_positions(positions)
@@ -518,12 +523,10 @@ class PlantNode(common.InboxOwner, Node):
             self._report_notices()
             return
         measured = self._measured(k, positions)
-        self._measurement_pub.publish(self._measurement_wire.encode(sec, nanosec, measured))
-        if self._clock_pub is not None:
-            self._clock_pub.publish(self._clock_wire.encode(sec, nanosec))
+        self._measurement_pub.publish(self._measurement_wire.encode(stamp_ns, measured))
+        self._publish_clock(stamp_ns)
         truth = self._ground_truth_wire.encode(
-            sec,
-            nanosec,
+            stamp_ns,
             positions,
             plant.velocities_mps.tolist(),
             plant.friction_forces_n.tolist(),
@@ -531,10 +534,14 @@ class PlantNode(common.InboxOwner, Node):
         self._truth_pending.append(truth)
         if len(self._truth_pending) >= self._truth_batch:
             self._flush_ground_truth()
-        if self._set_sim_time is not None:  # the plant's own clock: k h from now on
-            self._set_sim_time(sec, nanosec)
         if held is not None:
             self._advance(held)
+
+    def _publish_lockstep_clock(self, stamp_ns: int) -> None:
+        """Lockstep: /clock k h, and the plant's own clock set to it (common.own_sim_clock)."""
+        self._clock_pub.publish(self._clock_wire.encode(stamp_ns))
+        if self._set_sim_time is not None:  # the plant's own clock: k h from now on
+            self._set_sim_time(*loop.split_ns(stamp_ns))
 
     def _measured(self, k: int, positions: list[float]) -> list[float]:
         """The positions of sample k as the sensor reports them (the true ones, as given,
@@ -561,8 +568,6 @@ class PlantNode(common.InboxOwner, Node):
         if self._protocol.finished or k + 1 >= self._n:
             self._run_end_s = time.monotonic()
             return
-        if self._mode == common.REALTIME:
-            self._publish_s[k + 1] = time.monotonic()
         self._publish_sample(k + 1)
 
     def _take_forces(self) -> None:
@@ -574,7 +579,7 @@ class PlantNode(common.InboxOwner, Node):
     def polled_tick(self) -> float:
         """:meth:`tick` for a loop that does not deliver the forces itself (realtime: they
         wait in an inbox): before the clock starts, with the forces received (then
-        :meth:`_realtime_tick` takes them before each step). The tick of
+        :meth:`_sample_tick` takes them before each step). The tick of
         ``common.spin_polled``."""
         return min(self.step_tick(), self.housekeeping_tick())
 
@@ -582,18 +587,13 @@ class PlantNode(common.InboxOwner, Node):
         """A geometry_msgs/WrenchStamped as CDR bytes (raw subscription)."""
         protocol = self._protocol
         try:
-            sec, nanosec, force_n = messages.read_force_x(data)
+            stamp_ns, force_n = messages.read_force_x(data)
         except messages.MalformedMessageError as error:
             protocol.counts.dropped.add(events.MALFORMED)
             self._faults.dropped(events.MALFORMED, 'a force', protocol.k, str(error))
             return
-        stamp_ns = sec * loop.NS_PER_S + nanosec
         dropped = protocol.counts.dropped.total
-        if self._mode == common.LOCKSTEP:
-            applied = protocol.on_force(stamp_ns, force_n)
-        else:
-            applied = None
-            protocol.on_force(stamp_ns, force_n, time.monotonic())
+        applied = protocol.on_force(stamp_ns, force_n, time.monotonic())
         if protocol.counts.dropped.total != dropped:
             self._report_drop(stamp_ns, force_n)
         if protocol.notices:
@@ -608,11 +608,7 @@ class PlantNode(common.InboxOwner, Node):
         k = self._protocol.k
         detail = f'{force_n!r} N stamped {stamp_ns} ns (sample {stamp_ns / self._period_ns:g})'
         if reason == events.NON_FINITE:
-            detail += (
-                '; waiting for a valid force for this step'
-                if self._mode == common.LOCKSTEP
-                else '; holding the last valid force'
-            )
+            detail += '; ' + self._protocol.non_finite_handling
         self._faults.dropped(reason, 'a force', k, detail)
 
     def _on_event(self, message: String) -> None:
@@ -625,8 +621,8 @@ class PlantNode(common.InboxOwner, Node):
                     reports.append(event.detail)
             elif event.fault == events.PEER_RESUMED:
                 self._peer_reports.pop(event.node, None)
-            if self._mode == common.LOCKSTEP:  # a stop waits for a report (LockstepPlant)
-                self._protocol.peer_reported = bool(self._peer_reports)
+            # lockstep: a stop waits for a report (LockstepPlant)
+            self._protocol.peer_reported = bool(self._peer_reports)
 
     def _report_notices(self) -> None:
         """Log and publish what the protocol noticed; a silent controller is named, with what
@@ -651,64 +647,63 @@ class PlantNode(common.InboxOwner, Node):
             text += f'; {node} reports: ' + '; '.join(details)
         return text
 
-    # -------------------------------------------------------------------------- lockstep
+    # -------------------------------------------------------------------- the sample tick
 
-    def _lockstep_tick(self) -> float:
+    def _sample_tick(self) -> float:
+        """The protocol's tick: every step due (realtime: each sample whose deadline start +
+        k h has passed, with the forces received until then, not sooner; lockstep: none, its
+        steps come with the forces), the timeouts; the time to the next tick (s)."""
         protocol = self._protocol
-        silent = protocol.silent_since_s is not None
-        wait_s = protocol.on_tick(time.monotonic())
-        if protocol.notices:
-            self._report_notices()
-        if protocol.fault is None and protocol.silent_since_s is not None:
-            self._flush_ground_truth()  # the recording is complete up to the wait
-            self._resend_to_new_subscribers(first=not silent)
-        # otherwise /clock(k) is not re-sent: its subscribers were there before sample 0
-        # (discovery) and it is reliable, so a re-send would only be a duplicate in the recording
-        return wait_s
+        was_silent = protocol.silent
+        while True:
+            now_s = time.monotonic()
+            if protocol.is_due(now_s):
+                self._take_forces()
+            tick = protocol.on_tick(now_s)
+            if protocol.notices:
+                self._report_notices()
+            if tick.force_n is None:
+                break
+            self._advance(tick.force_n)
+            self._after_step()
+        if protocol.finished:  # a fault ended the run: its timing so far goes out too
+            self._after_step()
+        elif protocol.fault is None and protocol.silent:
+            self._while_silent(first=not was_silent)
+        return tick.wait_s
 
     def _resend_to_new_subscribers(self, first: bool) -> None:
-        """While the controller is silent (on_silence wait): a subscriber that appears on the
-        measurement or /clock topic (a restarted controller or command) gets the current sample
-        again: /clock(k) and measurement(k); so does everyone once when the silence begins
-        (a controller restarted within the timeout has missed sample k too)."""
+        """Lockstep, while the controller is silent (on_silence wait): the recording is
+        complete up to the wait (the ground truth held goes out), and a subscriber that appears
+        on the measurement or /clock topic (a restarted controller or command) gets the current
+        sample again: /clock(k) and measurement(k); so does everyone once when the silence
+        begins (a controller restarted within the timeout has missed sample k too). /clock(k)
+        is not re-sent otherwise: its subscribers were there before sample 0 (discovery) and
+        it is reliable, so a re-send would only be a duplicate in the recording."""
+        self._flush_ground_truth()
         if first:
             publishers = (self._measurement_pub, self._clock_pub)
             self._new_subscribers = common.NewSubscriberWatch(self, publishers)
         elif not self._new_subscribers.joined():
             return
         k = self._protocol.k
-        sec, nanosec = loop.split_ns(loop.stamp_ns(k, self._period_ns))
-        self._clock_pub.publish(self._clock_wire.encode(sec, nanosec))
+        stamp_ns = loop.stamp_ns(k, self._period_ns)
+        self._clock_pub.publish(self._clock_wire.encode(stamp_ns))
         measured = self._measured(k, self._plant.positions_m.tolist())
-        self._measurement_pub.publish(self._measurement_wire.encode(sec, nanosec, measured))
+        self._measurement_pub.publish(self._measurement_wire.encode(stamp_ns, measured))
         why = 'the silence began' if first else 'a new subscriber'
         self.get_logger().info(f'sample {k} sent again (resume: {why})')
 
     # -------------------------------------------------------------------------- realtime
 
-    def _realtime_tick(self) -> float:
-        """Step every sample whose deadline start + k h has passed; time to the next one."""
-        protocol = self._protocol
-        while not protocol.finished:
-            now = time.monotonic()
-            if now >= protocol.due_s():  # the forces received until the step, not sooner
-                self._take_forces()
-            applied = protocol.step_due(now)
-            if protocol.notices:
-                self._report_notices()
-            if applied is None:
-                if protocol.finished:  # a fault ended the run: its timing so far goes out too
-                    if protocol.k - self._timing_from + 1 > 0:
-                        self._publish_timing()
-                    break
-                return protocol.due_s() - now
-            self._advance(applied)
-            in_window = protocol.k - self._timing_from + 1
-            if protocol.finished and in_window > 0:
-                self._publish_timing()
-            elif in_window >= self._timing_every:
-                self._timing_due = True  # housekeeping_tick, off the sample's path
-        return 0.0
+    def _count_timing(self) -> None:
+        """Realtime, after a step: the timing statistics of a full window are due (for
+        housekeeping_tick, off the sample's path); at the run's end they go out now."""
+        in_window = self._protocol.k - self._timing_from + 1
+        if self._protocol.finished and in_window > 0:
+            self._publish_timing()
+        elif in_window >= self._timing_every:
+            self._timing_due = True
 
     def _periods_ms(self, first: int, last: int) -> np.ndarray:
         """Periods between the publications of samples first-1 .. last (ms)."""
@@ -774,7 +769,7 @@ class PlantNode(common.InboxOwner, Node):
             started=self._started,
             finished=protocol.finished,
             fault=None if fault is None else f'{fault.fault}: {fault.detail}',
-            controller_silent=protocol.silent if realtime else protocol.silent_since_s is not None,
+            controller_silent=protocol.silent,
             periods_ms=periods_ms,
             budget_used=used,
         )
@@ -844,6 +839,10 @@ class PlantNode(common.InboxOwner, Node):
             f'{values[summary.LATE_FORCES]}, missing forces {values[summary.MISSING_FORCES]}, '
             f'fault-force steps {values[summary.FAULT_FORCE_STEPS]}'
         )
+
+
+def _nothing(*args, **kwargs) -> None:
+    """What a mode does not add to the sample path."""
 
 
 def main(args=None) -> int:
