@@ -260,17 +260,17 @@ class ControllerNode(common.InboxOwner, Node):
         return self._diagnostics.tick()
 
     def answer_tick(self) -> float:
-        """Until the subscribers are there, re-check them every 10 ms for the measurements
-        that wait for them (one may arrive at any time); report silent peers; the time until
-        the next tick (s)."""
+        """Answer the measurements that wait (until the first answer every 10 ms: for the
+        subscribers, in realtime for the command's first reference); report silent peers;
+        the time until the next tick (s)."""
         answers = self._answers
         self._take_references()
         answers.on_tick(time.monotonic())
         if answers.notices:
             self._faults.notices(answers.notices)
-        if not self._ready:
-            if answers.pending:
-                self._answer(time.monotonic())
+        if answers.pending:
+            self._answer(time.monotonic())
+        if not self._answered:
             return 0.01
         return REFERENCE_POLL_S if answers.pending else 0.1
 
