@@ -3,9 +3,11 @@ the timing rules, input validation, silent peers, overload and divergence."""
 
 from __future__ import annotations
 
+import ast
 import inspect
 import math
 from collections import deque
+from pathlib import Path
 
 import pytest
 
@@ -605,3 +607,29 @@ def test_a_subscriber_that_joins_a_standing_clock_gets_the_references_again():
     assert clock.resend() == 3 and list(clock.to_publish()) == [3, 4, 5, 6]
     clock.published(6)
     assert clock.on_clock(4 * MS) is None and list(clock.to_publish()) == [7]  # then on as before
+
+
+# ------------------------------------------------------------- the node's sample path
+
+SAMPLE_PATH = {
+    'plant_node.py': ('_publish_sample', '_advance', '_on_force', '_report_drop', '_sample_tick'),
+    'controller_node.py': ('_on_measurement', '_answer', '_update', '_publish'),
+}
+MODE_NAMES = {'_mode', 'realtime', '_lockstep', 'LOCKSTEP', 'REALTIME', '_clock_pub'}
+
+
+@pytest.mark.parametrize('module', sorted(SAMPLE_PATH))
+def test_the_nodes_sample_path_does_not_ask_the_mode(module):
+    """The mode is chosen once, when a node builds its protocol: no function a sample goes
+    through names it (read from the source, without ROS)."""
+    path = Path(__file__).resolve().parents[1] / 'rcac_friction_ros' / 'nodes' / module
+    functions = {
+        node.name: node
+        for node in ast.walk(ast.parse(path.read_text(encoding='utf-8')))
+        if isinstance(node, ast.FunctionDef)
+    }
+    for name in SAMPLE_PATH[module]:
+        named = {
+            getattr(node, 'attr', getattr(node, 'id', None)) for node in ast.walk(functions[name])
+        }
+        assert not named & MODE_NAMES, (module, name, named & MODE_NAMES)
