@@ -84,14 +84,14 @@ class StreamPublisher:
         return all(p.get_subscription_count() >= 1 for p in self.publishers.values())
 
     def messages(self, k: int) -> dict[str, bytes]:
-        sec, nanosec = divmod(k * SAMPLE_NS, 1_000_000_000)
+        stamp_ns = k * SAMPLE_NS
         q = 1e-3 * k
         messages = {
-            run_topics.CLOCK: self._clock.encode(sec, nanosec),
-            run_topics.MEASUREMENT: self._measurement.encode(sec, nanosec, (q,)),
-            run_topics.GROUND_TRUTH: self._truth.encode(sec, nanosec, (q,), (1.0,), (-0.5,)),
-            run_topics.REFERENCE: self._reference.encode(sec, nanosec, 0.25 * k),
-            run_topics.FORCE: self._force.encode(sec, nanosec, 2.0 - k),
+            run_topics.CLOCK: self._clock.encode(stamp_ns),
+            run_topics.MEASUREMENT: self._measurement.encode(stamp_ns, (q,)),
+            run_topics.GROUND_TRUTH: self._truth.encode(stamp_ns, (q,), (1.0,), (-0.5,)),
+            run_topics.REFERENCE: self._reference.encode(stamp_ns, 0.25 * k),
+            run_topics.FORCE: self._force.encode(stamp_ns, 2.0 - k),
         }
         if k % ADAPTATION_EVERY == 0:
             row = np.arange(1 + len(self._adaptation_values), dtype=float) + k
