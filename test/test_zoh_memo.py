@@ -77,6 +77,8 @@ def test_the_plant_model_equals_scipy_to_the_bit(memo_dir):
 
 
 def test_a_process_whose_model_is_in_the_memo_does_not_import_scipy_linalg(tmp_path):
+    # building a Plant compiles nothing (core/kernel_call.py); its first step would: numba's
+    # first kernel load imports scipy.linalg itself (docs/performance.md, "Start-up")
     script = (
         'import sys\n'
         'from rcac_friction_ros.core.plant import Plant, PlantConfig\n'

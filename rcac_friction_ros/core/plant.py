@@ -25,7 +25,7 @@ from numba import njit
 
 from ._zoh_memo import matrix_exponential
 from .friction import FrictionConfigBase, friction_config, friction_update, kind_of
-from .kernel_call import compiled_for
+from .kernel_call import on_first_call
 from .sensor import SensorSettings, measure_positions, sensor_settings
 from .spec import MAGNITUDE_LIMIT, ConfigError, setting, validate
 
@@ -402,7 +402,7 @@ class Plant:
             substeps=config.substeps,
             sub_step_s=self.sub_step_s,
         )
-        self._step = compiled_for(plant_step, self.kernel_arrays, 0.0)
+        on_first_call(self, '_step', plant_step, self.kernel_arrays, 0.0)
 
     @property
     def state(self) -> np.ndarray:

@@ -52,7 +52,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ..kernel_call import compiled_for
+from ..kernel_call import on_first_call
 from ..phasor import angle_deg
 from ..plant import PlantConfig
 from ..spec import ConfigError, section, setting, validate
@@ -326,8 +326,8 @@ class PidController:
         state = {name: np.zeros(1) for name in _STATE_FIELDS}
         state['has_previous_input'] = np.zeros(1, dtype=np.bool_)
         self.kernel_arrays = PidArrays(settings=settings, **state)
-        self._step = compiled_for(pid_step, self.kernel_arrays, 0.0, 0.0, 0.0)
-        self._record = compiled_for(pid_record, self.kernel_arrays, np.empty(RECORD_SIZE))
+        on_first_call(self, '_step', pid_step, self.kernel_arrays, 0.0, 0.0, 0.0)
+        on_first_call(self, '_record', pid_record, self.kernel_arrays, np.empty(RECORD_SIZE))
 
     def describe(self) -> str:
         """One line for a log: the controller and its gains."""

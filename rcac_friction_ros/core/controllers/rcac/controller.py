@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...kernel_call import compiled_for
+from ...kernel_call import on_first_call
 from ...plant import PlantConfig
 from ...spec import ConfigError
 from ..base import STATUS_OK, ControllerNumericalError, apply_nonfinite_policy
@@ -134,8 +134,8 @@ class RcacController:
             scratch=np.zeros((len(SCRATCH_ROWS), n)),
             bound=self._initial_bound(),
         )
-        self._step = compiled_for(rcac_step, self.kernel_arrays, 0.0, 0.0, 0.0)
-        self._record = compiled_for(rcac_record, self.kernel_arrays, np.empty(1 + n))
+        on_first_call(self, '_step', rcac_step, self.kernel_arrays, 0.0, 0.0, 0.0)
+        on_first_call(self, '_record', rcac_record, self.kernel_arrays, np.empty(1 + n))
         self.held_samples = 0
         return 'theta = theta0, P = alpha I, regressor histories cleared, adaptation enabled'
 
