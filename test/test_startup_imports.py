@@ -3,7 +3,7 @@
 - ``rcac-sim --list`` and ``--help`` load neither numba, numpy nor scipy (each a fresh
   interpreter: ``sys.modules`` after ``main([...])``); the listing is unchanged.
 - Every node's ``--help`` (the console scripts' entry points, nodes/startup.py) loads neither
-  rclpy nor numba: its parameters come from nodes/declarations.py (issue 19).
+  rclpy, numba nor numpy: its parameters come from nodes/declarations.py (issue 19).
 - The offline engine's import path (``core.engine``, the scenario loader) loads neither
   ``scipy.signal`` nor ``scipy.stats`` (0.3-0.5 s of imports the core does not need).
 
@@ -81,13 +81,13 @@ for name in {names!r}:
     output = io.StringIO()
     with contextlib.redirect_stdout(output):
         status = getattr(startup, name)()
-    roots = sorted({{module.split('.')[0] for module in sys.modules}} & {{'rclpy', 'numba'}})
+    roots = sorted({{module.split('.')[0] for module in sys.modules}} & {{'rclpy', 'numba', 'numpy'}})
     loaded[name] = [status, output.getvalue().startswith(f'usage: {{name}} [-h]'), roots]
 print(json.dumps(loaded))
 """
 
 
-def test_node_help_imports_neither_rclpy_nor_numba():
+def test_node_help_imports_neither_rclpy_numba_nor_numpy():
     """One interpreter for all of them: what one loaded would show for every later one too."""
     done = subprocess.run(
         [sys.executable, '-c', _NODE_HELP_PROBE.format(names=NODE_ENTRY_POINTS)],

@@ -18,9 +18,8 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import sys
 from dataclasses import dataclass
-
-import numpy as np
 
 SPEC = 'spec'  # the field-metadata key
 SECTION = 'section'  # the field-metadata key of a nested block of settings (:func:`section`)
@@ -175,7 +174,7 @@ class Spec:
         if value is None and self.default_note and self.type != 'double_array':
             return None  # a scalar without a fixed default: None means the default note
         if self.type == 'bool':
-            if not isinstance(value, (bool, np.bool_)):
+            if not _is_bool(value):
                 raise ConfigError(name, value, self.allowed_text())
             return bool(value)
         if self.type == 'string':
@@ -227,14 +226,28 @@ def _count(n: int) -> str:
     return 'one' if n == 1 else str(n)
 
 
+def _is_numpy(value, *type_names: str) -> bool:
+    """``value`` is a numpy scalar of one of ``type_names``. numpy is not imported for it (a
+    node's ``--help`` declares its parameters with these specs): before numpy is imported, no
+    value can be one of its scalars."""
+    numpy = sys.modules.get('numpy')
+    return numpy is not None and isinstance(
+        value, tuple(getattr(numpy, name) for name in type_names)
+    )
+
+
+def _is_bool(value) -> bool:
+    return isinstance(value, bool) or _is_numpy(value, 'bool_')
+
+
 def _is_integer(value) -> bool:
-    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+    return (isinstance(value, int) or _is_numpy(value, 'integer')) and not _is_bool(value)
 
 
 def _is_real(value) -> bool:
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
-        value, (bool, np.bool_)
-    )
+    return (
+        isinstance(value, (int, float)) or _is_numpy(value, 'integer', 'floating')
+    ) and not _is_bool(value)
 
 
 _TYPE_OF_ANNOTATION = {
