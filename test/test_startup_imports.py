@@ -81,7 +81,8 @@ for name in {names!r}:
     output = io.StringIO()
     with contextlib.redirect_stdout(output):
         status = getattr(startup, name)()
-    roots = sorted({{module.split('.')[0] for module in sys.modules}} & {{'rclpy', 'numba', 'numpy'}})
+    roots = {{module.split('.')[0] for module in sys.modules}}
+    roots = sorted(roots & {{'rclpy', 'numba', 'numpy'}})
     loaded[name] = [status, output.getvalue().startswith(f'usage: {{name}} [-h]'), roots]
 print(json.dumps(loaded))
 """
