@@ -107,8 +107,9 @@ def _lockstep_run(ros, name: str, duration_s: float, path: Path | None = None):
         ),
         10.0,
         lambda: (
-            f'{n} forces and measurements and the adaptation of sample {n - 1} (last: '
-            f'{last_adaptation_sample()})'
+            f'{n} forces and measurements and the adaptation of sample {n - 1} (got '
+            f'{len(raw[run_topics.FORCE])} forces, {len(raw[run_topics.MEASUREMENT])} '
+            f'measurements, the last adaptation of sample {last_adaptation_sample()})'
         ),
     )
     summary = re.search(r'first step after ([\d.]+) s, then (\d+) steps/s', output)
