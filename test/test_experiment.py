@@ -180,9 +180,11 @@ def test_the_lockstep_recording_opens_at_its_date_with_the_layouts_paths_on_ever
 
 @pytest.mark.parametrize('layout', ['composed', 'processes'])
 def test_realtime_experiment_records_every_sample_of_every_topic(tmp_path, layout):
-    # what is recorded, not the timing: the overload budget and the divergence bounds, which
-    # a loaded test machine can exceed (its realtime loop can diverge, issue 9), are off here
-    # (test_faults.py tests both); --node-param reaches the plant in either layout
+    # what is recorded, not the timing: the overload budget, the silent-controller timeout (a
+    # controller process starved 50 ms on a loaded machine is silent by it) and the divergence
+    # bounds (its realtime loop can diverge, issue 9), which a loaded test machine can exceed,
+    # are off here (test_faults.py and test_protocol.py test them); --node-param reaches the
+    # plant in either layout
     run = Experiment(
         tmp_path,
         '--layout',
@@ -200,6 +202,9 @@ def test_realtime_experiment_records_every_sample_of_every_topic(tmp_path, layou
         '--node-param',
         'plant',
         'max_position_m:=1e300',
+        '--node-param',
+        'plant',
+        'realtime_force_timeout_s:=30.0',
     )
     code = run.wait()
     assert code == 0, run.output()

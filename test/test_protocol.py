@@ -279,6 +279,37 @@ def test_a_silent_realtime_controller_stops_the_run_after_its_timeout():
     assert 118 <= plant.k <= 119  # 20 ms after the last force (received at 99 ms)
 
 
+def test_the_plant_s_own_stall_is_not_counted_as_the_controller_s_silence():
+    # a composed loop's one thread (or the plant's process) starved 100 ms: on waking the plant
+    # catches up on every sample due before the controller can run; that is no silence
+    plant = _realtime(n=1000, force_timeout_s=0.02)
+    plant.start(0.0)
+    _run_realtime(plant, lambda k: True, 10)
+    woke_s = plant.due_s() + 0.1
+    while plant.is_due(woke_s):
+        k = plant.k
+        assert plant.on_tick(woke_s).force_n is not None
+        plant.published(k + 1, woke_s)
+    assert plant.fault is None and plant.counts.missing == 101  # samples 10..110
+    # the controller answers the newest sample once the loop runs again: the run goes on
+    plant.on_force(plant.k * MS, 1.0, woke_s + 0.0005)
+    assert plant.on_tick(plant.due_s()).force_n == 1.0 and plant.fault is None
+
+
+def test_a_dead_controller_is_still_seen_after_its_timeout_of_running_time():
+    plant = _realtime(n=1000, force_timeout_s=0.02)
+    plant.start(0.0)
+    _run_realtime(plant, lambda k: k < 10, 10)  # the last force received at 9 ms
+    stalled_s = plant.due_s() + 0.1  # 100 ms without a tick: not counted
+    while not plant.finished and plant.on_tick(stalled_s).force_n is not None:
+        plant.published(plant.k + 1, stalled_s)
+    assert plant.fault is None
+    _run_realtime(plant, lambda k: False, 100, start_s=0.1)  # on time again, no force
+    assert plant.fault.exit_code == exit_codes.PEER_LOST
+    # 20 ms of running time after the last force: 9 ms + 1 ms before the stall, 19 ms after
+    assert 128 <= plant.k <= 130
+
+
 def test_a_realtime_plant_told_to_wait_applies_the_fault_force_then_resumes():
     plant = _realtime(
         n=1000, force_timeout_s=0.02, limits={'on_silence': WAIT, 'fault_force_n': -3.0}

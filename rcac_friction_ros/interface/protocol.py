@@ -48,10 +48,13 @@ arrives after the step that needed it, over [i + delta, i + delta + 1], was take
 ``counts.first_late_sample`` the first such i): with delta = 0 these are the counts of a force
 for the sample just published and of a force for a sample already stepped past. No valid
 force for
-``force_timeout_s`` (before the first: ``first_force_timeout_s``) is a silent controller:
-'stop' ends the run, 'wait' applies ``fault_force_n`` until forces come back. A budget window
-with more deadline misses or missing forces than ``overload_budget`` of its samples ends the
-run (fault OVERLOAD).
+``force_timeout_s`` (before the first: ``first_force_timeout_s``) of the plant's own running
+time is a silent controller (a gap between two ticks beyond a period and the deadline tolerance
+is the plant's loop starved, its process or a composed loop's one thread: the controller had no
+chance to answer in it, so the gap is not counted; a dead controller is then seen that much
+later): 'stop' ends the run, 'wait' applies ``fault_force_n`` until forces come back. A
+budget window with more deadline misses or missing forces than ``overload_budget`` of its
+samples ends the run (fault OVERLOAD).
 
 Both plants end the run (fault DIVERGED) on a valid force beyond ``max_force_n`` (not applied)
 or a position beyond ``max_position_m``.
@@ -413,7 +416,8 @@ class RealtimePlant(PlantProtocol):
     _latest_force_k: int = -1  # the force held for the next step (<= its sample k - delta)
     _newest_force_k: int = -1  # the newest valid force taken (held, or ahead of its step)
     _ahead: dict = field(default_factory=dict)  # sample -> force, for steps still to come
-    _last_force_s: float = 0.0
+    _last_force_s: float = 0.0  # the silence clock: the last valid force, plus the stalls since
+    _last_tick_s: float = 0.0  # when on_tick last ran
     _window_misses: int = 0
     _window_missing: int = 0
     _window_steps: int = 0
@@ -432,7 +436,7 @@ class RealtimePlant(PlantProtocol):
     def start(self, now_s: float) -> None:
         """The clock of the run starts at ``now_s`` (sample 0 published, see
         :meth:`published`; its force may be there already)."""
-        self.start_s = self._last_force_s = now_s
+        self.start_s = self._last_force_s = self._last_tick_s = now_s
         self.k = 0
         if self.n_samples <= 0:
             self.finished = True
@@ -486,6 +490,7 @@ class RealtimePlant(PlantProtocol):
         else no step, and the seconds until it is due (0 once the run is over)."""
         if self.finished or self.k < 0:
             return Tick(None, 0.0)
+        self._excuse_own_stall(now_s)
         if now_s < self.due_s():
             return Tick(None, self.due_s() - now_s)
         return Tick(self._step(now_s), 0.0)
@@ -527,6 +532,15 @@ class RealtimePlant(PlantProtocol):
             force_n = self._ahead.pop(sample)
             if sample > self._latest_force_k:
                 self._latest_force_k, self.last_valid_force_n = sample, force_n
+
+    def _excuse_own_stall(self, now_s: float) -> None:
+        """A gap since the last tick beyond a period and the deadline tolerance is the
+        plant's own loop not running: the silence clock does not count it (at most up to
+        ``now_s``)."""
+        stall_s = now_s - self._last_tick_s - self.sample_period_s - self.deadline_tolerance_s
+        if stall_s > 0.0:
+            self._last_force_s = min(now_s, self._last_force_s + stall_s)
+        self._last_tick_s = now_s
 
     def _check_silence(self, now_s: float) -> None:
         if self.silent:
