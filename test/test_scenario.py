@@ -581,7 +581,7 @@ def _field_names(config_class, excluded=()) -> set[str]:
 @pytest.mark.parametrize(
     ('prefix', 'config_classes', 'excluded'),
     [
-        ('scenario', (Scenario,), ('plant', 'command', 'controller', 'loop')),
+        ('scenario', (Scenario,), ('plant', 'command', 'controller', 'loop', 'events')),
         ('plant', (PlantConfig,), ('friction',)),
         ('friction.mass_1', tuple(FRICTION_CLASSES.values()), ()),
         ('friction.mass_2', tuple(FRICTION_CLASSES.values()), ()),

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from .commands import CommandConfig
 from .controllers.registry import CONFIG_CLASSES as CONTROLLER_CLASSES
 from .controllers.registry import CONTROLLER_TYPES
+from .events import ScenarioEvent, checked_events
 from .loop import LoopConfig
 from .plant import PlantConfig
 from .spec import SPEC, ConfigError, Spec, setting, validate
@@ -140,6 +141,9 @@ class Scenario:
     )
     loop: LoopConfig = dataclasses.field(default_factory=LoopConfig)
     """The loop's timing (section ``loop``): the computation delay."""
+    events: tuple[ScenarioEvent, ...] = ()
+    """``scenario.events``: changes at exact samples (core/events.py), in sample order; an
+    event at or after the last sample is kept and never applies (a shortened run)."""
 
     def __post_init__(self):
         validate(self)
@@ -174,6 +178,7 @@ class Scenario:
                 'first_position',
                 "'command' (a 1-DOF plant has no separate first mass)",
             )
+        object.__setattr__(self, 'events', checked_events(self, tuple(self.events)))
 
     @property
     def n_samples(self) -> int:

@@ -8,6 +8,10 @@ paper's x(k+1) = plant(x(k), u(k)); u(j) = 0 for j < 0). The loop calls the same
 ``measured_position``) that :class:`~.plant.Plant`, the controller classes and the ROS nodes
 call per sample.
 
+The events of ``scenario.events`` (:mod:`.events`) apply between chunks: a chunk ends before
+each event's sample k_e, the plant, sensor, command and controller are changed, and the loop
+goes on from k_e; a run without events is chunked as before, to the bit.
+
 Two ways to run, one compiled loop (``_run_chunk``, chunk by chunk):
 
 - :func:`simulate` keeps the whole histories (a :class:`SimulationResult`, O(run) memory);
@@ -27,6 +31,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from . import events
 from .config import Scenario
 from .controllers.base import STATUS_OK, STATUS_TEXT
 from .controllers.registry import build_controller as _build
@@ -316,9 +321,21 @@ def _run_chunks(
     command_coeffs = scenario.command.coefficients()
     h = scenario.plant.sample_period_s
     n = scenario.n_samples
+    pending = [event for event in scenario.events if event.sample < n]  # in sample order
+    world = events.world_of(scenario)
     done = 0
     while done < n:
-        steps = min(chunk, n - done)
+        while pending and pending[0].sample == done:  # before sample k_e (core/events.py)
+            event = pending.pop(0)
+            world = world.changed(event.changes)  # checked at load: never raises here
+            if event.owned_by(events.PLANT):
+                plant.reconfigure(world.plant)
+                settings = settings._replace(sensor=world.plant.sensor)
+            if event.owned_by(events.COMMAND):
+                command_coeffs = world.command.coefficients()
+            events.apply_to_controller(controller, event.owned_by(events.CONTROLLER))
+        until = pending[0].sample if pending else n
+        steps = min(chunk, until - done)
         out, first_row = buffers(done)
         ran, status = _run_chunk(
             done,

@@ -404,6 +404,31 @@ class Plant:
         )
         on_first_call(self, '_step', plant_step, self.kernel_arrays, 0.0)
 
+    def reconfigure(self, config: PlantConfig) -> None:
+        """Carry on with ``config`` from the next step (core/events.py): A and B over a
+        sub-step and every friction model's parameters are rewritten in place; the state, the
+        friction states and forces are kept. ``config`` has the same masses, sub-steps,
+        discretisation and friction models (the keys an event may change)."""
+        old = self.config
+        same = (
+            config.n_masses == old.n_masses
+            and config.substeps == old.substeps
+            and config.sample_period_s == old.sample_period_s
+            and config.discretisation == old.discretisation
+            and config.actuated_mass == old.actuated_mass
+            and [kind_of(f) for f in config.friction] == [kind_of(f) for f in old.friction]
+        )
+        if not same:
+            raise ValueError('reconfigure: only the settings an event may change can differ')
+        arrays = self.kernel_arrays
+        a_c, b_c = continuous_model(config)
+        arrays.a_d[:], arrays.b_d[:] = discretise(a_c, b_c, self.sub_step_s, config.discretisation)
+        params = _pack_rows([f.params() for f in config.friction])
+        if params.shape != arrays.friction_params.shape:
+            raise ValueError('reconfigure: the friction parameters changed size')
+        arrays.friction_params[:] = params
+        self.config = config
+
     @property
     def state(self) -> np.ndarray:
         """[q1, v1, q2, v2, ...] (the kernel's own array)."""

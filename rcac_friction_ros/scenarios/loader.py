@@ -33,6 +33,7 @@ from __future__ import annotations
 import array
 import dataclasses
 import difflib
+import functools
 import numbers
 import os
 import re
@@ -48,13 +49,22 @@ from ..core.commands import CommandConfig
 from ..core.config import CONTROLLER_CLASSES, Scenario
 from ..core.controllers import auto_settings, pid_rule
 from ..core.controllers.registry import build_controller
+from ..core.events import ALLOWED_TEXT, ScenarioEvent, owner_of
 from ..core.friction import CONFIG_CLASSES as FRICTION_CLASSES
 from ..core.loop import LoopConfig
 from ..core.plant import PlantConfig
 from ..core.spec import ConfigError, construct, field_specs, setting_value
 from ..output_files import write_output
 from .errors import PACKAGE, ScenarioError
-from .schema import DEFAULT_CONTROLLER, ParameterSpec, parameter_schema, top_sections
+from .schema import (
+    DEFAULT_CONTROLLER,
+    EVENT_TIMES,
+    EVENTS_PREFIX,
+    ParameterSpec,
+    event_key_spec,
+    parameter_schema,
+    top_sections,
+)
 
 WILDCARD_NODE = '/**'
 MAX_MASSES = 100
@@ -385,6 +395,8 @@ def scenario_from_parameters(
         be built for the plant (G_f); the message names ``source``, the dotted key and the
         allowed values.
     """
+    event_params = {k: v for k, v in params.items() if _is_event_key(k)}
+    params = {k: v for k, v in params.items() if not _is_event_key(k)}
     typed = _typed_parameters(params, source)
     _require(source, typed, 'scenario.name')
     plant = _plant_config(source, typed)
@@ -407,7 +419,80 @@ def scenario_from_parameters(
     # delay): fail at load, naming the key, not when a run starts
     delay = loop.actuation_delay_samples
     _build(source, 'controller', lambda: build_controller(controller, plant, delay))
+    if event_params:
+        events = _events(source, event_params, plant)
+        scenario = _build(source, 'scenario', lambda: dataclasses.replace(scenario, events=events))
     return scenario
+
+
+# ---------------------------------------------------------------------------------- events
+
+_EVENT_NAME = re.compile(r'^[A-Za-z][A-Za-z0-9_]*$')
+
+
+def _is_event_key(key) -> bool:
+    return isinstance(key, str) and key.startswith(EVENTS_PREFIX)
+
+
+def _events(source: str, params: Mapping[str, object], plant: PlantConfig):
+    """The events of ``scenario.events.<name>.<key>`` parameters, in the order named."""
+    grouped: dict[str, dict[str, object]] = {}
+    for key, value in params.items():
+        name, _, rest = key[len(EVENTS_PREFIX) :].partition('.')
+        if not _EVENT_NAME.match(name) or not rest:
+            raise ScenarioError(
+                f'{source}: {key} is invalid: allowed scenario.events.<name>.<key>, a name of '
+                'letters, digits and _ holding at_s or at_sample and the keys to change',
+                key,
+            )
+        grouped.setdefault(name, {})[rest] = value
+    return tuple(_event(source, name, given, plant) for name, given in grouped.items())
+
+
+def _event(source: str, name: str, given: dict[str, object], plant: PlantConfig):
+    prefix = f'{EVENTS_PREFIX}{name}'
+    times = [key for key in EVENT_TIMES if key in given]
+    if len(times) != 1:
+        raise ScenarioError(
+            f'{source}: {prefix} is invalid, {len(times)} times given: allowed exactly one '
+            'of at_s (s) and at_sample',
+            prefix,
+        )
+    changes = []
+    for key, value in given.items():
+        spec = event_key_spec(key, plant.n_masses)
+        if key not in EVENT_TIMES:
+            try:
+                owner_of(key)
+            except ConfigError:
+                raise ScenarioError(
+                    f'{source}: {prefix}.{key} cannot change mid-run: allowed {ALLOWED_TEXT}',
+                    f'{prefix}.{key}',
+                ) from None
+        if spec is None:  # a friction key of no mass or no model (owner_of took the pattern)
+            raise ScenarioError(
+                f'{source}: {prefix}.{key} is not a setting of friction.mass_1..'
+                f'{plant.n_masses} ({_mass_count(plant.n_masses)}): allowed {ALLOWED_TEXT}',
+                f'{prefix}.{key}',
+            )
+        typed = _CONVERTERS[spec.type](source, f'{prefix}.{key}', value, spec)
+        if key in EVENT_TIMES:
+            given[key] = _build(source, prefix, functools.partial(spec.spec.check, key, typed))
+        else:
+            changes.append((key, typed))
+    if 'at_sample' in given:
+        sample = given['at_sample']
+    else:
+        sample = int(round(given['at_s'] / plant.sample_period_s))
+        if sample < 1:
+            raise _invalid(
+                source,
+                f'{prefix}.at_s',
+                given['at_s'],
+                f'>= {plant.sample_period_s / 2:g} s (at least sample 1 of h = '
+                f'{plant.sample_period_s:g} s)',
+            )
+    return ScenarioEvent(sample, tuple(changes), name)
 
 
 def _parameter_value(value) -> object:
@@ -450,6 +535,11 @@ def scenario_to_parameters(scenario: Scenario) -> dict[str, object]:
             value = _parameter_value(setting_value(config, name))
             if value != [] and value is not None:
                 params[f'{prefix}.{name}'] = value
+    for index, event in enumerate(scenario.events, start=1):
+        prefix = f'{EVENTS_PREFIX}{event.name or f"event_{index}"}'
+        params[f'{prefix}.at_sample'] = event.sample
+        for key, value in event.changes:
+            params[f'{prefix}.{key}'] = _parameter_value(value)
     return params
 
 

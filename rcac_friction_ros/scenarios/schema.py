@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 
+from ..core import events
 from ..core.commands import CommandConfig
 from ..core.config import CONTROLLER_CLASSES, Scenario
 from ..core.friction import CONFIG_CLASSES as FRICTION_CLASSES
@@ -206,3 +207,51 @@ def section_variants() -> dict[str, tuple[str, dict[str, type]]]:
         'friction.mass_': ('model', FRICTION_CLASSES),
         'controller': ('type', CONTROLLER_CLASSES),
     }
+
+
+EVENTS_PREFIX = 'scenario.events.'
+"""``scenario.events.<name>.<key>``: the keys of the event ``name`` (core/events.py)."""
+EVENT_TIMES = {
+    'at_s': Spec(
+        'When the event applies: the sample nearest to this time (t = k h)',
+        unit='s',
+        low=0.0,
+        low_open=True,
+        type='double',
+        note='give at_s or at_sample',
+    ),
+    'at_sample': Spec(
+        'When the event applies: sample k (the changes hold from k on)',
+        low=1,
+        type='integer',
+        note='give at_s or at_sample',
+    ),
+}
+
+
+@functools.cache
+def _event_schema(n_masses: int) -> dict[str, ParameterSpec]:
+    prefix = EVENTS_PREFIX + '<name>.'
+    specs = [_parameter(prefix + name, spec, None) for name, spec in EVENT_TIMES.items()]
+    for key, spec in parameter_schema(n_masses).items():
+        try:
+            events.owner_of(key)
+        except ValueError:
+            continue
+        specs.append(dataclasses.replace(spec, name=prefix + key, default=None, required=''))
+    controller = events.CONTROLLER_SPECS.items()
+    specs += [_parameter(prefix + key, spec, None) for key, spec in controller]
+    return {spec.name: spec for spec in specs}
+
+
+def event_schema(n_masses: int = DOCUMENTED_MASSES) -> dict[str, ParameterSpec]:
+    """The keys an event ``scenario.events.<name>`` may hold: its time (``at_s`` or
+    ``at_sample``) and every key that can change mid-run, with the unit and range of the
+    setting it changes, by dotted name (``<name>`` literally)."""
+    return dict(_event_schema(max(1, int(n_masses))))
+
+
+def event_key_spec(key: str, n_masses: int) -> ParameterSpec | None:
+    """The spec of a changeable ``key`` (``plant.masses_kg``) for a plant of ``n_masses``, or
+    of an event time (``at_s``); None for any other key."""
+    return _event_schema(max(1, int(n_masses))).get(EVENTS_PREFIX + '<name>.' + key)
