@@ -120,8 +120,17 @@ class SimulationResult(_ControllerFacts):
     def measured_positions_m(self) -> np.ndarray:
         """(n, n_masses) the positions as the sensor reported them to the controller (and on
         /plant/measurement): a pure function of the true positions, the sample index and the
-        scenario's ``plant`` sensor keys (:mod:`.sensor`), recomputed, not stored."""
-        return measure_positions(self.scenario.plant.sensor, self.positions_m)
+        scenario's ``plant`` sensor keys (:mod:`.sensor`; from an event's sample on, the
+        sensor it set), recomputed, not stored."""
+        scenario, n = self.scenario, self.positions_m.shape[0]
+        starts = [0, *events.event_samples(scenario.events, n)]
+        if len(starts) == 1:
+            return measure_positions(scenario.plant.sensor, self.positions_m)
+        out = np.empty_like(self.positions_m)
+        for start, end in zip(starts, [*starts[1:], n], strict=True):
+            sensor = events.world_at(scenario, start).plant.sensor
+            out[start:end] = measure_positions(sensor, self.positions_m[start:end], start)
+        return out
 
     def metric_inputs(self) -> MetricInputs:
         """What :func:`~.analysis.analyse` reads: the histories folded as one chunk."""

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ..core.config import MAX_SAMPLES, MAX_WORK_S
 from ..core.spec import MAGNITUDE_LIMIT, SMALLEST_MAGNITUDE
-from .schema import ParameterSpec, parameter_schema
+from .schema import ParameterSpec, event_schema, parameter_schema
 
 
 def _markdown_value(value) -> str:
@@ -85,4 +85,32 @@ def schema_markdown() -> str:
                 '|---|---|---|---|---|---|',
             ]
         lines.append(_markdown_row(spec))
+    lines += [
+        _EVENTS_HEADER.rstrip('\n'),
+        '',
+        '| Key | Type | Unit | Default | Allowed | Meaning |',
+    ]
+    lines.append('|---|---|---|---|---|---|')
+    lines += [_markdown_row(spec) for spec in event_schema(n_masses=1).values()]
     return '\n'.join(lines) + '\n'
+
+
+_EVENTS_HEADER = """
+## `scenario.events.<name>`
+
+Changes at exact samples (`rcac_friction_ros.core.events`): each event, named by its block,
+gives `at_s` or `at_sample` and the keys it sets, with the type, unit and range of the setting
+it changes (a friction key only those of the mass's model, `plant.masses_kg` as many masses).
+From the event's sample k on, r(k) is the new command and y(k) has the new sensor; the plant's
+step over [k, k + 1] has the new masses, spring, damping and friction settings (its state kept);
+the controller is reset or frozen before u(k). No other key can change mid-run: the file is
+refused at load, naming the key and these. Written back with `at_sample`.
+
+```yaml
+    scenario:
+      events:
+        friction_x3:
+          at_s: 50.0
+          friction.mass_1.coulomb_force_n: 3.0
+```
+"""
