@@ -120,7 +120,17 @@ def rich_scenario() -> Scenario:
 # ------------------------------------------------------------------------ bundled examples
 
 
-BEYOND_THE_PAPER = sorted([*(f'{name}_pid' for name in EXAMPLES if '_5_' in name), 'chain_3_gms'])
+CHANGE_DEMOS = ['change_chain', 'change_frequency', 'change_friction_x3', 'change_payload']
+"""docs/changes.md: a world that changes mid-run, RCAC files and their PID twins
+(test_change_demos.py)."""
+BEYOND_THE_PAPER = sorted(
+    [
+        *(f'{name}_pid' for name in EXAMPLES if '_5_' in name),
+        'chain_3_gms',
+        *CHANGE_DEMOS,
+        *(f'{name}_pid' for name in CHANGE_DEMOS),
+    ]
+)
 
 
 def test_list_examples_names_every_paper_example_and_the_extensions():
