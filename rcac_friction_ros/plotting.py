@@ -3,9 +3,10 @@
 (a) |z| (log scale) with the 5 % and 1 % bands, (b) r and the mass positions q, (c) the friction
 force of each mass, (d) the control u, (e) the controller coefficients theta, (f) the r-u and
 (g) the u-q Lissajous curves over the last command period, plus the tone table of
-:func:`~rcac_friction_ros.core.analysis.analyse`. matplotlib is imported inside
-:func:`plot_result` (an Agg canvas on a bare Figure, no pyplot state), so importing this module
-stays light.
+:func:`~rcac_friction_ros.core.analysis.analyse`. Each event that applied
+(``scenario.events``) is a vertical line with its name on panels (a)-(e). matplotlib is
+imported inside :func:`draw_result` (an Agg canvas on a bare Figure, no pyplot state), so
+importing this module stays light.
 """
 
 from __future__ import annotations
@@ -23,6 +24,9 @@ SPIKE_CLIP_RATIO = 3.0
 """Panels (d) and (e) are clipped to their range after 1 s when the start-up peak is this many
 times larger (the peak is then written on the panel)."""
 
+EVENT_STYLE = {'color': 'tab:brown', 'ls': '-.', 'lw': 0.9}
+"""The vertical line at each applied event (``scenario.events``) on the time panels."""
+
 _BLOCK_STYLES = (
     ('M (u terms)', 'tab:blue'),
     ('N (z terms)', 'tab:orange'),
@@ -38,6 +42,36 @@ def _last_window(result: SimulationResult) -> slice:
         return slice(n - max(1, int(round(STEP_WINDOW_FRACTION * n))), n)
     window = whole_periods_window(n, result.scenario.plant.sample_period_s, command.period_s())
     return window if window is not None else slice(0, n)
+
+
+def applied_events(result: SimulationResult) -> list[tuple[float, str]]:
+    """(time (s), names) of each sample 0 < k < n at which events of the run applied, in
+    order; events at the same sample share one entry, their names joined."""
+    n = result.times_s.size
+    names: dict[int, list[str]] = {}
+    for event in result.scenario.events:
+        if 0 < event.sample < n:
+            names.setdefault(event.sample, []).append(event.name or 'event')
+    h = result.scenario.plant.sample_period_s
+    return [(sample * h, ', '.join(names[sample])) for sample in sorted(names)]
+
+
+def _mark_events(axes, marks: list[tuple[float, str]]) -> None:
+    """A vertical line and the name at each event on every time axis."""
+    for ax in axes:
+        for time_s, name in marks:
+            ax.axvline(time_s, **EVENT_STYLE)
+            ax.text(
+                time_s,
+                0.97,
+                f' {name}',
+                transform=ax.get_xaxis_transform(),
+                rotation=90,
+                ha='left',
+                va='top',
+                fontsize=7,
+                color=EVENT_STYLE['color'],
+            )
 
 
 def _mass_labels(n_masses: int) -> list[str]:
@@ -275,6 +309,15 @@ def plot_result(result: SimulationResult, analysis: dict, path: str | Path) -> P
     Path
         ``path``.
     """
+    path = Path(path)
+    figure, _ = draw_result(result, analysis)
+    figure.savefig(path, dpi=FIGURE_DPI)
+    return path
+
+
+def draw_result(result: SimulationResult, analysis: dict):
+    """(the figure of :func:`plot_result`, a ``matplotlib.figure.Figure`` on an Agg canvas, not
+    saved; its time panels (a)-(e), the axes whose x is the time t in s)."""
     # Agg canvas on a bare Figure: no pyplot, no global backend switch
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -295,7 +338,9 @@ def plot_result(result: SimulationResult, analysis: dict, path: str | Path) -> P
     for ax in time_axes[:-1]:
         ax.tick_params(labelbottom=False)
     time_axes[-1].set_xlabel('time t (s)')
-    _plot_record([left.add_subplot(grid[4, b]) for b in range(3)], result)
+    record_axes = [left.add_subplot(grid[4, b]) for b in range(3)]
+    _plot_record(record_axes, result)
+    _mark_events(time_axes + record_axes, applied_events(result))
     right_grid = right.add_gridspec(3, 1, height_ratios=(1.0, 1.0, 0.42))
     _plot_lissajous(right.add_subplot(right_grid[0]), right.add_subplot(right_grid[1]), result)
     text_ax = right.add_subplot(right_grid[2])
@@ -311,9 +356,7 @@ def plot_result(result: SimulationResult, analysis: dict, path: str | Path) -> P
     )
     table.set_in_layout(False)
     figure.suptitle(_title(result, analysis), fontsize=11)
-    path = Path(path)
-    figure.savefig(path, dpi=FIGURE_DPI)
-    return path
+    return figure, time_axes + record_axes
 
 
-__all__ = ['plot_result']
+__all__ = ['EVENT_STYLE', 'applied_events', 'draw_result', 'plot_result']

@@ -120,6 +120,55 @@ _CONTROLLER_COLUMNS = (
 )
 
 
+_SEGMENT_COLUMNS = (
+    ('index', '#', '{}'),
+    ('start_s', 'from s', '{:.3f}'),
+    ('stop_s', 'to s', '{:.3f}'),
+    ('amplitude_m', 'A m', '{:.4g}'),
+    ('window_text', 'window', '{}'),
+    ('rms_z_over_amplitude', 'RMS z/A', '{:.3e}'),
+    ('max_abs_z_over_amplitude', 'max |z|/A', '{:.3e}'),
+    ('rms_u_n', 'RMS u N', '{:.4g}'),
+    ('peak_abs_u_n', 'peak |u| N', '{:.4g}'),
+)
+
+_EVENT_COLUMNS = (
+    ('event_text', 'event', '{}'),
+    ('start_s', 'at s', '{:.3f}'),
+    ('reentry_1pct_s', 're-entry 1 % s', '{:.3f}'),
+    ('settling_hold_s', 'hold s', '{:.3f}'),
+    ('peak_abs_u_before_n', 'peak |u| before N', '{:.4g}'),
+    ('peak_abs_u_n', 'after N', '{:.4g}'),
+    ('rms_z_over_amplitude_before', 'RMS z/A before', '{:.3e}'),
+    ('rms_z_over_amplitude', 'after', '{:.3e}'),
+)
+
+_WINDOW_WORDS = {'last_period': 'period', 'last_half': 'half'}
+
+
+def format_segments(segments: list[dict]) -> list[str]:
+    """The lines of the per-segment and per-event tables of ``analysis['segments']``
+    (:class:`~..core.segments.SegmentMetrics` as dicts)."""
+    rows = [
+        {
+            **segment,
+            'index': i + 1,
+            'window_text': f'{_WINDOW_WORDS[segment["window"]]} {segment["window_s"]:.4g} s',
+            'event_text': ', '.join(segment['events']),
+        }
+        for i, segment in enumerate(segments)
+    ]
+    return [
+        'Per segment between events (window: its last command period, or its last half when '
+        'shorter or a step)',
+        *_format_rows(rows, _SEGMENT_COLUMNS),
+        '',
+        'Per event (re-entry: from the event until |z| <= 1 % of A holds for the hold; before: '
+        "the segment before's window, after: the segment after's)",
+        *_format_rows(rows[1:], _EVENT_COLUMNS),
+    ]
+
+
 def _format_value(value, pattern: str) -> str:
     if value is None or value == '':
         return '-'
@@ -142,7 +191,8 @@ def _format_rows(rows: list[dict], columns: tuple) -> list[str]:
 
 def format_table(analysis: dict) -> str:
     """Fixed-width text table of :func:`~..core.analysis.analyse`'s output: scalars, then one
-    row per tone (measured, then the controller's own response)."""
+    row per tone (measured, then the controller's own response), then for a run in which
+    events applied one row per segment and one per event (:func:`format_segments`)."""
     label_width = max(len(label) + len(unit) + 3 for _, label, unit, _ in _SCALAR_ROWS)
     lines = []
     for key, label, unit, pattern in _SCALAR_ROWS:
@@ -157,4 +207,6 @@ def format_table(analysis: dict) -> str:
         lines += _format_rows(tones, _MEASURED_COLUMNS)
         lines += ['', tone_response_title(analysis.get('controller', 'rcac'))]
         lines += _format_rows(tones, _CONTROLLER_COLUMNS)
+    if analysis.get('segments'):
+        lines += ['', *format_segments(analysis['segments'])]
     return '\n'.join(lines)

@@ -34,10 +34,10 @@ from .metric_fold import (
     MetricInputs,
     metric_window,
     metric_window_label,
-    whole_periods_window,
 )
 from .misuse import at_limit_n, misuse_warnings
 from .phasor import angle_deg, ratio_or_none, sum_of_products
+from .windows import settling_hold_s, whole_periods_window
 
 
 def tone_phasor(signal: np.ndarray, times_s: np.ndarray, omega_rad_s: float) -> complex:
@@ -195,17 +195,6 @@ def measured_tone(
     return tone
 
 
-def _settling_hold_s(duration_s: float, period_s: float | None, window_s: float | None) -> float:
-    """How long |z| must stay in the band to count as settled (see :func:`settling_time_s`).
-
-    One command period (steady errors are T-periodic); the last 10 % window for a step; half
-    the run when it is shorter than one period.
-    """
-    if period_s is None:
-        return window_s or 0.0
-    return period_s if duration_s >= period_s else 0.5 * duration_s
-
-
 def _exogenous(result: SimulationResult | MetricsResult, inputs: MetricInputs) -> np.ndarray:
     """w of Eq. (19)/(34) over the kept samples: r ('command') or q1 ('first_position')."""
     if result.scenario.controller.exogenous_signal == 'command':
@@ -359,7 +348,11 @@ def analyse(result: SimulationResult | MetricsResult) -> dict:
         that shows none. ``tones``: one dict per command tone with
         ``omega_rad_s``, ``omega_per_control_sample_rad`` (W), the keys of
         :func:`measured_tone`, ``controller_residual`` and those of
-        :func:`controller_response`.
+        :func:`controller_response`. ``segments``, only for a run in which events applied
+        (``scenario.events``): one dict per segment between them, the fields of
+        :class:`~.segments.SegmentMetrics` (the amplitude in effect, RMS and max |z| / A and
+        RMS u over the segment's last period or last half, peak |u|, and per event the time
+        to re-enter 1 % of A, peak |u| and RMS z / A of the segment before).
     """
     scenario = result.scenario
     h_s = scenario.plant.sample_period_s
@@ -394,7 +387,7 @@ def analyse(result: SimulationResult | MetricsResult) -> dict:
         'held_samples': result.held_samples,
         'internal_model_threshold': INTERNAL_MODEL_THRESHOLD,
     }
-    hold_s = _settling_hold_s(analysis['duration_s'], period_s, analysis['metric_window_s'])
+    hold_s = settling_hold_s(analysis['duration_s'], period_s, analysis['metric_window_s'])
     analysis['settling_hold_s'] = hold_s
     for key in SETTLING_BANDS:  # bands fraction * amplitude, see MetricFold
         band_exit = inputs.band_exits[key]
@@ -422,6 +415,8 @@ def analyse(result: SimulationResult | MetricsResult) -> dict:
         metric_window_label(scenario),
     )
     analysis['misuse'] = [warning.to_dict() for warning in warnings]
+    if inputs.segments:  # events applied: a world that changed mid-run
+        analysis['segments'] = [segment.to_dict() for segment in inputs.segments]
     return _json_safe(analysis)
 
 

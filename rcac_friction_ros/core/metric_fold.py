@@ -6,7 +6,9 @@ analyse() reads a run through a :class:`MetricInputs`:
   of :func:`metric_window` can span, with the index of their first sample;
 - per settling band (:data:`SETTLING_BANDS`), where |z| last left the band (:class:`BandExit`);
 - peak |u| and peak |u| after t = 1 s, and the sum of u^2 over the run (its RMS u);
-- the controller records of the last command period, the first record's time and the count.
+- the controller records of the last command period, the first record's time and the count;
+- for a run with events that applied, the metrics of each segment between them
+  (:class:`~.segments.SegmentFold`).
 
 A :class:`MetricFold` builds it from consecutive chunks of the histories. Every reduction is
 exact under any split (a maximum, the last sample outside a band, a tail of samples) or made
@@ -24,6 +26,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import Scenario
+from .events import event_samples
+from .segments import SegmentFold, SegmentMetrics
+from .windows import held_long_enough, whole_periods_window
 
 STEP_WINDOW_FRACTION = 0.1
 """Fraction of the run, at its end, over which a step command's steady metrics are taken."""
@@ -36,32 +41,6 @@ AFTER_START_S = 1.0
 
 _RECORD_MARGIN_S = 1e-12
 """The last-period theta row is the first at t >= t_end - T - this (s), see analysis."""
-
-
-def whole_periods_window(
-    n_samples: int, sample_period_s: float, period_s: float, n_periods: int | None = 1
-) -> slice | None:
-    """Slice of the last ``n_periods`` whole command periods of a run (None: all that fit).
-
-    Parameters
-    ----------
-    n_samples : length of the run (samples).
-    sample_period_s : h (s).
-    period_s : command period T (s), e.g. ``CommandConfig.period_s()``.
-    n_periods : periods in the window, or None for as many as fit.
-
-    Returns
-    -------
-    slice or None
-        ``slice(n_samples - n_periods * round(T / h), n_samples)``; None when the run is
-        shorter than the window (or than one period).
-    """
-    period_samples = int(round(period_s / sample_period_s))
-    fitting = n_samples // period_samples if period_samples > 0 else 0
-    count = fitting if n_periods is None else n_periods
-    if period_samples < 1 or fitting < 1 or count > fitting:
-        return None
-    return slice(n_samples - count * period_samples, n_samples)
 
 
 def metric_window_label(scenario: Scenario) -> str:
@@ -120,7 +99,7 @@ class BandExit:
         last_s = self._last_times_s[-1]
         step_s = last_s - self._last_times_s[0] if len(self._last_times_s) > 1 else 0.0
         held_s = last_s - self._settled_s + step_s  # the last sample holds for one step
-        return self._settled_s if held_s >= min_hold_s * (1.0 - 1e-12) else None
+        return self._settled_s if held_long_enough(held_s, min_hold_s) else None
 
 
 @dataclass(frozen=True)
@@ -144,6 +123,8 @@ class MetricInputs:
         (None without records).
     record_times_s, record : (n_kept_records,) and (n_kept_records, n_labels): the records at
         t >= t_end - T - 1e-12 (T the command period; the last record only for a step).
+    segments : the metrics of each segment between the events that applied
+        (:mod:`.segments`); empty for a run without any.
     """
 
     n_samples: int
@@ -161,6 +142,7 @@ class MetricInputs:
     record_first_time_s: float | None
     record_times_s: np.ndarray
     record: np.ndarray
+    segments: tuple[SegmentMetrics, ...] = ()
 
     def local(self, window: slice) -> slice:
         """``window`` (sample indices of the run) as rows of the kept arrays."""
@@ -201,6 +183,8 @@ class MetricFold:
         self._sum_squares_u = 0.0
         self._record_count, self._record_first_s = 0, None
         self._record_times, self._record = np.zeros(0), None
+        applied = event_samples(scenario.events, max_samples)
+        self._segments = SegmentFold(scenario, max_samples) if applied else None
 
     @property
     def tail_samples(self) -> int:
@@ -225,6 +209,8 @@ class MetricFold:
         self._peak_u = _peak(self._peak_u, abs_u)
         self._peak_u_after_start = _peak(self._peak_u_after_start, abs_u[times_s >= AFTER_START_S])
         self._sum_squares_u = _sum_in_order(self._sum_squares_u, np.square(control_n))
+        if self._segments is not None:
+            self._segments.add(performance_m, control_n)
         self._times = _last_rows(self._times, times_s, self._tail)
         self._command = _last_rows(self._command, command_m, self._tail)
         self._positions = _last_rows(self._positions, positions_m, self._tail)
@@ -267,7 +253,13 @@ class MetricFold:
             record_first_time_s=self._record_first_s,
             record_times_s=self._record_times,
             record=self._record if self._record is not None else np.zeros((0, width)),
+            segments=() if self._segments is None else _applied(self._segments.finish()),
         )
+
+
+def _applied(segments: tuple[SegmentMetrics, ...]) -> tuple[SegmentMetrics, ...]:
+    """``segments``, or none when an early stop left a single one (no event applied)."""
+    return segments if len(segments) > 1 else ()
 
 
 def _peak(peak, values: np.ndarray):
