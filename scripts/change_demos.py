@@ -24,7 +24,6 @@ instead. Exit status: 0 done, 2 bad arguments.
 import argparse
 import dataclasses
 import json
-import math
 import sys
 import time
 from datetime import datetime
@@ -37,7 +36,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rcac_friction_ros.cli.arguments import HelpFormatter, docstring_help  # noqa: E402
-from rcac_friction_ros.core.analysis import settling_time_s  # noqa: E402
+from rcac_friction_ros.core import segments  # noqa: E402
 from rcac_friction_ros.core.config import Scenario  # noqa: E402
 from rcac_friction_ros.core.engine import SimulationResult, simulate  # noqa: E402
 from rcac_friction_ros.core.events import ADAPTATION, world_at  # noqa: E402
@@ -45,7 +44,7 @@ from rcac_friction_ros.scenarios import load_scenario, resolve_scenario  # noqa:
 
 DEMOS = ('change_friction_x3', 'change_payload', 'change_frequency', 'change_chain')
 """The bundled demos: config/<demo>.yaml (RCAC) and config/<demo>_pid.yaml (PID)."""
-BAND = 0.01
+BAND = segments.REENTRY_BAND
 """The re-settling band, a fraction of the command amplitude A."""
 
 REPO = Path(__file__).resolve().parents[1]
@@ -98,53 +97,38 @@ def output_directory(args: argparse.Namespace, now: datetime) -> Path:
 
 
 # ------------------------------------------------------------------------- segment metrics
-# Local until the shared per-segment metrics land on main: then segment_metrics() becomes a
-# call of that function (same quantities, one segment before and one after the event).
-
-
-def _period_samples(command, h_s: float) -> int:
-    return int(round(command.period_s() / h_s))
 
 
 def segment_metrics(result: SimulationResult) -> dict:
-    """The metrics around the scenario's single event at sample k_e (module docstring).
-
-    z and u are sampled at t_k = k h; "before" is [k_e - T_b / h, k_e), the last period of
-    the command in effect before the event, "after" is [k_e, n) (its last period, of the
-    command in effect after it, for the RMS). A is the amplitude of the command in effect in
-    each segment.
+    """The metrics around the scenario's single event (core/segments.py): the segment before
+    it and the one from it on. "before" is the last command period before the event; RMS z /
+    A "after" is the run's last period (of the command in effect then), max |z| / A "after"
+    the whole segment from the event on (its transient); A is that of the command in effect.
     """
     scenario = result.scenario
     (event,) = scenario.events
-    h_s = scenario.plant.sample_period_s
-    k_e = event.sample
     n = result.times_s.size
-    if n <= k_e:
+    if n <= event.sample:
         raise ValueError(f'{scenario.name}: the run ended at sample {n}, before its event')
-    before, after = world_at(scenario, k_e - 1).command, world_at(scenario, k_e).command
-    period_before, period_after = _period_samples(before, h_s), _period_samples(after, h_s)
-    if period_before > k_e or period_after > n - k_e:
+    before, after = segments.segment_metrics(scenario, result.performance_m, result.control_n)
+    if before.window != segments.LAST_PERIOD or after.window != segments.LAST_PERIOD:
         raise ValueError(f'{scenario.name}: less than one command period on a side of its event')
-    z, u = result.performance_m, result.control_n
-    z_before, z_after = z[k_e - period_before : k_e], z[n - period_after :]
-    times_after_s = result.times_s[k_e:] - k_e * h_s
-    band_m = BAND * after.amplitude_m
-    resettle_s = settling_time_s(times_after_s, z[k_e:], band_m, min_hold_s=period_after * h_s)
+    h_s = scenario.plant.sample_period_s
     return {
         'scenario': scenario.name,
         'controller': scenario.controller.controller_type,
         'event': event.describe(),
-        'event_s': k_e * h_s,
+        'event_s': event.sample * h_s,
         'duration_s': n * h_s,
-        'rms_z_over_a_before': math.sqrt(np.mean(z_before**2)) / before.amplitude_m,
-        'rms_z_over_a_after': math.sqrt(np.mean(z_after**2)) / after.amplitude_m,
-        'max_abs_z_over_a_before': float(np.max(np.abs(z_before))) / before.amplitude_m,
-        'max_abs_z_over_a_after': float(np.max(np.abs(z[k_e:]))) / after.amplitude_m,
-        'resettle_1pct_s': resettle_s,
-        'left_band': bool(np.any(~(np.abs(z[k_e:]) <= band_m))),
-        'in_band_before': bool(np.all(np.abs(z_before) <= BAND * before.amplitude_m)),
-        'peak_abs_u_before_n': float(np.max(np.abs(u[k_e - period_before : k_e]))),
-        'peak_abs_u_after_n': float(np.max(np.abs(u[k_e:]))),
+        'rms_z_over_a_before': after.rms_z_over_amplitude_before,
+        'rms_z_over_a_after': after.rms_z_over_amplitude,
+        'max_abs_z_over_a_before': before.max_abs_z_over_amplitude,
+        'max_abs_z_over_a_after': after.peak_abs_z_over_amplitude,
+        'resettle_1pct_s': after.reentry_1pct_s,
+        'left_band': after.peak_abs_z_over_amplitude > segments.REENTRY_BAND,
+        'in_band_before': before.max_abs_z_over_amplitude <= segments.REENTRY_BAND,
+        'peak_abs_u_before_n': after.peak_abs_u_before_n,
+        'peak_abs_u_after_n': after.peak_abs_u_n,
         'stopped_early': result.stopped_early,
     }
 

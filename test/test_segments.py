@@ -100,9 +100,11 @@ def test_segments_start_at_the_distinct_applied_event_samples():
     assert segment_bounds(scenario, 5000) == [(0, 3000), (3000, 5000)]
     assert segment_bounds(make_scenario(), 10_000) == [(0, 10_000)]
     u = np.arange(10_000, dtype=float)  # peak |u| of a segment: its last sample
-    segments = segment_metrics(scenario, np.zeros(10_000), u)
+    segments = segment_metrics(scenario, -u / 1000.0, u)
     assert [s.events for s in segments] == [(), ('a', 'b'), ('c',)]
     assert [s.peak_abs_u_n for s in segments] == [2999.0, 7000.0, 9999.0]
+    # peak |z| / A over the whole segment, with the A in effect (1, 2, 2)
+    assert [s.peak_abs_z_over_amplitude for s in segments] == [2.999, 3.5, 4.9995]
     assert [(s.start_s, s.stop_s) for s in segments] == [(0.0, 3.0), (3.0, 7.001), (7.001, 10.0)]
     assert [s.amplitude_m for s in segments] == [1.0, 2.0, 2.0]  # the command in effect
 

@@ -130,6 +130,7 @@ _SEGMENT_COLUMNS = (
     ('max_abs_z_over_amplitude', 'max |z|/A', '{:.3e}'),
     ('rms_u_n', 'RMS u N', '{:.4g}'),
     ('peak_abs_u_n', 'peak |u| N', '{:.4g}'),
+    ('peak_abs_z_over_amplitude', 'peak |z|/A', '{:.3e}'),
 )
 
 _EVENT_COLUMNS = (

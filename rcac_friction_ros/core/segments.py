@@ -15,7 +15,8 @@ The events that apply (those at a sample 0 < k < n of a run of n samples,
   the event, the counterpart of the last 10 % of a run that a step's whole-run metrics use.
   ``window`` says which (``'last_period'`` or ``'last_half'``);
 - over that window: RMS z / A, max |z| / A and RMS u (N);
-- peak |u| over the whole segment (N): what an event costs in force is its transient.
+- peak |u| (N) and peak |z| / A over the whole segment: what an event costs in force and in
+  error is its transient.
 
 Per event (the segment that starts at it): the time from the event's sample to the first
 sample from which |z| <= 0.01 A holds for at least ``settling_hold_s``: the rule of the
@@ -66,6 +67,7 @@ class SegmentMetrics:
     rms_z_over_amplitude, max_abs_z_over_amplitude : over the window (None for A = 0).
     rms_u_n : RMS u over the window (N).
     peak_abs_u_n : max |u| over the segment (N).
+    peak_abs_z_over_amplitude : max |z| / A over the segment (None for A = 0).
     settling_hold_s : how long |z| must stay inside the band to count as re-entered (s).
     reentry_1pct_s : time from the event to the re-entry into |z| <= 0.01 A (s); None for the
         first segment, for A = 0, or when |z| does not re-enter within the segment.
@@ -86,6 +88,7 @@ class SegmentMetrics:
     max_abs_z_over_amplitude: float | None
     rms_u_n: float
     peak_abs_u_n: float
+    peak_abs_z_over_amplitude: float | None
     settling_hold_s: float
     reentry_1pct_s: float | None
     peak_abs_u_before_n: float | None
@@ -141,7 +144,7 @@ class _Segment:
         window, _ = segment_window(self.scenario, start, stop)
         self.tail = window.stop - window.start  # a shorter segment's window is no longer
         self.z, self.u = np.zeros(0), np.zeros(0)
-        self.peak_u = None
+        self.peak_u = self.peak_z = None
         self.amplitude_m = self.scenario.command.amplitude_m
         # first_reach[m]: the first sample of the first run of >= m samples inside the band
         # (-1: none yet), for every m up to the hold of the whole segment (a segment cut
@@ -163,6 +166,8 @@ class _Segment:
         """Fold in samples k_start .., all inside the segment."""
         chunk_peak = np.max(np.abs(u))  # NaN-propagating, as the whole-run peak
         self.peak_u = chunk_peak if self.peak_u is None else np.maximum(self.peak_u, chunk_peak)
+        z_peak = np.max(np.abs(z))
+        self.peak_z = z_peak if self.peak_z is None else np.maximum(self.peak_z, z_peak)
         self.z = np.concatenate((self.z, z))[-self.tail :]
         self.u = np.concatenate((self.u, u))[-self.tail :]
         if self.first_reach is not None and self.best < self.first_reach.size - 1:
@@ -213,6 +218,7 @@ class _Segment:
             'max_abs_z_over_amplitude': _relative(float(np.max(np.abs(z))), self.amplitude_m),
             'rms_u_n': math.sqrt(float(np.mean(np.square(u)))),
             'peak_abs_u_n': float(self.peak_u),
+            'peak_abs_z_over_amplitude': _relative(float(self.peak_z), self.amplitude_m),
             'settling_hold_s': hold_s,
             'reentry_1pct_s': reentry_s,
             _WINDOW_PEAK: float(np.max(np.abs(u))),
