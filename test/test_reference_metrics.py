@@ -42,6 +42,9 @@ tolerances, each with its reason (the constants below):
   must be farther from the check's 100 than its tolerance, so that no warning appears or
   disappears on rounding.
 - **the first second of the run**: ``RTOL`` of the window's peak |u| and peak |q|.
+- **a sensitive scenario** (``SENSITIVE``: RCAC by the settings rule through an event, measured
+  up to 6.5e-6 relative in what theta gives): ``SENSITIVE_RTOL`` = 1e-4 in place of ``RTOL``
+  (15 times the worst measured); its first second and its settings as above.
 - **a chaotic scenario** (``CHAOTIC``): the first second as above (the difference is still
   1e-12 of the peak there), the settings equal, and every other metric to ``CHAOTIC_RTOL``
   = 5 % of its value (angles 5 % of their value in degrees): these summarise a bounded
@@ -84,6 +87,13 @@ EARLY_EVERY = 10
 CHAOTIC = {
     'chain_3_gms': 'a last-bit difference grows tenfold per second, 1e-3 of the peak |u| by 13 s',
 }
+SENSITIVE_RTOL = 1e-4
+SENSITIVE = {
+    name: 'RCAC by the settings rule over 100 s with an event: what theta gives (its change over '
+    'the last period, the controller at the tone) differs up to 6.5e-6 relative under the '
+    'dispatch pass (change_frequency: the controller phase at the tone; 2.8e-6 theta change)'
+    for name in ('change_frequency', 'change_friction_x3', 'change_payload')
+}
 
 EXACT = {
     'amplitude_m',
@@ -103,6 +113,16 @@ EXACT = {
     'stopped_early',
     'tones.omega_per_control_sample_rad',
     'tones.omega_rad_s',
+    'segments.start_sample',
+    'segments.stop_sample',
+    'segments.start_s',
+    'segments.stop_s',
+    'segments.events',
+    'segments.amplitude_m',
+    'segments.period_s',
+    'segments.window',
+    'segments.window_s',
+    'segments.settling_hold_s',
 }
 MAGNITUDES = {
     'peak_abs_u_after_1s_n',
@@ -117,12 +137,19 @@ MAGNITUDES = {
     'tones.gain_product',
     'tones.gain_ur',
     'tones.gain_uy',
+    'segments.rms_u_n',
+    'segments.peak_abs_u_n',
+    'segments.peak_abs_u_before_n',
 }
 DIFFERENCES = {
     'max_abs_z_over_amplitude_last_period',
     'rms_z_over_amplitude_last_period',
     'tones.controller_residual',
     'tones.error_gain',
+    'segments.rms_z_over_amplitude',
+    'segments.max_abs_z_over_amplitude',
+    'segments.peak_abs_z_over_amplitude',
+    'segments.rms_z_over_amplitude_before',
 }
 ANGLES_DEG = {
     'tones.controller_phase_uw_deg',
@@ -131,7 +158,7 @@ ANGLES_DEG = {
     'tones.phase_uy_deg',
 }
 ANGLE_SUMS_DEG = {'tones.phase_sum_deg'}
-BAND_TIMES_S = {'t_1pct_s', 't_5pct_s'}
+BAND_TIMES_S = {'t_1pct_s', 't_5pct_s', 'segments.reentry_1pct_s'}
 FLAGS = {'tones.internal_model'}
 
 
@@ -162,10 +189,11 @@ def _reference() -> dict:
 
 
 def _flat(metrics: dict) -> dict[str, object]:
-    """{'tones[1].gain_ur': value, ...}: each tone's keys under its index."""
-    flat = {key: value for key, value in metrics.items() if key != 'tones'}
-    for index, tone in enumerate(metrics.get('tones', [])):
-        flat.update({f'tones[{index}].{key}': value for key, value in tone.items()})
+    """{'tones[1].gain_ur': value, ...}: each tone's (and segment's) keys under its index."""
+    flat = {key: value for key, value in metrics.items() if key not in ('tones', 'segments')}
+    for listed in ('tones', 'segments'):
+        for index, entry in enumerate(metrics.get(listed, [])):
+            flat.update({f'{listed}[{index}].{key}': value for key, value in entry.items()})
     return flat
 
 
@@ -173,25 +201,30 @@ def _class_key(key: str) -> str:
     return re.sub(r'\[\d+\]', '', key)
 
 
-def _allowed(key: str, expected, sample_period_s: float, chaotic: bool) -> float:
-    """The largest |difference| allowed for ``key`` whose reference value is ``expected``."""
+def _allowed(
+    key: str, expected, sample_period_s: float, chaotic: bool, rtol: float = RTOL
+) -> float:
+    """The largest |difference| allowed for ``key`` whose reference value is ``expected``
+    (``rtol``: RTOL, or SENSITIVE_RTOL for a sensitive scenario)."""
     kind = _class_key(key)
     if chaotic and kind not in EXACT:
         return CHAOTIC_RTOL * abs(expected)
     if kind in MAGNITUDES:
-        return RTOL * abs(expected)
+        return rtol * abs(expected)
     if kind in DIFFERENCES:
-        return RTOL * abs(expected) + ATOL_DIFFERENCE
+        return rtol * abs(expected) + ATOL_DIFFERENCE
     if kind in ANGLES_DEG:
-        return math.degrees(RTOL)
+        return math.degrees(rtol)
     if kind in ANGLE_SUMS_DEG:
-        return 2.0 * math.degrees(RTOL)
+        return 2.0 * math.degrees(rtol)
     if kind in BAND_TIMES_S:
         return sample_period_s * (1.0 + 1e-9)
     raise AssertionError(f'{key}: no tolerance for this metric: add it to a class above')
 
 
-def metric_differences(expected: dict, got: dict, chaotic: bool = False) -> list[str]:
+def metric_differences(
+    expected: dict, got: dict, chaotic: bool = False, rtol: float = RTOL
+) -> list[str]:
     """One line per metric of ``got`` outside its tolerance of ``expected`` (empty: all
     within), naming the metric, both values and the tolerance."""
     expected_flat, got_flat = _flat(expected), _flat(got)
@@ -210,7 +243,7 @@ def metric_differences(expected: dict, got: dict, chaotic: bool = False) -> list
         if not isinstance(have, float):
             lines.append(f'{key}: {have!r}, reference {want!r}')
             continue
-        allowed = _allowed(key, want, h_s, chaotic)
+        allowed = _allowed(key, want, h_s, chaotic, rtol)
         if not abs(have - want) <= allowed:
             lines.append(f'{key}: {have!r}, reference {want!r}: |difference| > {allowed:.3g}')
     return lines
@@ -231,6 +264,13 @@ def early_differences(expected: dict, got: dict) -> list[str]:
     return lines
 
 
+def _rtol(name: str) -> float:
+    """The relative tolerance of a magnitude of scenario ``name``."""
+    if name in CHAOTIC:
+        return CHAOTIC_RTOL
+    return SENSITIVE_RTOL if name in SENSITIVE else RTOL
+
+
 def test_every_bundled_scenario_has_a_reference():
     assert sorted(_reference()) == sorted(list_examples())
 
@@ -238,7 +278,7 @@ def test_every_bundled_scenario_has_a_reference():
 @pytest.mark.parametrize('name', sorted(list_examples()))
 def test_the_run_matches_the_reference_within_its_tolerances(name):
     expected, got = _reference()[name], _entry(name)
-    lines = metric_differences(expected['metrics'], got['metrics'], chaotic=name in CHAOTIC)
+    lines = metric_differences(expected['metrics'], got['metrics'], name in CHAOTIC, _rtol(name))
     lines += early_differences(expected['early'], got['early'])
     assert not lines, f'{name} differs from {REFERENCE.name}:\n' + '\n'.join(lines)
 
@@ -251,7 +291,7 @@ def test_no_reference_flag_is_within_rounding_of_its_threshold(name):
         if tone['internal_model'] is None:
             continue
         margin = abs(tone['controller_denominator_abs'] - threshold)
-        rtol = CHAOTIC_RTOL if name in CHAOTIC else RTOL
+        rtol = _rtol(name)
         assert margin > rtol * tone['controller_denominator_abs'], (name, tone)
 
 
@@ -259,7 +299,7 @@ def test_no_reference_flag_is_within_rounding_of_its_threshold(name):
 def test_no_reference_ratio_is_within_rounding_of_the_spike_check(name):
     metrics = _reference()[name]['metrics']
     ratio = metrics['peak_abs_u_n'] / metrics['rms_u_n']
-    rtol = CHAOTIC_RTOL if name in CHAOTIC else RTOL
+    rtol = _rtol(name)
     assert abs(ratio - SPIKE_RATIO) > 2.0 * rtol * SPIKE_RATIO, (name, ratio)  # two magnitudes
 
 

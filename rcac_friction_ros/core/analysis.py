@@ -27,6 +27,7 @@ import numpy as np
 from .controllers.rcac.response import INTERNAL_MODEL_THRESHOLD
 from .controllers.registry import tone_response
 from .engine import MetricsResult, SimulationResult
+from .events import scenario_at
 from .metric_fold import (
     SETTLING_BANDS,
     STEP_WINDOW_FRACTION,
@@ -354,10 +355,13 @@ def analyse(result: SimulationResult | MetricsResult) -> dict:
         RMS u over the segment's last period or last half, peak |u|, and per event the time
         to re-enter 1 % of A, peak |u| and RMS z / A of the segment before).
     """
-    scenario = result.scenario
+    inputs = result.metric_inputs()
+    # the steady metrics and tones are those of the world in effect at the run's end (events:
+    # its command), the settling times those of the start's amplitude; the segments the rest
+    scenario = scenario_at(result.scenario, max(0, inputs.n_samples - 1))
     h_s = scenario.plant.sample_period_s
     amplitude_m = scenario.command.amplitude_m
-    inputs = result.metric_inputs()
+    start_amplitude_m = result.scenario.command.amplitude_m  # the settling bands' A
     window, period_s = metric_window(inputs.n_samples, scenario)
     rows = None if window is None else inputs.local(window)
     n_samples = inputs.n_samples
@@ -391,7 +395,7 @@ def analyse(result: SimulationResult | MetricsResult) -> dict:
     analysis['settling_hold_s'] = hold_s
     for key in SETTLING_BANDS:  # bands fraction * amplitude, see MetricFold
         band_exit = inputs.band_exits[key]
-        analysis[key] = band_exit.settling_time_s(hold_s) if amplitude_m else None
+        analysis[key] = band_exit.settling_time_s(hold_s) if start_amplitude_m else None
     if window is not None:
         z, u = inputs.performance_m[rows], inputs.control_n[rows]
         analysis['rms_z_over_amplitude_last_period'] = _relative(_rms(z), amplitude_m)

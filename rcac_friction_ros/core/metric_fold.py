@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import Scenario
-from .events import event_samples
+from .events import event_samples, scenario_at
 from .segments import SegmentFold, SegmentMetrics
 from .windows import held_long_enough, whole_periods_window
 
@@ -170,9 +170,16 @@ class MetricFold:
     """
 
     def __init__(self, scenario: Scenario, max_samples: int):
-        window, self._period_s = metric_window(max_samples, scenario)
-        self._tail = max(2, 0 if window is None else window.stop - window.start)
-        amplitude_m = scenario.command.amplitude_m
+        # the steady window is that of the command in effect at the run's end, which may be
+        # any of the worlds its events make (an early stop): the longest window and period
+        tails, periods = [2], []
+        for start in (0, *event_samples(scenario.events, max_samples)):
+            window, period_s = metric_window(max_samples, scenario_at(scenario, start))
+            tails.append(0 if window is None else window.stop - window.start)
+            periods += [] if period_s is None else [period_s]
+        self._tail = max(tails)
+        self._period_s = max(periods) if periods else None
+        amplitude_m = scenario.command.amplitude_m  # settling: to the band of the start's A
         self._exits = {key: BandExit(f * amplitude_m) for key, f in SETTLING_BANDS.items()}
         n_masses = scenario.plant.n_masses
         self._n = 0
