@@ -72,6 +72,7 @@ NAMES = {
         'ground_truth_batch',
         *TOPIC_NAMES,
         'events_topic',
+        'changes_topic',
         'diagnostics_topic',
         'diagnostics_period_s',
         'measurement_frame_id',
@@ -93,6 +94,7 @@ NAMES = {
         'force_topic',
         'adaptation_topic',
         'events_topic',
+        'changes_topic',
         'diagnostics_topic',
         'diagnostics_period_s',
         'force_frame_id',
@@ -105,6 +107,7 @@ NAMES = {
         'expected_reference_subscribers',
         'reference_topic',
         'events_topic',
+        'changes_topic',
         'reference_frame_id',
     ),
     'mcap_recorder': (

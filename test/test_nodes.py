@@ -7,6 +7,7 @@ conditions with deadlines while spinning an in-test node, never by sleeping.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import re
@@ -246,6 +247,92 @@ def test_lockstep_run_with_a_noisy_quantised_sensor_equals_the_offline_engine_to
     assert np.array_equal(measured, resolution_m * np.rint(measured / resolution_m))
     assert not np.array_equal(truth, resolution_m * np.rint(truth / resolution_m))
     assert np.std(measured - truth) > 1e-3  # sqrt(2^2 + 1^2 / 12) mm
+
+
+EVENTS = {
+    # the plant: a heavier mass with more friction, and a noisy sensor, from sample 300
+    'heavier': {
+        'at_sample': 300,
+        'plant': {'masses_kg': [1.5], 'measurement_noise_m': 1e-3},
+        'friction': {'mass_1': {'coulomb_force_n': 2.0}},
+    },
+    'retarget': {'at_sample': 450, 'command': {'amplitudes_m': [3.0], 'offset_m': 0.5}},
+    'restart': {'at_sample': 600, 'controller': {'reset': True}},
+    'freeze': {'at_s': 0.8, 'controller': {'adaptation': False}},
+}
+"""A world that changes mid-run (core/events.py): a change for each node."""
+
+
+def with_events(parameters: dict) -> None:
+    parameters['scenario']['events'] = EVENTS
+
+
+def changes_subscription(graph) -> list[str]:
+    """The JSON of every /rcac/changes message (transient local: none missed by a late
+    match)."""
+    received: list[str] = []
+    graph.node.create_subscription(
+        String,
+        run_topics.CHANGES,
+        lambda message: received.append(message.data),
+        ros_topics.CHANGES_QOS,
+    )
+    return received
+
+
+@pytest.mark.numerical  # the same-machine twin, also under the dispatch pass
+@pytest.mark.parametrize('delay', [0, 1])
+def test_lockstep_run_with_events_equals_the_offline_engine_to_the_last_bit(ros, tmp_path, delay):
+    def edit(parameters: dict) -> None:
+        with_events(parameters)
+        parameters['loop'] = {'actuation_delay_samples': delay}
+
+    path = _write_params(tmp_path, 'example_5_1', edit)
+    changes = changes_subscription(ros[1])
+    scenario, control, measured, raw = _lockstep_run(ros, 'example_5_1', 1.0, path)
+    assert [event.sample for event in scenario.events] == [300, 450, 600, 800]
+    offline = simulate(scenario, duration_s=1.0)
+    assert np.array_equal(control, offline.control_n)
+    assert np.array_equal(measured, offline.measured_positions_m)
+    period_ns = loop.sample_period_ns(scenario.plant.sample_period_s)
+    truth = _by_sample(_messages(raw[run_topics.GROUND_TRUTH], JointState), period_ns)
+    assert np.array_equal([list(truth[k].position) for k in range(1000)], offline.positions_m)
+    assert np.array_equal([truth[k].effort[0] for k in range(1000)], offline.friction_n[:, 0])
+    references = _by_sample(_messages(raw[run_topics.REFERENCE], PointStamped), period_ns)
+    assert np.array_equal([references[k].point.x for k in range(1000)], offline.command_m)
+    # the events changed the run from their samples on, not before
+    unchanged = simulate(dataclasses.replace(scenario, events=()), duration_s=1.0)
+    assert np.array_equal(control[:300], unchanged.control_n[:300])
+    assert not np.array_equal(measured[300:], unchanged.measured_positions_m[300:])
+    # each node published what it applied, at its sample
+    ros[1].spin_until(lambda: len(changes) >= 4, 10.0, lambda: f'4 changes (got {changes})')
+    applied = sorted(
+        (entry['sample'], entry['node'], entry['name'], entry['source'], entry['changes'])
+        for entry in map(json.loads, changes)
+    )
+    assert applied == [
+        (
+            300,
+            'plant_simulator',
+            'heavier',
+            'scheduled',
+            {
+                'plant.masses_kg': [1.5],
+                'plant.measurement_noise_m': 1e-3,
+                'friction.mass_1.coulomb_force_n': 2.0,
+            },
+        ),
+        (
+            450,
+            'command_generator',
+            'retarget',
+            'scheduled',
+            {'command.amplitudes_m': [3.0], 'command.offset_m': 0.5},
+        ),
+        (600, 'rcac_controller', 'restart', 'scheduled', {'controller.reset': True}),
+        (800, 'rcac_controller', 'freeze', 'scheduled', {'controller.adaptation': False}),
+    ], changes
+    assert len(changes) == 4
 
 
 def _realtime_plant_answered_once(ros, path, duration_s, measurements, force_n, *extra):

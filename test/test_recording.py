@@ -44,15 +44,18 @@ from rcac_friction_ros.cli.analyze import main as analyze_main
 from rcac_friction_ros.core.analysis import analyse
 from rcac_friction_ros.core.config import Scenario
 from rcac_friction_ros.core.engine import simulate
+from rcac_friction_ros.core.events import ScenarioEvent
 from rcac_friction_ros.interface.cdr import (
     decode_columns,
     encode_columns,
     leading_time_ns,
     walk,
 )
+from rcac_friction_ros.interface.changes import LIVE, AppliedChange, live_name
 from rcac_friction_ros.interface.events import Event
 from rcac_friction_ros.interface.layouts import TIMING_FIELDS
 from rcac_friction_ros.interface.topics import DEFAULT_TOPICS, message_definition
+from rcac_friction_ros.nodes.ros_topics import CHANGES_QOS
 from rcac_friction_ros.recording import (
     RecordingError,
     RunWriter,
@@ -186,6 +189,8 @@ class FakeRun:
 
     N_THETA = 60  # example_5_1: n_c = 20
     EVENT_SAMPLES = (100, 1500)  # a fault event on /rcac/events at these samples
+    CHANGE_SAMPLE = 1200  # a live change applied, and one refused, on /rcac/changes
+    CHANGE = (('friction.mass_1.coulomb_force_n', 2.0),)
 
     def __init__(self, ros: RosTestNode):
         node = ros.node
@@ -209,6 +214,7 @@ class FakeRun:
             '/plant/timing': node.create_publisher(Float64MultiArray, '/plant/timing', _qos(1000)),
             '/rcac/events': node.create_publisher(String, '/rcac/events', _qos(100)),
             '/diagnostics': node.create_publisher(DiagnosticArray, '/diagnostics', _qos(10)),
+            '/rcac/changes': node.create_publisher(String, '/rcac/changes', CHANGES_QOS),
         }
         self.sent = {topic: [] for topic in self.publishers}
 
@@ -277,6 +283,15 @@ class FakeRun:
             event = String(data=text)
             self.publishers['/rcac/events'].publish(event)
             self.sent['/rcac/events'].append(event)
+        if k == self.CHANGE_SAMPLE:
+            refused = (('plant.masses_kg', [-1.0]),)
+            for change in (
+                AppliedChange('fake_plant', k, live_name(k), LIVE, self.CHANGE),
+                AppliedChange('fake_plant', k, live_name(k), LIVE, refused, 'negative'),
+            ):
+                message = String(data=change.to_json())
+                self.publishers['/rcac/changes'].publish(message)
+                self.sent['/rcac/changes'].append(message)
 
     def publish_paced(self, samples: range, rate_hz: float = 1000.0, on_sample=None) -> None:
         """One sample every 1 / rate_hz on absolute deadlines (pacing, as a plant runs)."""
@@ -451,6 +466,11 @@ def test_recorder_writes_a_complete_rosbag2_mcap_of_a_synthetic_run(tmp_path, do
     assert loaded.events.counts == {'off_grid': {'fake_plant': 2}}
     assert loaded.events.reported == {'off_grid': {'fake_plant': 2}}
     assert [json.loads(line)['sample'] for line in loaded.events.first] == [100, 1500]
+    # the run's events are the changes applied (/rcac/changes), the refused one left out
+    assert [change.refused for change in loaded.changes] == ['', 'negative']
+    assert loaded.result.scenario.events == (
+        ScenarioEvent(FakeRun.CHANGE_SAMPLE, FakeRun.CHANGE, f'live_{FakeRun.CHANGE_SAMPLE}'),
+    )
     result = loaded.result
     assert result.times_s.size == n
     expected = [FakeRun.values(k) for k in range(n)]

@@ -13,7 +13,9 @@ exactly like an offline run: same table, same JSON keys, same figure, and in the
 events). On stderr: an unfinished recording (a killed recorder: read as far as it is intact,
 ``rcac-recover`` makes it complete), missing samples, one line for the bad messages dropped
 (truncated, NaN, wrong length, stamps off the grid or outside the run, duplicates) and the
-fault events of /rcac/events (counts per fault and node, the first few), and the misuse
+fault events of /rcac/events (counts per fault and node, the first few), the changes of the
+world the nodes applied or refused (/rcac/changes: one ``change:`` line each; the run's
+events, which the analysis and ``--compare-offline`` apply, are those), and the misuse
 checks of ``rcac-sim`` on the recorded run, the force limit from the recorded scenario (one
 ``warning:`` line each; the exit status is unchanged). Bad input (no such
 file, not an MCAP file, a damaged one, bad metadata.yaml, no scenario metadata, missing topics)
@@ -171,6 +173,8 @@ def _print_recording_notes(loaded: LoadedRun) -> None:
         print(f'{PROGRAM}: {events.describe()}', file=sys.stderr)
         for line in events.first:
             print(f'{PROGRAM}: event: {line}', file=sys.stderr)
+    for change in loaded.changes or ():
+        print(f'{PROGRAM}: change: {change.node}: {change.describe()}', file=sys.stderr)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -120,8 +120,15 @@ class SimulationResult(_ControllerFacts):
     def measured_positions_m(self) -> np.ndarray:
         """(n, n_masses) the positions as the sensor reported them to the controller (and on
         /plant/measurement): a pure function of the true positions, the sample index and the
-        scenario's ``plant`` sensor keys (:mod:`.sensor`), recomputed, not stored."""
-        return measure_positions(self.scenario.plant.sensor, self.positions_m)
+        scenario's ``plant`` sensor keys (:mod:`.sensor`; those of its events from their
+        samples on), recomputed, not stored."""
+        positions = self.positions_m
+        if not self.scenario.events:
+            return measure_positions(self.scenario.plant.sensor, positions)
+        out = np.empty_like(positions, dtype=np.float64)
+        for first, stop, plant in events.plant_segments(self.scenario, positions.shape[0]):
+            out[first:stop] = measure_positions(plant.sensor, positions[first:stop], first)
+        return out
 
     def metric_inputs(self) -> MetricInputs:
         """What :func:`~.analysis.analyse` reads: the histories folded as one chunk."""

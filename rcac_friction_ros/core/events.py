@@ -285,6 +285,22 @@ def apply_to_controller(controller, changes: Iterable[tuple[str, object]]) -> li
     return done
 
 
+def plant_segments(scenario, n_samples: int) -> list[tuple[int, int, PlantConfig]]:
+    """(first, stop, plant config) of the samples first .. stop - 1 of a run of
+    ``n_samples`` over which one plant (sensor included) holds: one segment without plant
+    events."""
+    segments, first, world = [], 0, world_of(scenario)
+    for event in scenario.events:  # in sample order
+        if not event.owned_by(PLANT) or event.sample >= n_samples:
+            continue
+        if event.sample > first:
+            segments.append((first, event.sample, world.plant))
+            first = event.sample
+        world = world.changed(event.changes)
+    segments.append((first, n_samples, world.plant))
+    return segments
+
+
 def event_samples(events: Sequence[ScenarioEvent], n_samples: int) -> list[int]:
     """The distinct samples 1 .. n_samples - 1 at which ``events`` apply, in order."""
     return sorted({event.sample for event in events if 0 < event.sample < n_samples})

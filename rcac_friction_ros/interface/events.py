@@ -44,6 +44,7 @@ STARTUP_SPIKE = 'startup_spike'  # peak |u| > 100 x RMS u of the run so far
 SATURATED = 'saturated'  # |u| at the force limit in more than half of the last window
 MISUSE = (STARTUP_SPIKE, SATURATED)
 FORCE_LIMIT_GREW = 'force_limit_grew'  # RCAC's growing force bound rose (the output was stuck)
+CHANGE_REFUSED = 'change_refused'  # a live change of the world refused (interface/changes.py)
 FAULTS = (
     *DROP_REASONS,
     PEER_SILENT,
@@ -53,6 +54,7 @@ FAULTS = (
     FAULT_FORCE,
     *MISUSE,
     FORCE_LIMIT_GREW,
+    CHANGE_REFUSED,
 )
 
 

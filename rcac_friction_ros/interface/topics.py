@@ -21,6 +21,9 @@ ADAPTATION = '/controller/adaptation'
 TIMING = '/plant/timing'
 EVENTS = '/rcac/events'
 """Fault events (std_msgs/String, one JSON object each: node, sample, fault, detail), rare."""
+CHANGES = '/rcac/changes'
+"""The changes of the world each node applies (std_msgs/String, one JSON object each:
+interface/changes.py), rare; transient local, so a subscriber that joins late gets them."""
 DIAGNOSTICS = '/diagnostics'
 """Node health (diagnostic_msgs/DiagnosticArray, the ROS convention): plant and controller,
 once a second each (interface/diagnostics.py)."""
@@ -31,6 +34,11 @@ CLOCK_QOS_DEPTH = DATA_QOS_DEPTH
 """/clock is recorded per sample too (lockstep): the same depth, a lagging reader loses none."""
 DIAGNOSTICS_QOS_DEPTH = 10
 """/diagnostics: reliable, keep-last 10 (about 1 message per node and second)."""
+CHANGES_QOS_DEPTH = 1000
+"""/rcac/changes: reliable, keep-last 1000, transient local (a change is kept for a recorder
+whose subscription is matched after it: the command applies a change up to lead_samples
+ahead, before the run starts for a change early in it)."""
+TRANSIENT_LOCAL = 'transient_local'
 
 
 @dataclass(frozen=True)
@@ -45,6 +53,8 @@ class TopicSpec:
     per_sample : one message per plant sample k (stamp k h): gaps and duplicates are checked.
     only_in : the timing mode (``lockstep`` / ``realtime``) in which alone the topic is
         published; None: both.
+    durability : ``volatile``, or ``transient_local`` (the publishers keep their last
+        ``depth`` messages for a subscriber that joins late).
     """
 
     name: str
@@ -52,6 +62,7 @@ class TopicSpec:
     depth: int = DATA_QOS_DEPTH
     per_sample: bool = False
     only_in: str | None = None
+    durability: str = 'volatile'
 
     def published_in(self, mode: str) -> bool:
         """Whether a run in timing mode ``mode`` publishes this topic."""
@@ -69,6 +80,7 @@ DEFAULT_TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(ADAPTATION, 'std_msgs/msg/Float64MultiArray'),
     TopicSpec(TIMING, 'std_msgs/msg/Float64MultiArray', only_in='realtime'),
     TopicSpec(EVENTS, 'std_msgs/msg/String'),
+    TopicSpec(CHANGES, 'std_msgs/msg/String', CHANGES_QOS_DEPTH, durability=TRANSIENT_LOCAL),
     TopicSpec(DIAGNOSTICS, 'diagnostic_msgs/msg/DiagnosticArray', DIAGNOSTICS_QOS_DEPTH),
 )
 DEFAULT_TOPIC_NAMES: tuple[str, ...] = tuple(spec.name for spec in DEFAULT_TOPICS)
@@ -179,12 +191,14 @@ def qos_dict(
 
 
 def default_qos(spec: TopicSpec) -> dict:
-    """The profile docs/ros_interface.md prescribes: reliable, keep-last ``spec.depth``."""
-    return qos_dict(depth=spec.depth)
+    """The profile docs/ros_interface.md prescribes: reliable, keep-last ``spec.depth``, the
+    topic's durability."""
+    return qos_dict(depth=spec.depth, durability=spec.durability)
 
 
 __all__ = [
     'ADAPTATION',
+    'CHANGES',
     'CLOCK',
     'DEFAULT_TOPICS',
     'DEFAULT_TOPIC_NAMES',

@@ -22,25 +22,35 @@ is dropped, counted and reported (``/rcac/events``). A restarted command joins a
 way at the first /clock it sees, and a repeated /clock (the plant's resume handshake, when a
 restarted controller or command subscribes) has the references from that sample on published
 again; so does a subscriber that joins the reference topic while no /clock comes.
+
+A world that changes mid-run (core/events.py): a ``command.*`` change, scheduled
+(``scenario.events``) or live (its settable parameters, nodes/live_changes.py), holds for r(k)
+from the first sample k published after it is due (a scheduled one: its own sample; a live
+one: the next sample not yet published, up to ``lead_samples`` ahead of the loop); each is
+published on ``/rcac/changes``.
 """
 
 from __future__ import annotations
 
+import bisect
 import time
 
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
+from ..core import events as world_events
 from ..core import kernels, loop
 from ..core.commands import command_sample
 from ..interface import cdr, events, exit_codes
 from ..interface import topics as run_topics
+from ..interface.changes import ChangeSchedule
 from ..interface.protocol import ClockFollower
 from . import (
     declarations,
     faults,
     inboxes,
+    live_changes,
     messages,
     node_main,
     parameters,
@@ -61,9 +71,12 @@ class CommandNode(inboxes.InboxOwner, Node):
         super().__init__(NODE_NAME, **kwargs)
         params = parameters.declare_node_parameters(self, NODE.parameters)
         self._params = params
-        scenario = parameters.declare_scenario(self, params['duration_s'])
-        # CommandConfig.at_sample's arithmetic, with its coefficient vector built once
-        self._coefficients = scenario.command.coefficients()
+        owner = world_events.COMMAND
+        scenario = parameters.declare_scenario(self, params['duration_s'], settable=owner)
+        # CommandConfig.at_sample's arithmetic, with its coefficient vector built once per
+        # command: r(k) from the segment whose first sample is the last <= k
+        self._segment_starts = [0]
+        self._segments = [scenario.command.coefficients()]
         # lockstep: the /clock taken below also drives the node clock (sim_clock.own_sim_clock);
         # rclpy's own /clock subscription is dropped before the compile (the plant counts them)
         lockstep = params['mode'] == declarations.LOCKSTEP
@@ -84,8 +97,18 @@ class CommandNode(inboxes.InboxOwner, Node):
         self._period_s = params['publish_period_s']
         self._reference_wire = cdr.PointStampedEncoder(params['reference_frame_id'])  # cdr.py
         self._faults = faults.FaultReporter(self, params['events_topic'])
+        self._changes = ChangeSchedule(scenario, owner, self.get_name())
+        self._live = live_changes.LiveChanges(
+            self,
+            self._changes,
+            params['changes_topic'],
+            self._faults,
+            parameters.settable_keys(owner, scenario.plant.n_masses),
+            self._last_published,
+        )
+        self._newest = -1  # the newest sample published
         # lockstep: which references each /clock calls for (interface/protocol.py)
-        self._clock = ClockFollower(self._n, self._period_ns, self._lead)
+        self._clock_follower = ClockFollower(self._n, self._period_ns, self._lead)
         self._new_subscribers = None  # lockstep: faults.NewSubscriberWatch once ready
         self._next_k = 0  # realtime: the next sample to publish
         self._ready = False
@@ -132,7 +155,7 @@ class CommandNode(inboxes.InboxOwner, Node):
         if self._new_subscribers is None:
             self._new_subscribers = faults.NewSubscriberWatch(self, (self._publisher,))
         elif not taken and self._new_subscribers.joined():
-            start = self._clock.resend()
+            start = self._clock_follower.resend()
             self.get_logger().info(
                 f'references from sample {start} on sent again (a new subscriber)'
             )
@@ -158,7 +181,7 @@ class CommandNode(inboxes.InboxOwner, Node):
             self._drop(events.MALFORMED, -1, str(error))
             return
         stamp_ns = sec * loop.NS_PER_S + nanosec
-        dropped = self._clock.on_clock(stamp_ns)
+        dropped = self._clock_follower.on_clock(stamp_ns)
         if dropped is not None:
             self._drop(dropped, stamp_ns, f'stamped {stamp_ns} ns')
             return
@@ -170,10 +193,10 @@ class CommandNode(inboxes.InboxOwner, Node):
 
     def _publish_clocked(self) -> None:
         """Lockstep: publish what the clock calls for."""
-        samples = self._clock.to_publish()
+        samples = self._clock_follower.to_publish()
         if samples:
             self._publish_samples(samples)
-            self._clock.published(samples[-1])
+            self._clock_follower.published(samples[-1])
 
     def _realtime_tick(self) -> float:
         """Publish up to lead_samples beyond the sample due at start + k h; time to the next
@@ -191,9 +214,33 @@ class CommandNode(inboxes.InboxOwner, Node):
 
     def _publish_samples(self, samples: range) -> None:
         encode, publish = self._reference_wire.encode, self._publisher.publish
-        coefficients, h, period_ns = self._coefficients, self._h, self._period_ns
+        h, period_ns = self._h, self._period_ns
+        coefficients = self._coefficients_at(samples[0])
         for k in samples:
+            if k > self._newest:
+                self._newest = k
+                if k >= self._changes.next_sample:
+                    self._apply_changes(k)
+                    coefficients = self._segments[-1]
+            elif k in self._segment_starts:  # a resend crosses a change
+                coefficients = self._coefficients_at(k)
             publish(encode(loop.stamp_ns(k, period_ns), command_sample(coefficients, k, h)))
+
+    def _coefficients_at(self, k: int):
+        """The command coefficients of r(k) (core/commands.py)."""
+        return self._segments[bisect.bisect_right(self._segment_starts, k) - 1]
+
+    def _apply_changes(self, k: int) -> None:
+        """The changes due at sample k: r(k) on from the new command; each on /rcac/changes."""
+        applied = self._changes.due(k)
+        if any(not change.refused for change in applied):
+            self._segment_starts.append(k)
+            self._segments.append(self._changes.world.command.coefficients())
+        for change in applied:
+            self._live.applied(change)
+
+    def _last_published(self) -> int:
+        return self._newest
 
 
 def main(args=None) -> int:

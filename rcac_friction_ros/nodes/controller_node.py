@@ -44,6 +44,13 @@ than half of the last steady-metric window: one command period, the last 10 % of
 step) are each published once as a fault event (``startup_spike``, ``saturated``) the sample
 they first trip, with the one-line message naming the setting to look at; a check re-arms
 once its quantity has fallen to half its threshold. ``~/reset`` starts the monitor afresh.
+
+A world that changes mid-run (core/events.py): ``controller.adaptation`` and
+``controller.reset``, scheduled (``scenario.events``) or live (the settable parameters of the
+same names, nodes/live_changes.py; a reset set true is set back to false once done), apply
+before the first measurement k at or after their sample is answered (before u(k); with a
+decimation the next update instant uses them), and are published on ``/rcac/changes``. A
+reset also restarts the misuse checks, as ``~/reset`` does.
 """
 
 from __future__ import annotations
@@ -57,6 +64,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool, Trigger
 
+from ..core import events as world_events
 from ..core import kernels, loop
 from ..core.controllers.base import ControllerNumericalError
 from ..core.engine import build_controller
@@ -64,6 +72,7 @@ from ..core.loop import SampleSemantics
 from ..core.metric_fold import metric_window, metric_window_label
 from ..core.misuse import MisuseMonitor
 from ..interface import cdr, events, exit_codes
+from ..interface.changes import ChangeSchedule
 from ..interface.diagnostics import (
     ControllerState,
     DurationStats,
@@ -77,6 +86,7 @@ from . import (
     declarations,
     faults,
     inboxes,
+    live_changes,
     messages,
     node_main,
     parameters,
@@ -99,7 +109,8 @@ class ControllerNode(inboxes.InboxOwner, Node):
         super().__init__(NODE_NAME, **kwargs)
         params = parameters.declare_node_parameters(self, NODE.parameters)
         self._params = params
-        scenario = parameters.declare_scenario(self, params['duration_s'])
+        owner = world_events.CONTROLLER
+        scenario = parameters.declare_scenario(self, params['duration_s'], settable=owner)
         self._scenario = scenario
         self._lockstep = params['mode'] == declarations.LOCKSTEP
         self._lock_at_start = not self._lockstep  # --rt-priority: at the first measurement
@@ -149,6 +160,17 @@ class ControllerNode(inboxes.InboxOwner, Node):
             measurement_timeout_s=params['measurement_timeout_s'],
         )
         self._faults = faults.FaultReporter(self, params['events_topic'])
+        # the world's changes the controller applies (core/events.py), before u(k)
+        self._changes = ChangeSchedule(scenario, owner, self.get_name())
+        adapts = self._changes.adapts and self._controller.adaptation_enabled
+        self._live = live_changes.LiveChanges(
+            self,
+            self._changes,
+            params['changes_topic'],
+            self._faults,
+            live_changes.declare_controller_actions(self, adapts),
+            lambda: self._last_answered_k,
+        )
         # the misuse checks on the forces published (core/misuse.py); the saturation window is
         # the steady-metric window of the whole run, as rcac-analyze takes it
         window, _ = metric_window(self._n, scenario)
@@ -302,6 +324,8 @@ class ControllerNode(inboxes.InboxOwner, Node):
         answers = self._answers
         ready = self._subscribers_ready()
         while (measurement := answers.next_answer(now_s, ready)) is not None:
+            if measurement.k >= self._changes.next_sample:
+                self._apply_changes(measurement.k)
             if measurement.reference_m is not None:  # an update instant with its r(k)
                 started_s = time.perf_counter()
                 self._update(measurement)
@@ -309,6 +333,22 @@ class ControllerNode(inboxes.InboxOwner, Node):
             self._publish(measurement)
             self._answered += 1
             self._last_answered_k = measurement.k
+
+    def _apply_changes(self, k: int) -> None:
+        """The changes due at sample k, before u(k) (core/events.py); each on /rcac/changes."""
+        for change in self._changes.due(k):
+            if not change.refused:
+                world_events.apply_to_controller(self._controller, change.changes)
+                if any(key == world_events.RESET for key, _ in change.changes):
+                    self._after_reset()
+            self._live.applied(change)
+
+    def _after_reset(self) -> None:
+        """What a reset of the controller restarts in the node: the force bound's last value
+        and the misuse checks."""
+        self._limit_n = getattr(self._controller, 'force_limit_now_n', None)
+        self._restarts = 0
+        self._misuse.reset()
 
     # ------------------------------------------------------------------------ the update
 
@@ -408,9 +448,7 @@ class ControllerNode(inboxes.InboxOwner, Node):
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response):
         response.message = self._controller.reset()
-        self._limit_n = getattr(self._controller, 'force_limit_now_n', None)
-        self._restarts = 0
-        self._misuse.reset()
+        self._after_reset()
         response.success = True
         self.get_logger().info(f'reset: {response.message}')
         return response

@@ -102,6 +102,15 @@ def topic_parameter(name: str, default: str, what: str) -> NodeParameter:
     )
 
 
+def changes_parameter() -> NodeParameter:
+    """``changes_topic``: where a loop node tells the changes of the world it applied."""
+    return topic_parameter(
+        'changes_topic',
+        topics.CHANGES,
+        'the changes of the world applied or refused (output; interface/changes.py)',
+    )
+
+
 def frame_id_parameter(name: str, what: str, default: str = WORLD_FRAME) -> NodeParameter:
     """A ``header.frame_id`` parameter (interface/layouts.py: REP 105 name, checked)."""
     return parameter(
@@ -279,6 +288,7 @@ PLANT = NodeDeclaration(
         topic_parameter('force_topic', topics.FORCE, 'the control force (input)'),
         topic_parameter('timing_topic', topics.TIMING, 'realtime timing statistics'),
         topic_parameter('events_topic', topics.EVENTS, 'fault events (in and out)'),
+        changes_parameter(),
         *diagnostics_parameters(),
         frame_id_parameter(
             'measurement_frame_id', 'the measurement (the positions are along its x axis)'
@@ -343,6 +353,7 @@ CONTROLLER = NodeDeclaration(
             'adaptation_topic', topics.ADAPTATION, 'the controller record (RCAC: theta, trace P)'
         ),
         topic_parameter('events_topic', topics.EVENTS, 'fault events (output)'),
+        changes_parameter(),
         *diagnostics_parameters(),
         frame_id_parameter(
             'force_frame_id', 'the force (wrench.force.x along its x axis, on the actuated mass)'
@@ -383,6 +394,7 @@ COMMAND = NodeDeclaration(
         ),
         topic_parameter('reference_topic', topics.REFERENCE, 'the reference r(k)'),
         topic_parameter('events_topic', topics.EVENTS, 'fault events (output)'),
+        changes_parameter(),
         frame_id_parameter('reference_frame_id', 'the reference (point.x along its x axis)'),
     ),
     scenario_keys=True,

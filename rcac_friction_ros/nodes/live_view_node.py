@@ -44,6 +44,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from ..interface import exit_codes
 from ..interface.cdr import STAMP_FIRST_TYPES, leading_time_ns
 from ..interface.topics import (
+    CHANGES,
     DIAGNOSTICS,
     EVENTS,
     TopicSpec,
@@ -65,8 +66,9 @@ NODE_NAME = NODE.name
 FOXGLOVE_MISSING = 'live_view needs foxglove-sdk: pip install foxglove-sdk'
 SCHEMA_ENCODING = 'ros2msg'
 MESSAGE_ENCODING = 'cdr'
-# fault events (rare) and node health (one per node and second): every one forwarded
-UNDECIMATED = frozenset((EVENTS, DIAGNOSTICS))
+# fault events and changes (rare) and node health (one per node and second): every one
+# forwarded
+UNDECIMATED = frozenset((EVENTS, CHANGES, DIAGNOSTICS))
 LINGER_S = 2.0  # keep a topic's subscription this long after its last client left (no churn)
 IDLE_POLL_S = spinning.MAX_SPIN_WAIT_S  # no channel watched: look for a client this often
 STAMPED_TYPES = STAMP_FIRST_TYPES | {'rosgraph_msgs/msg/Clock'}

@@ -4,7 +4,11 @@ Each parameter is declared typed and read-only, its ParameterDescriptor built fr
 (the allowed values in words; IntegerRange / FloatingPointRange where ROS can hold the range).
 A refused value stops the node with :class:`~.parameter_spec.NodeParameterError` naming the
 parameter and what is allowed. The scenario keys follow the scenario schema
-(:func:`~rcac_friction_ros.scenarios.parameter_schema`).
+(:func:`~rcac_friction_ros.scenarios.parameter_schema`); the events of a scenario file
+(``scenario.events.<name>.<key>``) are declared as given, read-only. The keys a node may
+change mid-run (core/events.py, the node's owner) are settable instead
+(nodes/live_changes.py checks a new value): no ROS range and any type in the descriptor, so
+that every refusal is the node's, worded by the setting's spec.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.validate_full_topic_name import validate_full_topic_name
 
+from ..core import events
 from ..core.config import Scenario
 from ..core.spec import ConfigError, field_specs
 from ..interface import topics as run_topics
@@ -32,7 +37,7 @@ from ..scenarios import (
     parameter_schema,
     scenario_from_parameters,
 )
-from ..scenarios.schema import section_variants, top_sections
+from ..scenarios.schema import EVENTS_PREFIX, section_variants, top_sections
 from .parameter_spec import STRING_ARRAY, NodeParameter, NodeParameterError
 
 _TYPE_OF = {
@@ -145,13 +150,44 @@ def _selected_default(key: str, schema, overrides: Mapping[str, Parameter]):
     return schema[key].default
 
 
-def declare_scenario_parameters(node: Node) -> dict[str, object]:
+def _settable(key: str, owner: str | None) -> bool:
+    """Whether ``key`` is one ``owner`` (core/events.py; None: no one) changes mid-run."""
+    if owner is None:
+        return False
+    try:
+        return events.owner_of(key) == owner
+    except ConfigError:
+        return False
+
+
+def _declare_events(node: Node, overrides: Mapping[str, Parameter]) -> list[str]:
+    """Declare each ``scenario.events.*`` value given, read-only, of the type given (the
+    loader checks it); the names declared."""
+    declared = []
+    for name, given in overrides.items():
+        if not name.startswith(EVENTS_PREFIX):
+            continue
+        descriptor = ParameterDescriptor(
+            name=name,
+            type=given.type_.value,
+            description='an event of the scenario (core/events.py)',
+            read_only=True,
+        )
+        node.declare_parameter(name, given.value, descriptor)
+        declared.append(name)
+    return declared
+
+
+def declare_scenario_parameters(node: Node, settable: str | None = None) -> dict[str, object]:
     """Declare every scenario key (typed, read-only, described); return the ones that are set.
 
     The friction blocks follow the length of ``plant.masses_kg``. A key with a fixed default
     is declared with it, if its section's selected model (controller type) has it; required
     and conditional keys, keys of the other models and empty lists are declared by type only
     and are left out of the result when not given, so the core applies its own defaults.
+    The ``scenario.events.*`` given are declared as given. The keys ``settable`` (an owner of
+    core/events.py: ``plant``, ``command``, ``controller``) changes mid-run are declared
+    settable, without a ROS range, of any type (the node checks a new value).
 
     Raises
     ------
@@ -163,7 +199,12 @@ def declare_scenario_parameters(node: Node) -> dict[str, object]:
     masses = _given(overrides, 'plant.masses_kg', [])
     n_masses = len(masses) if not isinstance(masses, (str, int, float, bool)) else 1
     schema = parameter_schema(max(1, n_masses))
-    if any(_is_scenario_key(name) and name not in schema for name in overrides):
+    unknown = [
+        name
+        for name in overrides
+        if _is_scenario_key(name) and name not in schema and not name.startswith(EVENTS_PREFIX)
+    ]
+    if unknown:
         given = {name: p.value for name, p in overrides.items() if _is_scenario_key(name)}
         scenario_from_parameters(given, source)  # raises, naming the key (misspelt, no mass)
     declared = []
@@ -178,6 +219,15 @@ def declare_scenario_parameters(node: Node) -> dict[str, object]:
         if isinstance(default, tuple):
             default = list(default)
         given = overrides.get(key)
+        typed_only = default in (None, []) and given is None
+        if _settable(key, settable):
+            descriptor.read_only = False
+            descriptor.floating_point_range = []
+            descriptor.integer_range = []
+            if not typed_only:  # any type: the node's check words a refusal (live_changes.py)
+                descriptor.dynamic_typing = True
+                descriptor.type = Parameter.Type.NOT_SET.value
+                default = given.value if given is not None else default
         if given is not None and _integer_for_double(spec.type, given):
             # an integer where a double belongs: accepted, as offline (the loader converts)
             descriptor.dynamic_typing = True
@@ -186,6 +236,7 @@ def declare_scenario_parameters(node: Node) -> dict[str, object]:
         typed_only = default in (None, [])
         _declare(node, key, _TYPE_OF[spec.type] if typed_only else default, descriptor, allowed)
         declared.append(key)
+    declared += _declare_events(node, overrides)
     values = {}
     for key in declared:
         try:
@@ -196,15 +247,16 @@ def declare_scenario_parameters(node: Node) -> dict[str, object]:
 
 
 def declare_scenario(
-    node: Node, duration_s: float = 0.0, required: bool = True
+    node: Node, duration_s: float = 0.0, required: bool = True, settable: str | None = None
 ) -> Scenario | None:
     """The node's scenario from its parameters; ``duration_s`` > 0 overrides the file's.
 
     The keys given to the node (files, command line; not the declared defaults) are the
     scenario's own, which the settings rule leaves alone. Without ``required``, no
-    ``scenario.name`` given means no scenario: None.
+    ``scenario.name`` given means no scenario: None. ``settable``: see
+    :func:`declare_scenario_parameters`.
     """
-    values = declare_scenario_parameters(node)
+    values = declare_scenario_parameters(node, settable)
     if not required and 'scenario.name' not in values:
         return None
     given = set(_parameter_overrides(node))
@@ -288,3 +340,8 @@ def declare_topics(node: Node, declared: NodeParameter) -> tuple[run_topics.Topi
     except ValueError as error:
         raise NodeParameterError(f'{source}: {name}: {error}', name) from error
     return specs
+
+
+def settable_keys(owner: str, n_masses: int) -> tuple[str, ...]:
+    """The scenario keys :func:`declare_scenario` declares settable for ``owner``."""
+    return tuple(key for key in parameter_schema(max(1, n_masses)) if _settable(key, owner))

@@ -27,6 +27,12 @@ force beyond ``max_force_n`` or a position beyond ``max_position_m`` too (status
 fault table is in docs/ros_interface.md.
 The node exits after its last sample (0) or a fault with a one-line summary, then the same
 numbers as ``summary: {json}`` (interface/summary.py).
+
+A world that changes mid-run (core/events.py): the plant's ``plant.*`` and ``friction.*``
+changes, scheduled (``scenario.events``) or live (its settable parameters,
+nodes/live_changes.py), apply when sample k is published: y(k) is measured with the new
+sensor and the step over [k, k + 1] uses the new model (state kept); each is published on
+``/rcac/changes``.
 """
 
 from __future__ import annotations
@@ -42,11 +48,13 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
+from ..core import events as world_events
 from ..core import kernels, loop
 from ..core.plant import Plant
 from ..core.sensor import is_ideal
 from ..interface import cdr, events, exit_codes, summary
 from ..interface import topics as run_topics
+from ..interface.changes import ChangeSchedule
 from ..interface.diagnostics import (
     PlantState,
     Reading,
@@ -61,6 +69,7 @@ from . import (
     declarations,
     faults,
     inboxes,
+    live_changes,
     messages,
     node_main,
     parameters,
@@ -85,7 +94,8 @@ class PlantNode(inboxes.InboxOwner, Node):
         super().__init__(NODE_NAME, **kwargs)
         params = parameters.declare_node_parameters(self, NODE.parameters)
         self._params = params
-        self._scenario = parameters.declare_scenario(self, params['duration_s'])
+        owner = world_events.PLANT
+        self._scenario = parameters.declare_scenario(self, params['duration_s'], settable=owner)
         self._mode = params['mode']
         self._plant = Plant(self._scenario.plant)
         self._ideal_sensor = is_ideal(self._scenario.plant.sensor)
@@ -132,6 +142,16 @@ class PlantNode(inboxes.InboxOwner, Node):
         self._truth_batch = params['ground_truth_batch']
         self._truth_pending: list[bytes] = []
         self._faults = faults.FaultReporter(self, params['events_topic'])
+        # the world's changes the plant applies (core/events.py), at _publish_sample
+        self._changes = ChangeSchedule(self._scenario, owner, self.get_name())
+        self._live = live_changes.LiveChanges(
+            self,
+            self._changes,
+            params['changes_topic'],
+            self._faults,
+            parameters.settable_keys(owner, n_masses),
+            lambda: self._protocol.k,
+        )
         # what the peers report (a controller whose command is silent), to name the silent one:
         # per node, its silences since it last reported one resumed
         self._peer_reports: dict[str, list[str]] = {}
@@ -395,7 +415,9 @@ class PlantNode(inboxes.InboxOwner, Node):
 
     def _publish_sample(self, k: int) -> None:
         """Publish measurement(k), /clock (lockstep: after the measurement, off the critical
-        path plant -> controller) and ground truth(k)."""
+        path plant -> controller) and ground truth(k); the changes due first."""
+        if k >= self._changes.next_sample:
+            self._apply_changes(k)
         stamp_ns = loop.stamp_ns(k, self._period_ns)
         now_s = self._publish_s[k] = time.monotonic()
         # lockstep: now waiting for force(k - delay); for k < the delay it is 0, held: step now
@@ -420,6 +442,16 @@ class PlantNode(inboxes.InboxOwner, Node):
             self._flush_ground_truth()
         if held is not None:
             self._advance(held)
+
+    def _apply_changes(self, k: int) -> None:
+        """The changes due at sample k (core/events.py): the model from the step over
+        [k, k + 1] on, the sensor from y(k) on; each published on /rcac/changes."""
+        applied = self._changes.due(k)
+        if any(not change.refused for change in applied):
+            self._plant.reconfigure(self._changes.world.plant)
+            self._ideal_sensor = is_ideal(self._plant.config.sensor)
+        for change in applied:
+            self._live.applied(change)
 
     def _publish_lockstep_clock(self, stamp_ns: int) -> None:
         """Lockstep: /clock k h, and the plant's own clock set to it (sim_clock.own_sim_clock)."""

@@ -21,7 +21,9 @@ least every ``flush_period_s`` (default 0.5 s) and writes through to the OS, so 
 any moment the file holds what was received until about ``flush_period_s`` before it, and
 ``rcac-recover`` rewrites it as a complete bag (``fsync``: on disk as well, for power loss).
 /rcac/events (fault events) is recorded but not waited for: nodes publish there only on a fault;
-nor is /diagnostics (node health, once a second, recorded like events).
+nor are /rcac/changes (the changes of the world the nodes applied; subscribed transient local,
+so a change published before the subscription matched is recorded too) and /diagnostics (node
+health, once a second, recorded like events).
 
 SIGINT / SIGTERM / SIGHUP stop the loop: the messages already received are taken and written,
 the file is finished (summary, index, metadata.yaml) and the drops are reported. Exit 0, or
@@ -57,11 +59,13 @@ from ..core.loop import NS_PER_S
 from ..interface import exit_codes
 from ..interface.cdr import STAMP_FIRST_TYPES, leading_time_ns
 from ..interface.topics import (
+    CHANGES,
     CLOCK,
     DATA_QOS_DEPTH,
     DIAGNOSTICS,
     EVENTS,
     MEASUREMENT,
+    TRANSIENT_LOCAL,
     TopicSpec,
     message_definition,
     qos_dict,
@@ -99,20 +103,23 @@ WALL_CLOCK_ORIGIN = 'none: the receive times are the wall clock already'
 NODE = declarations.RECORDER
 NODE_NAME = NODE.name
 
-# recorded, not waited for: events come only on a fault; /diagnostics may be off
-# (diagnostics_period_s 0) or come from other nodes
-NOT_AWAITED = frozenset((EVENTS, DIAGNOSTICS))
+# recorded, not waited for: events come only on a fault, changes only with a changing world;
+# /diagnostics may be off (diagnostics_period_s 0) or come from other nodes
+NOT_AWAITED = frozenset((EVENTS, CHANGES, DIAGNOSTICS))
 PUBLISHER_CHECK_S = 0.1  # while waiting for publishers, look this often
 DRAIN_EMPTY_TAKES = 2  # draining ends after this many takes in a row without a message
 
 
 def subscription_qos(spec: TopicSpec) -> QoSProfile:
-    """Reliable, keep-last, volatile; at least the data depth (compatible with every offer)."""
+    """Reliable, keep-last, at least the data depth; volatile (compatible with every offer),
+    or transient local for a topic whose publishers keep what a late subscriber missed
+    (/rcac/changes)."""
+    transient = spec.durability == TRANSIENT_LOCAL
     return QoSProfile(
         reliability=ReliabilityPolicy.RELIABLE,
         history=HistoryPolicy.KEEP_LAST,
         depth=max(spec.depth, DATA_QOS_DEPTH),
-        durability=DurabilityPolicy.VOLATILE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE,
     )
 
 

@@ -10,7 +10,7 @@ import importlib
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ..interface import topics as run_topics
-from ..interface.topics import CLOCK_QOS_DEPTH, DATA_QOS_DEPTH
+from ..interface.topics import CHANGES_QOS_DEPTH, CLOCK_QOS_DEPTH, DATA_QOS_DEPTH
 
 
 def message_class(msgtype: str):
@@ -43,4 +43,11 @@ EVENT_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=100,
     durability=DurabilityPolicy.VOLATILE,
+)
+# Changes of the world (/rcac/changes): rare, every one kept for a subscriber that joins late.
+CHANGES_QOS = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE,
+    history=HistoryPolicy.KEEP_LAST,
+    depth=CHANGES_QOS_DEPTH,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )

@@ -10,7 +10,8 @@ are dropped and counted per topic and reason (:mod:`.screen`). The run has the s
 
 - command r(k): /command/reference ``point.x``
 - positions q(k): /plant/measurement ``position``; for a scenario whose sensor is not ideal
-  (``plant.measurement_noise_m`` or ``plant.quantization_m``, core/sensor.py) the true ones of
+  (``plant.measurement_noise_m`` or ``plant.quantization_m``, core/sensor.py; at any sample
+  of the run, its events' sensors too) the true ones of
   /plant/ground_truth ``position`` (the measurement is then what the controller saw:
   ``SimulationResult.measured_positions_m`` gives it again)
 - velocities, friction Ff(k): /plant/ground_truth ``velocity``, ``effort``
@@ -24,6 +25,9 @@ keeps the messages on the engine's record grid (k a multiple of round(theta_reco
 h); all messages if none is), the final
 record is that of the message with the largest k. A sample without a message is NaN and
 reported; of duplicates the first is kept. Fault events (/rcac/events) are counted.
+
+events: a recording with /rcac/changes has the events its nodes applied (scheduled and live,
+recording/changes.py) as ``result.scenario.events``; one without keeps the scenario's own.
 
 timing (a realtime run): the last valid /plant/timing message (the most samples), its fields
 by the names of the ``array_fields`` record, else interface/layouts.py ``TIMING_FIELDS`` (a
@@ -41,6 +45,7 @@ import numpy as np
 
 from ..core.config import Scenario
 from ..core.engine import SimulationResult
+from ..core.events import plant_segments
 from ..core.loop import record_every, sample_period_ns
 from ..core.sensor import is_ideal
 from ..interface.cdr import (
@@ -50,6 +55,7 @@ from ..interface.cdr import (
     POINT_STAMPED_MSGTYPE,
     WRENCH_STAMPED_MSGTYPE,
 )
+from ..interface.changes import AppliedChange
 from ..interface.layouts import (
     TIMING_FIELDS,
     TIMING_FIELDS_BEFORE_FIRST_SAMPLES,
@@ -59,6 +65,7 @@ from ..interface.layouts import (
 )
 from ..interface.topics import (
     ADAPTATION,
+    CHANGES,
     CLOCK,
     EVENTS,
     FORCE,
@@ -68,6 +75,7 @@ from ..interface.topics import (
     RUN_TOPICS,
     TIMING,
 )
+from .changes import read_changes, with_applied_events
 from .fault_events import EventSummary, summarise_events
 from .integrity import TopicIntegrity, topic_integrity
 from .mcap_file import COMPLETE, McapScan
@@ -113,6 +121,8 @@ class LoadedRun:
     scans : how each file was found (complete, unfinished, summary damaged).
     timing : a realtime run's last /plant/timing values by field name (``late_forces``,
         ``missing_forces``, ``first_missing_sample``, ...); None without the topic.
+    changes : what the nodes applied or refused (/rcac/changes), in file order; None
+        without the topic (the scenario's own events then stand).
     """
 
     result: SimulationResult
@@ -125,6 +135,7 @@ class LoadedRun:
     recovery: dict[str, str] | None = None
     scans: list[McapScan] = field(default_factory=list)
     timing: dict[str, float] | None = None
+    changes: tuple[AppliedChange, ...] | None = None
 
     @property
     def cut_short(self) -> list[Path]:
@@ -174,6 +185,9 @@ class LoadedRun:
             'events': self.events.as_dict(),
             'recovery': self.recovery,
             'timing': self.timing,
+            'changes': None
+            if self.changes is None
+            else [json.loads(change.to_json()) for change in self.changes],
         }
 
     def drops_line(self) -> str:
@@ -297,10 +311,21 @@ def _reasons(screened: Screened) -> str:
     return f'{screened.messages} messages' + (f', dropped: {found}' if found else '')
 
 
+def _changes(raw: RawRecording) -> tuple[AppliedChange, ...] | None:
+    """The changes on /rcac/changes, None without the topic (or of another type)."""
+    topic = raw.topics.get(CHANGES)
+    if topic is None or topic.msgtype != EVENTS_MSGTYPE:
+        return None
+    return read_changes(topic.data)[0]
+
+
 def reconstruct(raw: RawRecording) -> LoadedRun:
     """The run in ``raw`` (see the module docstring)."""
     _check_topics(raw)
     scenario = _scenario(raw)
+    changes = _changes(raw)
+    if changes is not None:
+        scenario = with_applied_events(scenario, changes, str(raw.source))
     h_ns = sample_period_ns(scenario.plant.sample_period_s)
     n_samples = scenario.n_samples
     n_masses = scenario.plant.n_masses
@@ -338,7 +363,8 @@ def reconstruct(raw: RawRecording) -> LoadedRun:
     command = _column(screened[REFERENCE], 'point', n)[:, 0]
     # the true positions: the measurement's for an ideal sensor (the same numbers, and the
     # topic is never batched), else the ground truth's
-    truth = measurement if is_ideal(scenario.plant.sensor) else screened[GROUND_TRUTH]
+    ideal = all(is_ideal(plant.sensor) for _, _, plant in plant_segments(scenario, n))
+    truth = measurement if ideal else screened[GROUND_TRUTH]
     positions = _column(truth, 'position', n)
     result_record = raw.metadata.get(RESULT_RECORD, {})
     held = _json_or_text(result_record.get('held_samples', '0'))
@@ -380,6 +406,7 @@ def reconstruct(raw: RawRecording) -> LoadedRun:
         recovery=raw.metadata.get(RECOVERY_RECORD),
         scans=list(raw.scans),
         timing=_timing(raw),
+        changes=changes,
     )
 
 
@@ -392,7 +419,7 @@ def load_run(path: str | os.PathLike) -> LoadedRun:
         On a missing, unreadable or damaged file, no scenario record, missing topics, no valid
         measurement or adaptation message, or topic types that are not the run's.
     """
-    return reconstruct(read_raw(path, topics=RUN_TOPICS + (CLOCK, EVENTS, TIMING)))
+    return reconstruct(read_raw(path, topics=RUN_TOPICS + (CLOCK, EVENTS, TIMING, CHANGES)))
 
 
 def read_run(path: str | os.PathLike) -> SimulationResult:
