@@ -47,6 +47,19 @@ COLLECT_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
+WORLD_EVENTS = {
+    # the plant: a heavier mass with more friction, and a noisy sensor, from sample 300
+    'heavier': {
+        'at_sample': 300,
+        'plant': {'masses_kg': [1.5], 'measurement_noise_m': 1e-3},
+        'friction': {'mass_1': {'coulomb_force_n': 2.0}},
+    },
+    'retarget': {'at_sample': 450, 'command': {'amplitudes_m': [3.0], 'offset_m': 0.5}},
+    'restart': {'at_sample': 600, 'controller': {'reset': True}},
+    'freeze': {'at_s': 0.8, 'controller': {'adaptation': False}},
+}
+"""A world that changes mid-run (core/events.py): a change for each node."""
+
 
 class Launcher:
     """Starts nodes as subprocesses of this interpreter; :meth:`stop_all` ends every one."""

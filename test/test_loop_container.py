@@ -10,8 +10,15 @@ import time
 
 import numpy as np
 import pytest
+import yaml
 from conftest import allocate_domain_id
-from ros_harness import START_TIMEOUT_S, Experiment, Launcher, assert_nothing_left
+from ros_harness import (
+    START_TIMEOUT_S,
+    WORLD_EVENTS,
+    Experiment,
+    Launcher,
+    assert_nothing_left,
+)
 
 from rcac_friction_ros.core.engine import simulate
 from rcac_friction_ros.interface import exit_codes
@@ -100,6 +107,37 @@ def test_composed_lockstep_run_equals_the_offline_engine_to_the_last_bit(tmp_pat
     log = run.plant_log.read_text(encoding='utf-8')
     for node in ('plant_simulator', 'rcac_controller', 'command_generator'):
         assert f'[{node}]: ready after' in log  # three nodes, their own names, one process
+    assert_nothing_left(run)
+
+
+def test_composed_lockstep_run_with_events_and_a_delay_equals_the_offline_engine(tmp_path):
+    # a change for each of the three nodes of the process, a one-sample computation delay
+    document = yaml.safe_load(PATH.read_text(encoding='utf-8'))
+    parameters = document['/**']['ros__parameters']
+    parameters['scenario']['events'] = WORLD_EVENTS
+    parameters['loop'] = {'actuation_delay_samples': 1}
+    path = tmp_path / 'with_events.yaml'
+    path.write_text(yaml.safe_dump(document, sort_keys=False), encoding='utf-8')
+    run = Experiment(tmp_path, '--layout', 'composed', '--duration', '1', scenario=str(path))
+    code = run.wait()
+    assert code == 0, run.output()
+    loaded = load_run(run.recording)
+    assert loaded.complete, loaded.problems()
+    scenario = load_scenario(path)
+    recorded = loaded.result
+    assert recorded.scenario.events == scenario.events  # as applied: from /rcac/changes
+    assert sorted((c.sample, c.node) for c in loaded.changes) == [
+        (300, 'plant_simulator'),
+        (450, 'command_generator'),
+        (600, 'rcac_controller'),
+        (800, 'rcac_controller'),
+    ]
+    offline = simulate(scenario, duration_s=1.0)
+    assert np.array_equal(recorded.control_n, offline.control_n)
+    assert np.array_equal(recorded.positions_m, offline.positions_m)
+    assert np.array_equal(recorded.command_m, offline.command_m)
+    assert np.array_equal(recorded.final_theta, offline.final_theta)
+    assert '(bit-identical)' in run.log.read_text(encoding='utf-8')  # --compare-offline
     assert_nothing_left(run)
 
 

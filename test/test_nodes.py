@@ -23,7 +23,7 @@ import yaml
 from conftest import allocate_domain_id
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from rclpy.serialization import deserialize_message
-from ros_harness import START_TIMEOUT_S, Launcher
+from ros_harness import START_TIMEOUT_S, WORLD_EVENTS, Launcher
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
@@ -249,22 +249,8 @@ def test_lockstep_run_with_a_noisy_quantised_sensor_equals_the_offline_engine_to
     assert np.std(measured - truth) > 1e-3  # sqrt(2^2 + 1^2 / 12) mm
 
 
-EVENTS = {
-    # the plant: a heavier mass with more friction, and a noisy sensor, from sample 300
-    'heavier': {
-        'at_sample': 300,
-        'plant': {'masses_kg': [1.5], 'measurement_noise_m': 1e-3},
-        'friction': {'mass_1': {'coulomb_force_n': 2.0}},
-    },
-    'retarget': {'at_sample': 450, 'command': {'amplitudes_m': [3.0], 'offset_m': 0.5}},
-    'restart': {'at_sample': 600, 'controller': {'reset': True}},
-    'freeze': {'at_s': 0.8, 'controller': {'adaptation': False}},
-}
-"""A world that changes mid-run (core/events.py): a change for each node."""
-
-
 def with_events(parameters: dict) -> None:
-    parameters['scenario']['events'] = EVENTS
+    parameters['scenario']['events'] = WORLD_EVENTS
 
 
 def changes_subscription(graph) -> list[str]:

@@ -160,6 +160,20 @@ def _settable(key: str, owner: str | None) -> bool:
         return False
 
 
+def _check_given(node: Node, key: str, given: Parameter, spec, allowed: str) -> None:
+    """A given value of a settable key, checked by its spec at start (worded as
+    :func:`_declare` words ROS's refusal)."""
+    try:
+        spec.spec.check(key, given.value)
+    except ConfigError as error:
+        value = given.value
+        if isinstance(value, (list, tuple)) or type(value).__name__ == 'array':
+            value = list(value)
+        raise NodeParameterError(
+            f'{node.get_name()}: {key} = {value!r} is invalid: allowed {allowed}', key
+        ) from error
+
+
 def _declare_events(node: Node, overrides: Mapping[str, Parameter]) -> list[str]:
     """Declare each ``scenario.events.*`` value given, read-only, of the type given (the
     loader checks it); the names declared."""
@@ -221,6 +235,9 @@ def declare_scenario_parameters(node: Node, settable: str | None = None) -> dict
         given = overrides.get(key)
         typed_only = default in (None, []) and given is None
         if _settable(key, settable):
+            ranged = descriptor.floating_point_range or descriptor.integer_range
+            if given is not None and ranged:  # the start-up check ROS's range would make
+                _check_given(node, key, given, spec, allowed)
             descriptor.read_only = False
             descriptor.floating_point_range = []
             descriptor.integer_range = []
