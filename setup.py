@@ -31,6 +31,7 @@ setup(
             'rcac-warm-up = rcac_friction_ros.cli.warm_up:main',
             'rcac-sweep = rcac_friction_ros.cli.sweep:main',
             'rcac-settings = rcac_friction_ros.cli.settings:main',
+            'rcac-set = rcac_friction_ros.nodes.set_client:main',
             'plant_simulator = rcac_friction_ros.nodes.startup:plant_simulator',
             'rcac_controller = rcac_friction_ros.nodes.startup:rcac_controller',
             'command_generator = rcac_friction_ros.nodes.startup:command_generator',

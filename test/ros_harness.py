@@ -164,7 +164,8 @@ class Experiment:
         self.out = tmp_path / 'run'
         self.log = tmp_path / 'run.log'
         self.started_ns = time.time_ns()
-        env = {**os.environ, 'ROS_DOMAIN_ID': str(allocate_domain_id())}
+        self.domain_id = allocate_domain_id()  # the run's: a test-side client uses it too
+        env = {**os.environ, 'ROS_DOMAIN_ID': str(self.domain_id)}
         with self.log.open('wb') as output:
             self.process = subprocess.Popen(
                 ['bash', str(SCRIPT), scenario, '--out', str(self.out), *args],

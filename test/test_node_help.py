@@ -26,6 +26,7 @@ import pytest
 import rclpy
 import rclpy.context
 from conftest import allocate_domain_id
+from rclpy.parameter import Parameter
 
 from rcac_friction_ros.interface.plain_text import plain_text
 from rcac_friction_ros.nodes import declarations
@@ -343,6 +344,37 @@ def test_the_nodes_declare_these_parameters_with_these_descriptors(tmp_path, mon
         assert constraints(recorder, 'chunk_size_bytes') == 'allowed: an integer >= 1024'
         assert constraints(recorder, 'topics') == f'allowed: {TOPIC_LIST}'
         assert recorder.get_parameter('compression').value == 'zstd'
+
+        # the keys a node changes mid-run are settable there, checked by the node; the others
+        # stay read-only (nodes/live_changes.py, docs/ros_interface.md "Live changes")
+        def settable(node, name):
+            return not node.describe_parameter(name).read_only
+
+        assert settable(plant, 'plant.masses_kg') and settable(
+            plant, 'friction.mass_1.coulomb_force_n'
+        )
+        assert not settable(plant, 'plant.sample_period_s') and not settable(
+            plant, 'command.offset_m'
+        )
+        assert settable(command, 'command.offset_m') and not settable(command, 'plant.masses_kg')
+        assert settable(controller, 'controller.reset') and settable(
+            controller, 'controller.adaptation'
+        )
+        assert not settable(controller, 'controller.alpha')
+        assert (
+            plant.describe_parameter('plant.spring_stiffness_n_per_m').floating_point_range == []
+        )
+        refused = plant.set_parameters([Parameter('plant.masses_kg', value=[-1.0])])[0]
+        assert not refused.successful
+        assert refused.reason.startswith('plant.masses_kg = (-1.0,) is invalid: allowed 1..100')
+        assert list(plant.get_parameter('plant.masses_kg').value) == [1.0]  # unchanged
+        assert plant._changes.next_sample == math.inf
+        (accepted,) = plant.set_parameters([Parameter('friction.mass_1.coulomb_force_n', value=2)])
+        assert accepted.successful and plant._changes.next_sample == 1  # the next sample
+        assert controller.set_parameters([Parameter('controller.reset', value=False)])[
+            0
+        ].successful
+        assert controller._changes.next_sample == math.inf  # false: nothing to do
     finally:
         for node in built:
             node.destroy_node()

@@ -78,7 +78,8 @@ def test_a_live_change_is_checked_queued_for_the_next_sample_and_applied_once():
     plant = ChangeSchedule(scenario, events.PLANT, 'plant_simulator')
     typed = plant.propose([('friction.mass_1.coulomb_force_n', 3)])  # an integer: 3.0
     assert typed == (('friction.mass_1.coulomb_force_n', 3.0),)
-    assert plant.next_sample == 0  # due at whatever sample comes next
+    assert plant.next_sample == 1  # due at whatever sample comes next, 1 at the earliest
+    assert plant.due(0) == []  # sample 0 is the scenario's
     (change,) = plant.due(120)
     assert (change.sample, change.name, change.source, change.refused) == (
         120,

@@ -42,6 +42,8 @@ SOURCES = (SCHEDULED, LIVE)
 NODE_OF = {PLANT: 'plant_simulator', COMMAND: 'command_generator', CONTROLLER: 'rcac_controller'}
 """The node that applies an owner's changes (nodes/declarations.py names)."""
 NEVER = math.inf  # next_sample when nothing is due
+FIRST_LIVE_SAMPLE = 1  # a live change accepted before the run holds from sample 1 (0 is the
+# scenario's own: an event cannot be at sample 0, core/events.py)
 
 
 @dataclass(frozen=True)
@@ -164,7 +166,7 @@ class ChangeSchedule:
     accepted, each applied at one of its samples.
 
     The node calls :meth:`due` with the sample k it is about to handle whenever k >=
-    :attr:`next_sample` (the sample of the first scheduled change, 0 while a live one waits,
+    :attr:`next_sample` (the sample of the first scheduled change, 1 while a live one waits,
     infinity when nothing is due) and applies what it returns: the scheduled changes of
     samples <= k in the scenario's order, then the live ones (one :class:`AppliedChange` named
     ``live_<k>``). :attr:`world` is the world after everything applied.
@@ -196,8 +198,8 @@ class ChangeSchedule:
         return self._adapts
 
     def propose(self, changes: Sequence[tuple[str, object]]) -> tuple[tuple[str, object], ...]:
-        """Accept live ``changes`` for the next sample (checked against the world with the
-        changes accepted before); the typed changes.
+        """Accept live ``changes`` for the next sample, sample 1 at the earliest (checked
+        against the world with the changes accepted before); the typed changes.
 
         Raises
         ------
@@ -207,7 +209,7 @@ class ChangeSchedule:
         world, typed = checked_changes(self._accepted, changes, self.owner, self._adapts)
         self._accepted = world
         self._live.extend(typed)
-        self.next_sample = 0
+        self.next_sample = FIRST_LIVE_SAMPLE  # scheduled samples are >= 1 too
         return typed
 
     def due(self, k: int) -> list[AppliedChange]:
@@ -222,7 +224,7 @@ class ChangeSchedule:
                 applied.append(AppliedChange(self.node, k, name, SCHEDULED, changes, str(error)))
                 continue
             applied.append(AppliedChange(self.node, k, name, SCHEDULED, changes))
-        if self._live:
+        if self._live and k >= FIRST_LIVE_SAMPLE:
             changes, self._live = tuple(self._live), []
             try:
                 self.world = self.world.changed(changes)
@@ -230,8 +232,10 @@ class ChangeSchedule:
             except ConfigError as error:
                 refused = str(error)
             applied.append(AppliedChange(self.node, k, live_name(k), LIVE, changes, refused))
-        self._accepted = self.world
-        self.next_sample = self._scheduled[0][0] if self._scheduled else NEVER
+        if not self._live:
+            self._accepted = self.world
+        scheduled = self._scheduled[0][0] if self._scheduled else NEVER
+        self.next_sample = min(scheduled, FIRST_LIVE_SAMPLE) if self._live else scheduled
         return applied
 
 
