@@ -30,6 +30,14 @@ descriptor (`additional_constraints`); a value outside them stops the node with 
 the parameter. Plant, controller, command and recorder also declare every scenario key
 ([scenario_schema.md](scenario_schema.md)), so all of them take the same
 `--params-file config/<scenario>.yaml`; `use_sim_time` is ROS 2's own (true in lockstep).
+The scenario keys a loop node changes mid-run are settable on that node while it runs (a new
+value is checked by the node and applies at its next sample; `rcac-set`,
+[ros_interface.md](ros_interface.md#live-changes)): on `plant_simulator` `plant.masses_kg`,
+`plant.spring_stiffness_n_per_m`, `plant.damping_n_s_per_m`, `plant.measurement_noise_m`,
+`plant.quantization_m` and `friction.mass_<i>.<setting>` (of the mass's model); on
+`command_generator` every `command.*` key; on `rcac_controller` `controller.adaptation`
+(bool, RCAC only) and `controller.reset` (bool trigger, false), which it declares besides the
+scenario keys.
 """
 
 
@@ -124,7 +132,9 @@ def node_help(name: str) -> str:
                 'friction.*, command.*, controller.*, scenario.*), the same for the plant, '
                 'controller, command and recorder: --ros-args --params-file '
                 'config/<scenario>.yaml (rcac-sim --list names the bundled ones). '
-                "use_sim_time is ROS 2's own (true in lockstep)."
+                "use_sim_time is ROS 2's own (true in lockstep). The keys a loop node changes "
+                'mid-run are settable on it while it runs (rcac-set; docs/ros_interface.md, Live '
+                'changes).'
             )
         )
         out.append('')
