@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import subprocess
 import sys
 
@@ -15,6 +16,7 @@ import pytest
 from ros_harness import Experiment, assert_nothing_left
 
 from rcac_friction_ros.cli.analyze import main as analyze_main
+from rcac_friction_ros.core.analysis import analyse
 from rcac_friction_ros.core.engine import simulate
 from rcac_friction_ros.core.events import ScenarioEvent
 from rcac_friction_ros.interface import exit_codes
@@ -25,8 +27,11 @@ from rcac_friction_ros.interface.parameter_values import (
 )
 from rcac_friction_ros.nodes import set_client
 from rcac_friction_ros.recording import load_run
+from rcac_friction_ros.scenarios import dump_scenario, load_scenario, resolve_scenario
 
 HEAVIER = (('plant.masses_kg', (3.0,)),)
+REALTIME_RTOL = 0.05  # 10 times the worst difference measured on a run that kept its timing
+CLEAN_FRACTION = 0.1  # a realtime run with at most this fraction of its forces missing
 NEGATIVE_MASS = 'plant.masses_kg = (-1.0,) is invalid: allowed 1..100 values, each > 0 (finite)'
 
 
@@ -67,6 +72,18 @@ def test_rcac_set_names_the_missing_service_and_the_domain(monkeypatch, capsys):
     )
 
 
+def _fast_example(tmp_path) -> str:
+    """Example 5.1 with r = 1 sin(pi t): a 2 s period, so that an 8 s run has whole periods
+    after a change made about 3 s in (the per-segment metrics' window)."""
+    scenario = load_scenario(resolve_scenario('example_5_1'))
+    command = dataclasses.replace(
+        scenario.command, amplitudes_m=(1.0,), frequencies_rad_s=(math.pi,)
+    )
+    path = tmp_path / 'fast_example.yaml'
+    dump_scenario(dataclasses.replace(scenario, command=command, name='fast_example'), path)
+    return str(path)
+
+
 def test_a_mass_set_live_mid_run_is_recorded_at_its_sample_and_replayed_offline(tmp_path):
     # what is checked is the change, not the timing: the overload budget, the silence and the
     # divergence bounds are off, as in test_experiment.py's realtime recording test
@@ -81,6 +98,7 @@ def test_a_mass_set_live_mid_run_is_recorded_at_its_sample_and_replayed_offline(
         *('--node-param', 'plant', 'max_position_m:=1e300'),
         *('--node-param', 'plant', 'realtime_force_timeout_s:=30.0'),
         *('--node-param', 'plant', 'progress_period_s:=0.2'),
+        scenario=_fast_example(tmp_path),
     )
     run.wait_for_progress(at_least_samples=1)  # under way: force(0) is in, the clock runs
     environment = {'ROS_DOMAIN_ID': str(run.domain_id)}
@@ -136,4 +154,15 @@ def test_a_mass_set_live_mid_run_is_recorded_at_its_sample_and_replayed_offline(
         assert same[: k + 1].all() and not same[k + 1].all()  # the step over [k, k + 1]
         with_event = simulate(scenario, duration_s=8.0)
         assert np.array_equal(recorded.positions_m[: k + 2], with_event.positions_m[: k + 2])
+    # the metrics of the offline re-run with the recorded events are the realtime run's within
+    # the realtime tolerance, REALTIME_RTOL, where the run kept its timing (at most
+    # CLEAN_FRACTION of its forces missing; measured: 1.4 % missing, 4.8e-3 relative; beside
+    # a busy loop 6.8 %, 1.5e-4); an overloaded run is compared above up to its first timing
+    # fault only (beside two busy loops: 37 % missing, RMS z / A 0.17 against 0.0041 offline)
+    realtime, offline = analyse(loaded.result), analyse(simulate(scenario, duration_s=8.0))
+    got, want = (m['segments'][1]['rms_z_over_amplitude'] for m in (realtime, offline))
+    faulty = timing['missing_forces']  # a late force is missing at its step too
+    print(f'RMS z / A after the change: realtime {got:.6g}, offline {want:.6g}')
+    if faulty <= CLEAN_FRACTION * loaded.result.times_s.size:
+        assert abs(got - want) <= REALTIME_RTOL * want, (got, want, timing)
     assert_nothing_left(run)
