@@ -682,6 +682,7 @@ def test_controller_services_and_holding_the_last_finite_force(ros):
     )
 
     fault_events = graph.collect(run_topics.EVENTS)
+    changes = graph.collect(run_topics.CHANGES)
     references_sent = set()
 
     def publish(k: int, positions: list) -> None:
@@ -711,7 +712,8 @@ def test_controller_services_and_holding_the_last_finite_force(ros):
 
     states = [drive(k) for k in range(10)]
     assert states[-1][0] == 9.0 and np.any(states[-1][2:] != 0.0)  # theta adapted
-    assert call(set_adaptation, SetBool.Request(data=False)).message == 'adaptation disabled'
+    frozen_message = 'controller.adaptation = false from the next sample (on /rcac/changes)'
+    assert call(set_adaptation, SetBool.Request(data=False)).message == frozen_message
     frozen = [drive(k) for k in range(10, 15)]
     for state in frozen:
         assert np.array_equal(state[1:], states[-1][1:])  # theta and trace P unchanged
@@ -719,6 +721,13 @@ def test_controller_services_and_holding_the_last_finite_force(ros):
     after_reset = drive(15)
     n_theta = scenario.controller.n_theta
     assert np.array_equal(after_reset[2:], np.zeros(n_theta))  # theta0 = 0
+    # each service call is a live change at the next sample answered, on /rcac/changes
+    graph.spin_until(lambda: len(changes) >= 2, 10.0, 'the two changes')
+    recorded = [json.loads(deserialize_message(data, String).data) for data in changes]
+    assert [(c['sample'], c['source'], c['changes']) for c in recorded] == [
+        (10, 'live', {'controller.adaptation': False}),
+        (15, 'live', {'controller.reset': True}),
+    ]
     assert after_reset[1] == pytest.approx(scenario.controller.alpha * n_theta)  # trace P0
     for k in range(16, 30):
         drive(k, 0.1 * k)
@@ -792,7 +801,7 @@ def test_pid_controller_node_answers_and_says_it_does_not_adapt(ros):
     for k in range(5):  # the node's PID is the core's PID: same forces to the bit
         assert drive(k, 0.1 * k) == twin.step(1.0 - 0.1 * k, 1.0, 1.0)
     answer = call(set_adaptation, SetBool.Request(data=True))
-    assert not answer.success and 'PID does not adapt' in answer.message
+    assert not answer.success and 'this controller does not adapt' in answer.message
     assert call(set_adaptation, SetBool.Request(data=False)).success  # nothing to disable
     assert call(reset, Trigger.Request()).success
     twin.reset()

@@ -32,7 +32,9 @@ Hardware-agnostic: topic names, ``force_sign`` and ``measurement_sign`` are para
 limits and Markov parameters are the scenario's ``controller.*`` keys. The controller's record
 (RCAC: k, trace P, theta; PID: k and its terms) goes to ``/controller/adaptation``. Services:
 ``~/reset`` (std_srvs/Trigger: the controller back to its initial state) and
-``~/set_adaptation`` (std_srvs/SetBool; a PID does not adapt, and the answer says so). A
+``~/set_adaptation`` (std_srvs/SetBool; a PID does not adapt, and the answer says so), each
+the live parameter ``controller.reset`` / ``controller.adaptation`` set: applied before the
+next u and recorded on ``/rcac/changes``. A
 non-finite controller value is logged and the last finite force is held: the node never
 publishes a non-finite force.
 
@@ -60,6 +62,7 @@ import time
 
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool, Trigger
@@ -447,16 +450,30 @@ class ControllerNode(inboxes.InboxOwner, Node):
     # ------------------------------------------------------------------------- services
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response):
-        response.message = self._controller.reset()
-        self._after_reset()
-        response.success = True
-        self.get_logger().info(f'reset: {response.message}')
-        return response
+        """``controller.reset`` set true: a reset before the next u, recorded as a change."""
+        return self._as_live_change(world_events.RESET, True, response)
 
     def _on_set_adaptation(self, request: SetBool.Request, response: SetBool.Response):
-        response.message = self._controller.set_adaptation(bool(request.data))
-        response.success = self._controller.adaptation_enabled == bool(request.data)
-        self.get_logger().info(response.message)
+        """``controller.adaptation`` set: from the next u on, recorded as a change (a PID,
+        which does not adapt, is already 'off': false changes nothing, true is refused)."""
+        enabled = bool(request.data)
+        if not self._changes.adapts and not enabled:
+            response.success = True
+            response.message = self._controller.set_adaptation(False)
+            return response
+        return self._as_live_change(world_events.ADAPTATION, enabled, response)
+
+    def _as_live_change(self, key: str, value: bool, response):
+        """The service as the live parameter ``key`` set to ``value`` (nodes/live_changes.py:
+        checked, applied at the next sample, on /rcac/changes); the answer says which."""
+        result = self.set_parameters([Parameter(key, value=value)])[0]
+        response.success = result.successful
+        response.message = (
+            f'{key} = {str(value).lower()} from the next sample (on /rcac/changes)'
+            if result.successful
+            else result.reason
+        )
+        self.get_logger().info(f'{key} requested: {response.message}')
         return response
 
 
