@@ -376,7 +376,15 @@ def test_where_the_rule_settles_late_the_force_still_stays_bounded():
         assert metrics['t_1pct_s'] is not None and metrics['t_1pct_s'] < 10.0, metrics
 
 
-@pytest.mark.parametrize('name', sorted(list_examples()))
+def _is_chain_pid(name: str) -> bool:
+    scenario = _example(name)
+    return scenario.controller.controller_type == 'pid' and scenario.plant.n_masses > 1
+
+
+CHAIN_PIDS = [name for name in sorted(list_examples()) if _is_chain_pid(name)]
+
+
+@pytest.mark.parametrize('name', sorted(set(list_examples()) - set(CHAIN_PIDS)))
 def test_rcac_settings_runs_on_every_bundled_scenario(name, capsys):
     """RCAC scenarios, 1-DOF and chains, and the one-mass PID ones: exit 0, and the printed
     block, pasted into the scenario, loads to the rule's values."""
@@ -392,3 +400,11 @@ def test_rcac_settings_runs_on_every_bundled_scenario(name, capsys):
     params.update({f'controller.{key}': value for key, value in block.items()})
     pasted = scenario_from_parameters(params).controller
     assert {key: getattr(pasted, key) for key in values} == values
+
+
+@pytest.mark.parametrize('name', CHAIN_PIDS)
+def test_rcac_settings_says_a_chain_pid_has_no_rule(name, capsys):
+    assert CHAIN_PIDS == ['change_chain_pid']  # the one bundled, tuned by hand
+    assert settings_main([name]) == 2
+    error = capsys.readouterr().err
+    assert error.count('\n') == 1 and 'the PID rule has no chain form' in error

@@ -21,6 +21,8 @@ from rcac_friction_ros.scenarios import (
 )
 
 PID_EXAMPLES = [name for name in list_examples() if name.endswith('_pid')]
+RULE_PID_EXAMPLES = ['change_frequency_pid', 'change_friction_x3_pid', 'change_payload_pid']
+"""The bundled PID twins that take the rule (docs/changes.md); the others are tuned by hand."""
 
 
 def _without_controller(name: str) -> dict:
@@ -161,7 +163,18 @@ def test_given_keys_win_and_a_given_force_limit_sets_the_integral_clamp():
     assert by_hand.integral_gain_n_per_m_s == 0.0
 
 
-@pytest.mark.parametrize('name', PID_EXAMPLES)
+@pytest.mark.parametrize('name', RULE_PID_EXAMPLES)
+def test_the_bundled_rule_pid_twins_take_the_rule_s_gains(name):
+    scenario = load_scenario(resolve_scenario(name))
+    config = scenario.controller
+    assert config.auto_settings and config.derived
+    derived = pid_rule.derived_settings(
+        scenario.plant, scenario.command, config, frozenset(), 0
+    ).values
+    assert {key: getattr(config, key) for key in derived} == derived
+
+
+@pytest.mark.parametrize('name', sorted(set(PID_EXAMPLES) - set(RULE_PID_EXAMPLES)))
 def test_the_bundled_pid_scenarios_keep_their_gains(name):
     path = resolve_scenario(name)
     with open(path, encoding='utf-8') as stream:
