@@ -40,6 +40,7 @@ from rcac_friction_ros.core import segments  # noqa: E402
 from rcac_friction_ros.core.config import Scenario  # noqa: E402
 from rcac_friction_ros.core.engine import SimulationResult, simulate  # noqa: E402
 from rcac_friction_ros.core.events import ADAPTATION, world_at  # noqa: E402
+from rcac_friction_ros.output_files import write_output  # noqa: E402
 from rcac_friction_ros.scenarios import load_scenario, resolve_scenario  # noqa: E402
 
 DEMOS = ('change_friction_x3', 'change_payload', 'change_frequency', 'change_chain')
@@ -288,7 +289,7 @@ def main(argv: list[str] | None = None) -> int:
         write_page_table(PAGE, table(rows))
         print(f'wrote the table of {PAGE} and {out / "figures"}/change_*.png', file=sys.stderr)
     else:
-        (out / 'changes.json').write_text(json.dumps(everything, indent=1) + '\n')
+        write_output(out / 'changes.json', json.dumps(everything, indent=1) + '\n', '--out')
         print(f'wrote {out / "changes.json"} and {out / "figures"}/', file=sys.stderr)
     return 0
 
