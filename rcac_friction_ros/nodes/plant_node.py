@@ -82,7 +82,11 @@ from .diagnostics import DiagnosticsPublisher, reading_now
 
 NODE = declarations.PLANT
 NODE_NAME = NODE.name
-ACK_TIMEOUT_S = 2.0  # at the end: wait this long in all for the last samples to be acked
+ACK_TIMEOUT_S = 5.0
+"""At the end: wait up to this long in all for the last samples to be acknowledged. Fast DDS
+readers acknowledge (and ask for a lost sample again) on the writer's heartbeat, every 3 s, so
+a shorter wait (it was 2 s) let the plant exit before a sample dropped on a loaded machine was
+repaired: the in-test recorder of a lockstep test once had 185 of 500 measurements."""
 FIRST_FORCE_POLL_S = 0.0005  # realtime, before the clock starts: look this often for force(0)
 DISCOVERY_REPORT_S = 5.0  # while discovery waits: a line naming what it waits for this often
 
