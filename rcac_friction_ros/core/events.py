@@ -129,7 +129,8 @@ class World:
     adaptation: bool = True
 
     def changed(self, changes: Iterable[tuple[str, object]]) -> World:
-        """The world after ``changes``, each checked by its setting's spec and its config.
+        """The world after ``changes``, each checked by its setting's spec (:meth:`typed`)
+        and its config.
 
         Raises
         ------
@@ -141,10 +142,9 @@ class World:
         plant_fields: dict[str, object] = {}
         friction = list(plant.friction)
         command_fields: dict[str, object] = {}
-        for key, value in changes:
+        for key, value in self.typed(changes):
             owner = owner_of(key)
             if owner == CONTROLLER:
-                value = CONTROLLER_SPECS[key].check(key, value)
                 if key == RESET and value is not True:
                     raise ConfigError(key, value, 'true (a reset; false changes nothing)')
                 adaptation = value if key == ADAPTATION else True  # a reset adapts again
@@ -157,8 +157,6 @@ class World:
                 plant_fields[key.partition('.')[2]] = value
                 continue
             index, name = parts
-            if not 0 <= index < len(friction):
-                raise ConfigError(key, allowed=f'friction.mass_1..{len(friction)}')
             friction[index] = _changed_friction(key, friction[index], name, value)
         if 'masses_kg' in plant_fields:
             _check_mass_count(plant, plant_fields['masses_kg'])
@@ -166,10 +164,51 @@ class World:
         command = _replaced('command', command, command_fields)
         return World(plant, command, adaptation)
 
+    def typed(self, changes: Iterable[tuple[str, object]]) -> tuple[tuple[str, object], ...]:
+        """``changes`` with each value checked and converted by the spec of the setting it
+        changes in this world (an int for a float becomes a float, a list a tuple).
+
+        Raises
+        ------
+        ConfigError
+            Naming the dotted key: one that cannot change, a friction setting the mass's
+            model does not have, a value its spec refuses.
+        """
+        return tuple((key, self.spec_of(key).check(key, value)) for key, value in changes)
+
+    def spec_of(self, key: str) -> Spec:
+        """The spec of the setting a changeable ``key`` sets in this world (a friction key:
+        that of the mass's model).
+
+        Raises
+        ------
+        ConfigError
+            For a key that cannot change, or a friction setting of no mass or not of its
+            model.
+        """
+        owner = owner_of(key)
+        if owner == CONTROLLER:
+            return CONTROLLER_SPECS[key]
+        leaf = key.partition('.')[2]
+        if owner == COMMAND:
+            return field_specs(CommandConfig)[leaf].spec
+        parts = _friction_parts(key)
+        if parts is None:
+            return field_specs(PlantConfig)[leaf].spec
+        index, name = parts
+        friction = self.plant.friction
+        if not 0 <= index < len(friction):
+            raise ConfigError(key, allowed=f'friction.mass_1..{len(friction)}')
+        specs = field_specs(type(friction[index]))
+        if name not in specs:
+            allowed = ', '.join(specs) or 'no settings'
+            raise ConfigError(
+                key, allowed=f'a setting of its model {friction[index].model!r}: {allowed}'
+            )
+        return specs[name].spec
+
 
 def _check_mass_count(plant: PlantConfig, masses) -> None:
-    if isinstance(masses, (str, bytes)) or not isinstance(masses, Sequence):
-        return  # the spec's check names the type
     if len(masses) != plant.n_masses:
         raise ConfigError(
             'plant.masses_kg',
@@ -180,27 +219,21 @@ def _check_mass_count(plant: PlantConfig, masses) -> None:
 
 
 def _replaced(prefix: str, config, fields: Mapping[str, object], **more):
-    """``config`` with ``fields`` (each checked by its spec) and ``more``; errors prefixed."""
+    """``config`` with ``fields`` (typed by their specs already) and ``more``; a config error
+    prefixed with the section."""
     if not fields and not more:
         return config
-    specs = field_specs(type(config))
     try:
-        checked = {name: specs[name].spec.check(name, value) for name, value in fields.items()}
-        return dataclasses.replace(config, **checked, **more)
+        return dataclasses.replace(config, **fields, **more)
     except ConfigError as error:
         top_level = error.field.partition('.')[0] in ('plant', 'friction', 'command')
         raise (error if top_level else error.prefixed(prefix)) from None
 
 
 def _changed_friction(key: str, friction, name: str, value):
-    """``friction`` with setting ``name`` = ``value``; its model and the sizes of its
+    """``friction`` with its setting ``name`` = ``value``; its model and the sizes of its
     parameters and state stay (a setting that would resize them cannot change mid-run)."""
-    specs = field_specs(type(friction))
-    if name not in specs:
-        allowed = ', '.join(specs) or 'no settings'
-        raise ConfigError(key, allowed=f'a setting of its model {friction.model!r}: {allowed}')
-    prefix = key.rpartition('.')[0]
-    changed = _replaced(prefix, friction, {name: value})
+    changed = _replaced(key.rpartition('.')[0], friction, {name: value})
     if (
         changed.params().size != friction.params().size
         or changed.state_size() != friction.state_size()

@@ -21,12 +21,10 @@ from collections import deque
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
-from ..core.commands import CommandConfig
 from ..core.events import (
     ADAPTATION,
     COMMAND,
     CONTROLLER,
-    CONTROLLER_SPECS,
     PLANT,
     RESET,
     ScenarioEvent,
@@ -34,8 +32,7 @@ from ..core.events import (
     owner_of,
     world_of,
 )
-from ..core.plant import PlantConfig
-from ..core.spec import ConfigError, Spec, field_specs
+from ..core.spec import ConfigError
 
 SCHEDULED, LIVE = 'scheduled', 'live'
 SOURCES = (SCHEDULED, LIVE)
@@ -121,21 +118,6 @@ def live_name(sample: int) -> str:
     return f'live_{sample}'
 
 
-def _spec_of(plant: PlantConfig, key: str) -> Spec | None:
-    """The spec of a changeable ``key`` for ``plant`` (None: not a setting it has)."""
-    section, _, leaf = key.partition('.')
-    if key in CONTROLLER_SPECS:
-        return CONTROLLER_SPECS[key]
-    if section == 'friction':
-        mass, _, name = leaf.partition('.')
-        index = int(mass.removeprefix('mass_')) - 1
-        declared = field_specs(type(plant.friction[index])).get(name)
-    else:
-        config = CommandConfig if section == 'command' else PlantConfig
-        declared = field_specs(config).get(leaf)
-    return None if declared is None else declared.spec
-
-
 def checked_changes(
     world: World, changes: Sequence[tuple[str, object]], owner: str, adapts: bool
 ) -> tuple[World, tuple[tuple[str, object], ...]]:
@@ -156,9 +138,8 @@ def checked_changes(
             )
         if key == ADAPTATION and not adapts:
             raise ConfigError(key, allowed=f'{RESET} (this controller does not adapt)')
-    changed = world.changed(changes)
-    typed = tuple((key, _spec_of(world.plant, key).check(key, value)) for key, value in changes)
-    return changed, typed
+    typed = world.typed(changes)
+    return world.changed(typed), typed
 
 
 class ChangeSchedule:
