@@ -33,6 +33,7 @@ from ..core.events import (
     world_of,
 )
 from ..core.spec import ConfigError
+from .events import json_object
 
 SCHEDULED, LIVE = 'scheduled', 'live'
 SOURCES = (SCHEDULED, LIVE)
@@ -96,11 +97,8 @@ def _from_json(value):
 
 def parse_change(text: str) -> AppliedChange | None:
     """The change in ``text``, or None when it is not one (a foreign or garbled message)."""
-    try:
-        values = json.loads(text)
-    except (ValueError, RecursionError):
-        return None
-    if not isinstance(values, dict):
+    values = json_object(text)
+    if values is None:
         return None
     node, name, source = values.get('node'), values.get('name'), values.get('source')
     sample, changes = values.get('sample'), values.get('changes')

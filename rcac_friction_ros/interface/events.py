@@ -72,13 +72,19 @@ class Event:
         return json.dumps(values, sort_keys=True)
 
 
-def parse_event(text: str) -> Event | None:
-    """The event in ``text``, or None when it is not one (a foreign or garbled message)."""
+def json_object(text: str) -> dict | None:
+    """The JSON object ``text`` holds, or None (not JSON, too deep, or not an object)."""
     try:
         values = json.loads(text)
     except (ValueError, RecursionError):
         return None
-    if not isinstance(values, dict):
+    return values if isinstance(values, dict) else None
+
+
+def parse_event(text: str) -> Event | None:
+    """The event in ``text``, or None when it is not one (a foreign or garbled message)."""
+    values = json_object(text)
+    if values is None:
         return None
     node, fault = values.get('node'), values.get('fault')
     sample, count = values.get('sample', -1), values.get('count', 1)
