@@ -35,7 +35,12 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from rcac_friction_ros.cli.arguments import HelpFormatter, docstring_help  # noqa: E402
+from rcac_friction_ros.cli.arguments import (  # noqa: E402
+    HelpFormatter,
+    add_results_options,
+    docstring_help,
+    results_directory,
+)
 from rcac_friction_ros.core import segments  # noqa: E402
 from rcac_friction_ros.core.config import Scenario  # noqa: E402
 from rcac_friction_ros.core.engine import SimulationResult, simulate  # noqa: E402
@@ -70,17 +75,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         action='append',
         help='run only this demo (repeat for more; default: all)',
     )
-    where = parser.add_mutually_exclusive_group()
-    where.add_argument(
-        '--out',
-        type=Path,
-        metavar='DIR',
-        help='output directory (default: a new runs/change_demos_<date>_<time>/)',
-    )
-    where.add_argument(
-        '--write-docs',
-        action='store_true',
-        help='write docs/figures/change_*.png and the table of docs/changes.md (all demos)',
+    add_results_options(
+        parser,
+        'runs/change_demos_<date>_<time>/',
+        'write docs/figures/change_*.png and the table of docs/changes.md (all demos)',
     )
     args = parser.parse_args(argv)
     if args.write_docs and args.demo:
@@ -90,11 +88,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def output_directory(args: argparse.Namespace, now: datetime) -> Path:
     """docs/ with --write-docs, else --out DIR, else runs/change_demos_<date>_<time>."""
-    if args.write_docs:
-        return DOCS
-    if args.out is not None:
-        return args.out
-    return RUNS / f'change_demos_{now:%Y%m%d_%H%M%S}'
+    return results_directory(args, DOCS, RUNS, 'change_demos', now)
 
 
 # ------------------------------------------------------------------------- segment metrics

@@ -18,7 +18,12 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-from rcac_friction_ros.cli.arguments import HelpFormatter, docstring_help
+from rcac_friction_ros.cli.arguments import (
+    HelpFormatter,
+    add_results_options,
+    docstring_help,
+    results_directory,
+)
 from rcac_friction_ros.core.analysis import analyse
 from rcac_friction_ros.core.engine import simulate
 from rcac_friction_ros.plotting import plot_result
@@ -45,28 +50,17 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         epilog=epilog,
         formatter_class=HelpFormatter,
     )
-    where = parser.add_mutually_exclusive_group()
-    where.add_argument(
-        '--out',
-        type=Path,
-        metavar='DIR',
-        help='output directory (default: a new runs/reproduce_paper_<date>_<time>/)',
-    )
-    where.add_argument(
-        '--write-docs',
-        action='store_true',
-        help='write docs/reproduction.json and docs/figures/ (the committed results)',
+    add_results_options(
+        parser,
+        'runs/reproduce_paper_<date>_<time>/',
+        'write docs/reproduction.json and docs/figures/ (the committed results)',
     )
     return parser.parse_args(argv)
 
 
 def output_directory(args: argparse.Namespace, now: datetime) -> Path:
     """docs/ with --write-docs, else --out DIR, else runs/reproduce_paper_<date>_<time>."""
-    if args.write_docs:
-        return DOCS
-    if args.out is not None:
-        return args.out
-    return RUNS / f'reproduce_paper_{now:%Y%m%d_%H%M%S}'
+    return results_directory(args, DOCS, RUNS, 'reproduce_paper', now)
 
 
 def _seconds(value: float | None) -> str:

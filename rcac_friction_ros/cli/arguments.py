@@ -7,6 +7,7 @@ import argparse
 import inspect
 import re
 import textwrap
+from pathlib import Path
 
 from ..interface.plain_text import plain_text
 
@@ -82,3 +83,23 @@ class OneLineParser(argparse.ArgumentParser):
             return self.parse_args(argv)
         except SystemExit as exit_request:
             return int(exit_request.code or 0)
+
+
+def add_results_options(parser: argparse.ArgumentParser, default_dir: str, docs_help: str):
+    """``--out DIR`` (help naming ``default_dir``, e.g. ``runs/<script>_<date>_<time>/``) or
+    ``--write-docs`` (``docs_help``), for a script that writes its results to a run directory
+    or the committed docs (:func:`results_directory`)."""
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument(
+        '--out', type=Path, metavar='DIR', help=f'output directory (default: a new {default_dir})'
+    )
+    where.add_argument('--write-docs', action='store_true', help=docs_help)
+
+
+def results_directory(args: argparse.Namespace, docs: Path, runs: Path, stem: str, now) -> Path:
+    """``docs`` with --write-docs, else --out DIR, else ``runs/<stem>_<date>_<time>``."""
+    if args.write_docs:
+        return docs
+    if args.out is not None:
+        return args.out
+    return runs / f'{stem}_{now:%Y%m%d_%H%M%S}'
