@@ -18,6 +18,7 @@ from pathlib import Path
 
 import rclpy
 import rclpy.context
+import rclpy.node
 from conftest import allocate_domain_id
 from rclpy.experimental import EventsExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -269,3 +270,23 @@ def assert_nothing_left(run: Experiment) -> None:
     while (leaked := _leaked_segments(run.started_ns)) and not deadline.expired():
         time.sleep(0.1)  # polling a condition with a deadline
     assert leaked == [], f'leaked /dev/shm segments {leaked}\n{run.output()}'
+
+
+def params_file_parameters(path: Path) -> dict:
+    """What a node started with ``--ros-args --params-file path`` receives (rcl's parser):
+    {name: rclpy Parameter}."""
+    context = rclpy.context.Context()
+    rclpy.init(args=['--ros-args', '--params-file', str(path)], context=context)
+    try:
+        node = rclpy.node.Node(
+            'plant_simulator',
+            context=context,
+            automatically_declare_parameters_from_overrides=True,
+        )
+        try:
+            names = node.list_parameters([], 0).names
+            return {name: node.get_parameter(name) for name in names}
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)

@@ -95,28 +95,12 @@ def test_the_friction_change_acts_from_its_sample_on_and_not_before():
 def test_a_ros_node_reads_the_demo_with_its_event(name):
     # the same files are the nodes' parameter files: rcl's parser gives the event's keys as the
     # loader reads them, and the parameters a node receives load as the same scenario
-    import rclpy
-    import rclpy.context
-    import rclpy.node
+    from ros_harness import params_file_parameters
 
     from rcac_friction_ros.scenarios import scenario_from_parameters
 
     path = CONFIG / f'{name}.yaml'
-    context = rclpy.context.Context()
-    rclpy.init(args=['--ros-args', '--params-file', str(path)], context=context)
-    try:
-        node = rclpy.node.Node(
-            'plant_simulator',
-            context=context,
-            automatically_declare_parameters_from_overrides=True,
-        )
-        try:
-            names = node.list_parameters([], 0).names
-            received = {key: node.get_parameter(key).value for key in names}
-        finally:
-            node.destroy_node()
-    finally:
-        rclpy.shutdown(context=context)
+    received = {key: p.value for key, p in params_file_parameters(path).items()}
     sections = ('scenario', 'plant', 'friction', 'command', 'loop', 'controller')
     received = {  # the scenario's keys (not the node's own), arrays as lists
         key: list(value) if isinstance(value, (list, tuple)) or hasattr(value, 'tolist') else value

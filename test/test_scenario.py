@@ -9,12 +9,10 @@ import types
 from pathlib import Path
 
 import pytest
-import rclpy
-import rclpy.context
-import rclpy.node
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from rclpy.parameter import Parameter
+from ros_harness import params_file_parameters
 
 from rcac_friction_ros.core.commands import CommandConfig
 from rcac_friction_ros.core.config import CONTROLLER_CLASSES, Scenario
@@ -680,31 +678,12 @@ _ROS_TYPES = {
 }
 
 
-def _ros_parameters(path: Path) -> dict[str, Parameter]:
-    """What a node started with ``--ros-args --params-file path`` receives (rcl's parser)."""
-    context = rclpy.context.Context()
-    rclpy.init(args=['--ros-args', '--params-file', str(path)], context=context)
-    try:
-        node = rclpy.node.Node(
-            'plant_simulator',
-            context=context,
-            automatically_declare_parameters_from_overrides=True,
-        )
-        try:
-            names = node.list_parameters([], 0).names
-            return {name: node.get_parameter(name) for name in names}
-        finally:
-            node.destroy_node()
-    finally:
-        rclpy.shutdown(context=context)
-
-
 def _check_ros_reading(path: Path) -> None:
     """A ROS 2 node reads every value of ``path`` with the schema's type and our value."""
     scenario = load_scenario(path)
     ours = scenario_to_parameters(scenario)
     schema = parameter_schema(scenario.plant.n_masses)
-    received = {k: v for k, v in _ros_parameters(path).items() if k in schema}
+    received = {k: v for k, v in params_file_parameters(path).items() if k in schema}
     assert received and set(received) <= set(ours)
     for key, parameter in received.items():
         assert parameter.type_ == _ROS_TYPES[schema[key].type], f'{path.name}: {key}'
