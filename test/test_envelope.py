@@ -11,19 +11,23 @@ import math
 import numpy as np
 import pytest
 
+from rcac_friction_ros.core import events
 from rcac_friction_ros.core.analysis import analyse
 from rcac_friction_ros.core.controllers.auto_settings import _performance_response
 from rcac_friction_ros.core.engine import simulate_metrics
+from rcac_friction_ros.core.spec import field_specs
 from rcac_friction_ros.scenarios import scenario_from_parameters
 from rcac_friction_ros.sweep.envelope import (
     CHAIN_RANGES,
     FAMILIES,
     FREQUENCY_RAD_S,
+    FRICTION_STEP,
     ONE_MASS_RANGES,
     VARIANTS,
     chain_modes_rad_s,
     chain_response,
     draw_plants,
+    need_force_n,
     outcome,
     summary,
     variant_parameters,
@@ -129,3 +133,33 @@ def test_the_variants_are_documented_keys():
     for variant in VARIANTS:
         scenario_from_parameters(variant_parameters(plant, variant, SEED), variant)
     assert np.isfinite(plant.need_force_n)
+
+
+def test_the_friction_step_triples_every_force_setting_at_mid_run_on_every_model():
+    # every model of the envelope (chain plants carry two masses of drawn models)
+    plants = draw_plants('one_tone', 20, SEED) + draw_plants('chain', 10, SEED)
+    models = set()
+    for plant in plants:
+        before = plant.parameters
+        scenario = scenario_from_parameters(variant_parameters(plant, 'rule_friction_x3', SEED))
+        (event,) = scenario.events
+        h = scenario.plant.sample_period_s
+        assert event.sample == round(0.5 * scenario.duration_s / h)
+        changed = dict(event.changes)
+        for index, friction in enumerate(scenario.plant.friction, start=1):
+            models.add(friction.model)
+            after = events.world_at(scenario, event.sample).plant.friction[index - 1]
+            for name, declared in field_specs(type(friction)).items():
+                key = f'friction.mass_{index}.{name}'
+                old, new = np.asarray(getattr(friction, name)), np.asarray(getattr(after, name))
+                if declared.spec.unit.startswith('N'):  # a force, a stiffness, a damping
+                    assert key in changed and np.allclose(new, FRICTION_STEP * old, rtol=1e-15)
+                else:  # lengths, velocities, fractions, exponents stay
+                    assert key not in changed and np.array_equal(new, old)
+        assert before == plant.parameters  # the plant's own parameters are untouched
+    assert models >= {'dahl', 'lugre', 'maxwell_slip', 'gms'}, models
+    plant = plants[0]
+    added = (FRICTION_STEP - 1.0) * plant.breakaway_n
+    assert need_force_n(plant, 'rule_friction_x3') == plant.need_force_n + added
+    assert need_force_n(plant, 'pid_rule_friction_x3') == plant.need_force_n + added
+    assert need_force_n(plant, 'rule') == plant.need_force_n

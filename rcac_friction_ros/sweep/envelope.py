@@ -43,6 +43,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.friction import CONFIG_CLASSES as FRICTION_CLASSES
+from ..core.spec import field_specs
+
 FAMILIES = ('one_tone', 'two_tone', 'step', 'chain')
 FRICTION_MODELS = ('dahl', 'lugre', 'maxwell_slip', 'gms', 'static')
 WORKS_RMS_Z = 1e-2
@@ -303,11 +306,42 @@ VARIANTS = {
     'pid_rule_sensor': {'controller.type': 'pid', 'sensor': True},
     'rule_delay': {'loop.actuation_delay_samples': 1},  # a one-sample computation delay
     'pid_rule_delay': {'controller.type': 'pid', 'loop.actuation_delay_samples': 1},
+    'rule_friction_x3': {'friction_step': True},  # friction x3 at mid-run
+    'pid_rule_friction_x3': {'controller.type': 'pid', 'friction_step': True},
     'unbounded': {'controller.auto_settings': False},  # the RCAC defaults, no rule
 }
 """Controller variants: keys added to every plant's parameters ('breakaway': the plant's
 break-away force; 'model_error': the nominal mass and stiffness off by MODEL_ERROR; 'sensor':
-the SENSOR keys; the delay variants: u(k) over [k + 1, k + 2], which the rules model)."""
+the SENSOR keys; the delay variants: u(k) over [k + 1, k + 2], which the rules model;
+'friction_step': the FRICTION_STEP event at mid-run, which no rule knows of)."""
+FRICTION_STEP = 3.0
+"""The friction-step variants: at half the run (``scenario.events.friction_x3``) every friction
+setting in force units (N, N/m, N s/m, N/s) of every mass times this, the rest kept: each model
+then gives this many times its force for the same motion (Dahl f_C and sigma, LuGre sigma_0..2
+and the Stribeck levels, the Maxwell-slip and GMS element stiffnesses). Their force need grows
+by (FRICTION_STEP - 1) times the break-away force (:func:`need_force_n`)."""
+
+
+def friction_step_event(parameters: dict) -> dict:
+    """The ``scenario.events.friction_x3`` keys of FRICTION_STEP for a plant's parameters."""
+    prefix = 'scenario.events.friction_x3.'
+    event = {prefix + 'at_s': 0.5 * parameters['scenario.duration_s']}
+    for key, value in parameters.items():
+        section, _, name = key.rpartition('.')
+        if not section.startswith('friction.mass_') or name == 'model':
+            continue
+        model = FRICTION_CLASSES[parameters[f'{section}.model']]
+        if field_specs(model)[name].spec.unit.startswith('N'):
+            scaled = [FRICTION_STEP * v for v in value] if isinstance(value, list) else None
+            event[prefix + key] = scaled if scaled is not None else FRICTION_STEP * value
+    return event
+
+
+def need_force_n(plant: EnvelopePlant, variant: str) -> float:
+    """F_need of ``plant`` under ``variant``: with a friction step, the need after it."""
+    if VARIANTS[variant].get('friction_step'):
+        return plant.need_force_n + (FRICTION_STEP - 1.0) * plant.breakaway_n
+    return plant.need_force_n
 
 
 def variant_parameters(plant: EnvelopePlant, variant: str, seed: int) -> dict:
@@ -323,6 +357,8 @@ def variant_parameters(plant: EnvelopePlant, variant: str, seed: int) -> dict:
         parameters['controller.nominal_model.stiffness_scale'] = float(rng.uniform(*MODEL_ERROR))
     if overlay.pop('sensor', False):
         parameters |= SENSOR
+    if overlay.pop('friction_step', False):
+        parameters |= friction_step_event(parameters)
     for key, value in overlay.items():
         parameters[key] = plant.breakaway_n if value == 'breakaway' else value
     return parameters  # the PID's rule reads the same nominal model as RCAC's
@@ -347,16 +383,17 @@ class Outcome:
 def outcome(plant: EnvelopePlant, variant: str, row: dict) -> Outcome:
     """The Outcome of one sweep-worker row (:func:`~.worker.run_point`)."""
     peak = row.get('peak_abs_u_n')
+    need_n = need_force_n(plant, variant)
     return Outcome(
         plant=plant.name,
         variant=variant,
-        need_force_n=plant.need_force_n,
+        need_force_n=need_n,
         status=row.get('status', 'error'),
         rms_z_over_amplitude=row.get('rms_z_over_amplitude_last_period'),
-        peak_over_need=None if peak is None else peak / plant.need_force_n,
+        peak_over_need=None if peak is None else peak / need_n,
         t_1pct_s=row.get('t_1pct_s'),
         rms_u_n=row.get('rms_u_last_period_n'),
-        works=row.get('status') == 'ok' and works(row, plant.need_force_n),
+        works=row.get('status') == 'ok' and works(row, need_n),
         error=row.get('error') or '',
     )
 
@@ -390,6 +427,8 @@ __all__ = [
     'chain_response',
     'draw_plants',
     'friction_parameters',
+    'friction_step_event',
+    'need_force_n',
     'outcome',
     'summary',
     'variant_parameters',
